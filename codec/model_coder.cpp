@@ -185,7 +185,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
   summary.spill_bytes = spill.compressed_bytes();
 
   // The quality for the whole model. The header, the index and the tree cost about this much.
-  const double overhead_bits = 8.0 * (64 + 64 + 120.0 * n + 40.0 * part.tree().size());
+  const double overhead_bits = 8.0 * (168 + 64 + 120.0 * n + 40.0 * part.tree().size());
   summary.quality = choose_quality(tiles, options, area, box.diagonal(), part.stats().input_vertices, overhead_bits,
                                    summary.estimated_bits, summary.estimated_psnr);
   const CodingParams params = at_quality(reference.params, summary.quality);
@@ -227,6 +227,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
             TileEntry e;
             e.level_end = c.tile.level_end;
             e.level_error = c.tile.level_error;
+            for (size_t k = 0; k < e.level_end.size(); ++k) e.level_triangles.push_back(uint64_t{c.tile.base_triangles} << (2 * k));
             e.neighbours = tiles[c.id].neighbours;
             // The box holds every level's surface: the finest, grown by the largest level error.
             e.box = tiles[c.id].box;
@@ -250,6 +251,8 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
   index.input_vertices = part.stats().input_vertices;
   index.input_triangles = part.stats().input_triangles;
   index.codec_params = serialize_params(params);
+  index.lattice_origin = params.origin;
+  index.lattice_step = params.lattice_step;
   const auto& tree = part.tree();
   index.tree.resize(tree.size());
 

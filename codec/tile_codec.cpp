@@ -477,6 +477,7 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   }
   EncodedTile out;
   out.base_vertices = tile.topology.vertices;
+  out.base_triangles = static_cast<uint32_t>(tile.topology.triangles.size());
   ByteWriter w(out.bytes);
   w.varint(tile.topology.vertices);
   w.varint(tile.topology.triangles.size());

@@ -106,6 +106,7 @@ struct EncodedTile {
   std::vector<uint32_t> level_end;    // [k]: stream bytes that decode levels 0..k
   std::vector<float> level_error;     // [k]: largest vertex displacement from level k (finer vertices on its flat triangles) to the finest decoded level
   uint32_t base_vertices = 0;
+  uint32_t base_triangles = 0;       // each level has 4x the triangles of the one before
 };
 
 // Codes a tile with the model's parameters at some quality and the interior step adjustments the

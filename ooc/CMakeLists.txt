@@ -2,6 +2,7 @@
 # generator, mesh statistics.
 add_library(ooc_core
   container.cpp
+  page_cache.cpp
   error.cpp
   io.cpp
   memory.cpp

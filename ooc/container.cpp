@@ -12,35 +12,57 @@
 
 #include "ooc/bytes.h"
 #include "ooc/error.h"
+#include "ooc/page_cache.h"
 
 namespace ooc {
 
 namespace {
 
 constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
-constexpr uint32_t kVersion = 1;
-constexpr uint32_t kHeaderBytes = 64;
+constexpr uint16_t kMajor = 2;
+constexpr uint16_t kMinor = 0;
+constexpr uint32_t kByteOrderMark = 0x01020304;  // 04 03 02 01 in a little-endian file
+constexpr uint32_t kKnownFlags = 0;              // none defined in 2.0
+constexpr uint32_t kHeaderBytes = 168;
+constexpr uint32_t kMaxHeaderBytes = 4096;
 constexpr uint32_t kMaxLevels = 16;
 
+// The 2.0 header. A later minor version may append fields (header_bytes grows); the checksum is
+// always the header's last 8 bytes.
 struct Header {
   char magic[8];
-  uint32_t version;
+  uint16_t major;
+  uint16_t minor;
+  uint32_t flags;
+  uint32_t byte_order;
   uint32_t header_bytes;
+  uint32_t page_bytes;
+  uint32_t reserved;
   uint64_t file_bytes;
+  uint64_t data_offset;
+  uint64_t data_bytes;
   uint64_t index_offset;
   uint64_t index_bytes;
   uint64_t index_checksum;
-  uint64_t reserved;
-  uint64_t header_checksum;  // of the 56 bytes before it
+  double lattice_origin[3];
+  double lattice_step;
+  double box_lo[3];
+  double box_hi[3];
+  uint64_t header_checksum;  // of the header bytes before it
 };
 static_assert(sizeof(Header) == kHeaderBytes);
+static_assert(offsetof(Header, header_checksum) == kHeaderBytes - 8);
 
-uint64_t header_checksum(const Header& h) { return XXH3_64bits(&h, offsetof(Header, header_checksum)); }
+uint64_t checksum_of_header(const uint8_t* bytes, uint32_t header_bytes) { return XXH3_64bits(bytes, header_bytes - 8); }
 
 void put_box(ByteWriter& w, const Box3& b) {
   for (int c = 0; c < 3; ++c) w.put(b.lo[c]);
   for (int c = 0; c < 3; ++c) w.put(b.hi[c]);
 }
+
+uint32_t page_checksum(std::span<const uint8_t> bytes) { return static_cast<uint32_t>(XXH3_64bits(bytes.data(), bytes.size())); }
+
+uint64_t pages_for(uint64_t data_bytes) { return (data_bytes + kPageBytes - 1) / kPageBytes; }
 
 }  // namespace
 
@@ -53,7 +75,6 @@ std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
   ByteWriter w(out);
   w.varint(index.input_vertices);
   w.varint(index.input_triangles);
-  put_box(w, index.box);
   w.varint(index.codec_params.size());
   w.bytes(index.codec_params);
   w.varint(index.tree.size());
@@ -74,15 +95,17 @@ std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
       previous = e;
     }
     for (float e : t.level_error) w.put(e);
-    for (uint32_t c : t.level_checksum) w.put(c);
+    for (uint64_t n : t.level_triangles) w.varint(n);
     put_box(w, t.box);
     w.varint(t.neighbours.size());
     for (uint32_t n : t.neighbours) w.varint(n == kNoTile ? 0 : uint64_t{n} + 1);
   }
+  w.varint(index.page_checksum.size());
+  for (uint32_t c : index.page_checksum) w.put(c);
   return out;
 }
 
-ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_end, const std::string& where) {
+ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset, uint64_t data_bytes, const std::string& where) {
   ByteReader r(bytes);
   auto bad = [&](const std::string& what) -> void {
     fail(ErrorKind::corrupt, where + ": index: " + what + " (at index byte " + std::to_string(r.position()) + ")");
@@ -107,7 +130,6 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_end, co
   };
   ContainerIndex index;
   if (!r.varint(index.input_vertices) || !r.varint(index.input_triangles)) bad("truncated model block");
-  box(index.box);
   const uint64_t params = count(1u << 24, "codec parameter size");
   index.codec_params.assign(r.rest().begin(), r.rest().begin() + static_cast<std::ptrdiff_t>(std::min<uint64_t>(params, r.remaining())));
   if (!r.skip(params)) bad("truncated codec parameters");
@@ -122,6 +144,7 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_end, co
   }
   const uint64_t tiles = count(1u << 30, "tile count");
   index.tiles.resize(tiles);
+  const uint64_t data_end = data_offset + data_bytes;
   for (size_t i = 0; i < tiles; ++i) {
     TileEntry& t = index.tiles[i];
     if (!r.varint(t.offset)) bad("truncated tile offset");
@@ -137,19 +160,24 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_end, co
     }
     t.level_error.resize(levels);
     for (float& e : t.level_error)
-      if (!r.get(e) || !(e >= 0)) bad("tile " + std::to_string(i) + ": bad level error");
-    t.level_checksum.resize(levels);
-    for (uint32_t& c : t.level_checksum)
-      if (!r.get(c)) bad("truncated level checksums");
+      if (!r.get(e) || !(e >= 0) || !std::isfinite(e)) bad("tile " + std::to_string(i) + ": bad level error");
+    t.level_triangles.resize(levels);
+    for (uint64_t& n : t.level_triangles)
+      if (!r.varint(n)) bad("truncated level triangle counts");
     box(t.box);
     const uint64_t slots = count(1u << 20, "slot count");
     for (uint64_t s = 0; s < slots; ++s) {
       const uint64_t n = id(tiles, "neighbour");
       t.neighbours.push_back(n == 0 ? kNoTile : static_cast<uint32_t>(n - 1));
     }
-    if (t.offset < kHeaderBytes || t.offset > data_end || t.bytes() > data_end - t.offset)
+    if (t.offset < data_offset || t.offset > data_end || t.bytes() > data_end - t.offset)
       bad("tile " + std::to_string(i) + " lies outside the tile data");
   }
+  const uint64_t pages = count(uint64_t{1} << 40, "page count");
+  if (pages != pages_for(data_bytes)) bad(std::to_string(pages) + " page checksums for " + std::to_string(pages_for(data_bytes)) + " pages");
+  index.page_checksum.resize(pages);
+  for (uint32_t& c : index.page_checksum)
+    if (!r.get(c)) bad("truncated page checksums");
   // A tree: node 0 is nobody's child and every other node the child of at most one (so no cycles).
   std::vector<uint8_t> has_parent(index.tree.size(), 0);
   for (const TreeEntry& n : index.tree) {
@@ -167,8 +195,9 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_end, co
 // --- writer
 
 ContainerWriter::ContainerWriter(const std::string& path) : file_(path) {
-  const Header placeholder{};
-  file_.write(&placeholder, sizeof placeholder);
+  const std::vector<uint8_t> placeholder(kHeaderBytes, 0);
+  file_.write(placeholder.data(), placeholder.size());
+  page_.reserve(kPageBytes);
 }
 
 void ContainerWriter::add_tile(uint32_t id, std::span<const uint8_t> bytes, TileEntry entry) {
@@ -176,25 +205,29 @@ void ContainerWriter::add_tile(uint32_t id, std::span<const uint8_t> bytes, Tile
   if (entry.level_end.empty() || entry.level_end.size() > kMaxLevels + 1 || entry.level_end.back() != bytes.size() ||
       !std::is_sorted(entry.level_end.begin(), entry.level_end.end()))
     fail(ErrorKind::invalid_argument, where + "level ends do not match its bytes");
-  if (entry.level_error.size() != entry.level_end.size())
-    fail(ErrorKind::invalid_argument, where + "one error per level is needed");
+  if (entry.level_error.size() != entry.level_end.size() || entry.level_triangles.size() != entry.level_end.size())
+    fail(ErrorKind::invalid_argument, where + "one error and one triangle count per level are needed");
   for (float e : entry.level_error)
     if (!(e >= 0) || !std::isfinite(e)) fail(ErrorKind::invalid_argument, where + "level errors must be finite and >= 0");
   if (id == kNoTile) fail(ErrorKind::invalid_argument, where + "id out of range");
-  entry.level_checksum.clear();
-  uint32_t begin = 0;
-  for (uint32_t end : entry.level_end) {
-    entry.level_checksum.push_back(static_cast<uint32_t>(checksum64(bytes.subspan(begin, end - begin))));
-    begin = end;
-  }
   std::lock_guard lock(mutex_);
+  if (id < added_.size() && added_[id]) fail(ErrorKind::invalid_argument, where + "added twice");
   entry.offset = file_.bytes_written();
   file_.write(bytes.data(), bytes.size());
+  // The page checksums, as the bytes go by.
+  for (size_t done = 0; done < bytes.size();) {
+    const size_t take = std::min<size_t>(kPageBytes - page_.size(), bytes.size() - done);
+    page_.insert(page_.end(), bytes.begin() + static_cast<std::ptrdiff_t>(done), bytes.begin() + static_cast<std::ptrdiff_t>(done + take));
+    done += take;
+    if (page_.size() == kPageBytes) {
+      page_checksum_.push_back(page_checksum(page_));
+      page_.clear();
+    }
+  }
   if (tiles_.size() <= id) {
     tiles_.resize(id + 1);
     added_.resize(id + 1, 0);
   }
-  if (added_[id]) fail(ErrorKind::invalid_argument, file_.final_path() + ": tile " + std::to_string(id) + " added twice");
   added_[id] = 1;
   tiles_[id] = std::move(entry);
 }
@@ -208,7 +241,12 @@ void ContainerWriter::finish(ContainerIndex index) {
   std::lock_guard lock(mutex_);
   for (size_t i = 0; i < added_.size(); ++i)
     if (!added_[i]) fail(ErrorKind::invalid_argument, file_.final_path() + ": tile " + std::to_string(i) + " was never added");
+  if (!page_.empty()) {
+    page_checksum_.push_back(page_checksum(page_));
+    page_.clear();
+  }
   index.tiles = tiles_;
+  index.page_checksum = page_checksum_;
   for (const TileEntry& t : index.tiles)
     for (uint32_t n : t.neighbours)
       if (n != kNoTile && n >= index.tiles.size()) fail(ErrorKind::invalid_argument, file_.final_path() + ": a neighbour names tile " + std::to_string(n));
@@ -221,44 +259,80 @@ void ContainerWriter::finish(ContainerIndex index) {
   const std::vector<uint8_t> bytes = serialize_index(index);
   Header h{};
   std::memcpy(h.magic, kMagic, sizeof kMagic);
-  h.version = kVersion;
+  h.major = kMajor;
+  h.minor = kMinor;
+  h.flags = 0;
+  h.byte_order = kByteOrderMark;
   h.header_bytes = kHeaderBytes;
+  h.page_bytes = kPageBytes;
+  h.data_offset = kHeaderBytes;
   h.index_offset = file_.bytes_written();
+  h.data_bytes = h.index_offset - h.data_offset;
   h.index_bytes = bytes.size();
   h.index_checksum = checksum64(bytes);
   h.file_bytes = h.index_offset + h.index_bytes;
+  for (int c = 0; c < 3; ++c) {
+    h.lattice_origin[c] = index.lattice_origin[c];
+    h.box_lo[c] = index.box.lo[c];
+    h.box_hi[c] = index.box.hi[c];
+  }
+  h.lattice_step = index.lattice_step;
   file_.write(bytes.data(), bytes.size());
-  h.header_checksum = header_checksum(h);
+  h.header_checksum = checksum_of_header(reinterpret_cast<const uint8_t*>(&h), kHeaderBytes);
   file_.write_at(0, &h, sizeof h);
   file_.commit();
 }
 
 // --- reader
 
-std::unique_ptr<Container> Container::open(const std::string& path) {
+std::unique_ptr<Container> Container::open(const std::string& path, std::shared_ptr<PageCache> cache) {
   std::unique_ptr<Container> c(new Container());
   c->path_ = path;
   c->fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (c->fd_ < 0) fail(ErrorKind::io, path + ": cannot open: " + std::strerror(errno));
   struct stat st {};
   if (::fstat(c->fd_, &st) != 0) fail(ErrorKind::io, path + ": cannot stat: " + std::strerror(errno));
+  if (!S_ISREG(st.st_mode)) fail(ErrorKind::format, path + ": not a regular file");
   c->file_bytes_ = static_cast<uint64_t>(st.st_size);
-  if (c->file_bytes_ < kHeaderBytes) fail(ErrorKind::format, path + ": not an ooc container (" + std::to_string(c->file_bytes_) + " bytes, shorter than the header)");
+  constexpr uint64_t kIdentBytes = offsetof(Header, flags);
+  if (c->file_bytes_ < kIdentBytes) fail(ErrorKind::format, path + ": not an ooc container (" + std::to_string(c->file_bytes_) + " bytes, shorter than the header)");
+  std::vector<uint8_t> head(std::min<uint64_t>(c->file_bytes_, kMaxHeaderBytes));
+  c->read_at(0, head.data(), head.size());
   Header h{};
-  c->read_at(0, &h, sizeof h);
+  std::memcpy(&h, head.data(), std::min<size_t>(head.size(), sizeof h));
   if (std::memcmp(h.magic, kMagic, sizeof kMagic) != 0) fail(ErrorKind::format, path + ": not an ooc container (bad magic)");
-  // The version first: a later version may lay its header out differently.
-  if (h.version != kVersion) fail(ErrorKind::unsupported, path + ": container version " + std::to_string(h.version) + " (this build reads " + std::to_string(kVersion) + ")");
-  if (h.header_checksum != header_checksum(h)) fail(ErrorKind::corrupt, path + ": header checksum mismatch");
-  if (h.header_bytes != kHeaderBytes) fail(ErrorKind::corrupt, path + ": bad header size");
+  // The version first: another major version may lay its header out differently.
+  if (h.major != kMajor)
+    fail(ErrorKind::unsupported, path + ": container version " + std::to_string(h.major) + "." + std::to_string(h.minor) + " (this build reads " +
+                                     std::to_string(kMajor) + ".x)");
+  if (c->file_bytes_ < kHeaderBytes) fail(ErrorKind::corrupt, path + ": truncated inside the header (" + std::to_string(c->file_bytes_) + " bytes)");
+  if (h.byte_order != kByteOrderMark) fail(ErrorKind::corrupt, path + ": bad byte-order mark (not a little-endian container, or a corrupt header)");
+  if (h.header_bytes < kHeaderBytes || h.header_bytes > kMaxHeaderBytes || h.header_bytes > c->file_bytes_)
+    fail(ErrorKind::corrupt, path + ": bad header size " + std::to_string(h.header_bytes));
+  uint64_t stored_checksum = 0;
+  std::memcpy(&stored_checksum, head.data() + h.header_bytes - 8, 8);
+  if (stored_checksum != checksum_of_header(head.data(), h.header_bytes)) fail(ErrorKind::corrupt, path + ": header checksum mismatch");
+  if ((h.flags & ~kKnownFlags) != 0) fail(ErrorKind::unsupported, path + ": unknown header flags " + std::to_string(h.flags));
+  if (h.page_bytes != kPageBytes) fail(ErrorKind::unsupported, path + ": page size " + std::to_string(h.page_bytes) + " (this build reads " + std::to_string(kPageBytes) + ")");
   if (h.file_bytes != c->file_bytes_)
     fail(ErrorKind::corrupt, path + ": truncated or extended: the header says " + std::to_string(h.file_bytes) + " bytes, the file has " + std::to_string(c->file_bytes_));
-  if (h.index_offset < kHeaderBytes || h.index_offset > h.file_bytes || h.index_bytes != h.file_bytes - h.index_offset)
-    fail(ErrorKind::corrupt, path + ": index position out of range");
+  if (h.data_offset != h.header_bytes || h.data_bytes > h.file_bytes - h.data_offset || h.index_offset != h.data_offset + h.data_bytes ||
+      h.index_bytes != h.file_bytes - h.index_offset)
+    fail(ErrorKind::corrupt, path + ": tile data or index position out of range");
   std::vector<uint8_t> index(h.index_bytes);
   c->read_at(h.index_offset, index.data(), index.size());
   if (checksum64(index) != h.index_checksum) fail(ErrorKind::corrupt, path + ": index checksum mismatch");
-  c->index_ = parse_index(index, h.index_offset, path);
+  c->index_ = parse_index(index, h.data_offset, h.data_bytes, path);
+  for (int k = 0; k < 3; ++k) {
+    c->index_.lattice_origin[k] = h.lattice_origin[k];
+    c->index_.box.lo[k] = h.box_lo[k];
+    c->index_.box.hi[k] = h.box_hi[k];
+  }
+  c->index_.lattice_step = h.lattice_step;
+  c->data_offset_ = h.data_offset;
+  c->data_bytes_ = h.data_bytes;
+  c->cache_ = std::move(cache);
+  if (c->cache_) c->cache_id_ = c->cache_->new_owner();
   return c;
 }
 
@@ -268,6 +342,7 @@ Container::~Container() {
 
 void Container::read_at(uint64_t offset, void* data, size_t n) const {
   auto* p = static_cast<uint8_t*>(data);
+  bytes_read_ += n;
   while (n > 0) {
     const ssize_t got = ::pread(fd_, p, n, static_cast<off_t>(offset));
     if (got < 0 && errno == EINTR) continue;
@@ -279,16 +354,21 @@ void Container::read_at(uint64_t offset, void* data, size_t n) const {
   }
 }
 
-void Container::verify(uint32_t tile, const std::vector<uint8_t>& bytes) const {
-  const TileEntry& t = index_.tiles[tile];
-  uint32_t begin = 0;
-  for (size_t k = 0; k < t.level_end.size() && t.level_end[k] <= bytes.size(); ++k) {
-    const uint32_t end = t.level_end[k];
-    if (static_cast<uint32_t>(checksum64(std::span<const uint8_t>(bytes).subspan(begin, end - begin))) != t.level_checksum[k])
-      fail(ErrorKind::corrupt, path_ + ": tile " + std::to_string(tile) + " level " + std::to_string(k) + ": checksum mismatch (file offset " +
-                                   std::to_string(t.offset + begin) + ")");
-    begin = end;
-  }
+uint64_t Container::bytes_read() const { return bytes_read_.load(); }
+
+std::vector<uint8_t> Container::load_page(uint64_t page, uint32_t tile) const {
+  const uint64_t begin = page * kPageBytes;
+  std::vector<uint8_t> bytes(std::min<uint64_t>(kPageBytes, data_bytes_ - begin));
+  read_at(data_offset_ + begin, bytes.data(), bytes.size());
+  if (page_checksum(bytes) != index_.page_checksum[page])
+    fail(ErrorKind::corrupt, path_ + ": page " + std::to_string(page) + " (file bytes " + std::to_string(data_offset_ + begin) + ".." +
+                                 std::to_string(data_offset_ + begin + bytes.size() - 1) + ", in tile " + std::to_string(tile) + "): checksum mismatch");
+  return bytes;
+}
+
+std::shared_ptr<const std::vector<uint8_t>> Container::page(uint64_t page, uint32_t tile) const {
+  if (cache_) return cache_->get(cache_id_, page, [&] { return load_page(page, tile); });
+  return std::make_shared<const std::vector<uint8_t>>(load_page(page, tile));
 }
 
 std::vector<uint8_t> Container::read_levels(uint32_t tile, int level) const {
@@ -302,9 +382,22 @@ std::vector<uint8_t> Container::read_prefix(uint32_t tile, uint64_t bytes) const
   if (tile >= index_.tiles.size()) fail(ErrorKind::invalid_argument, path_ + ": no tile " + std::to_string(tile));
   const TileEntry& t = index_.tiles[tile];
   std::vector<uint8_t> out(std::min<uint64_t>(bytes, t.bytes()));
-  read_at(t.offset, out.data(), out.size());
-  verify(tile, out);
+  if (out.empty()) return out;
+  const uint64_t begin = t.offset - data_offset_, end = begin + out.size();
+  for (uint64_t p = begin / kPageBytes; p * kPageBytes < end; ++p) {
+    const auto data = page(p, tile);
+    const uint64_t from = std::max(begin, p * kPageBytes), to = std::min(end, p * kPageBytes + data->size());
+    std::memcpy(out.data() + (from - begin), data->data() + (from - p * kPageBytes), to - from);
+  }
   return out;
+}
+
+void Container::prefetch(uint32_t tile, int level) const {
+  if (tile >= index_.tiles.size()) return;
+  const TileEntry& t = index_.tiles[tile];
+  const uint64_t bytes = t.level_end[static_cast<size_t>(std::clamp(level, 0, t.levels()))];
+  const uint64_t first = (t.offset - data_offset_) / kPageBytes * kPageBytes + data_offset_;
+  ::posix_fadvise(fd_, static_cast<off_t>(first), static_cast<off_t>(t.offset + bytes - first), POSIX_FADV_WILLNEED);
 }
 
 }  // namespace ooc

@@ -1,20 +1,27 @@
 // The container: one file holding every tile's progressive stream, an index for random access, and
 // checksums (docs/FORMAT.md gives it byte by byte).
 //
-//   header  64 bytes at offset 0: magic, version, file size, where the index is, its checksum, and the
-//           header's own checksum
-//   tiles   the tile streams, each contiguous; any prefix of one that ends at a level boundary decodes
+//   header  128 bytes at offset 0: magic, major/minor version, flags, byte-order mark, page size, the
+//           model's bounding box and global quantization lattice, where the tile data and the index
+//           are, the index checksum, and the header's own checksum
+//   tiles   the tile streams, each contiguous; any prefix of one that ends at a level boundary decodes.
+//           The tile data is cut into fixed pages of kPageBytes, each with a checksum in the index.
 //   index   at the end: the model (input counts, box, the codec's parameters as an opaque blob), the
-//           tile tree (boxes, children, tiles), and per tile its offset, the byte end and remaining
-//           geometric error of every level, a checksum per level, its box and the tile across each of
-//           its curve slots
+//           tile tree (boxes, children, tiles), per tile its offset, the byte end, remaining geometric
+//           error and triangle count of every level, its box and the tile across each of its curve
+//           slots, and the page checksums
+//
+// Pages are the unit of reading, caching and verification: reading level k of a tile reads the pages
+// that hold bytes [0, level_end[k]) of it, verifies each and caches it (page_cache.h).
 //
 // Contracts: the writer writes to a temporary name and renames when finish() succeeds, so a container
-// is complete or absent; add_tile() is thread-safe. open() validates the header, the index checksum
-// and every offset and size against the file before returning; read_levels() verifies the checksum of
-// every level it returns. Every problem throws ooc::Error naming the file and the place.
+// is complete or absent; add_tile() is thread-safe. open() reads the header and the index only, and
+// validates the header, the index checksum and every offset and size against the file before
+// returning; every page read is verified before any of its bytes is returned. Every problem throws
+// ooc::Error naming the file and the place (page, tile, byte offset). Container's reads are thread-safe.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -27,14 +34,20 @@
 
 namespace ooc {
 
+class PageCache;
+
 inline constexpr uint32_t kNoTile = UINT32_MAX;
+// 4 KiB: the operating system's page and the usual file-system block, so that a page is one small
+// read; a tile's coarse levels (a few hundred bytes to a few KiB) cost one or two pages, which keeps
+// coarse views cheap; the page checksums cost 4 bytes per page (0.1% of the data).
+inline constexpr uint32_t kPageBytes = 4096;
 
 struct TileEntry {
-  uint64_t offset = 0;
+  uint64_t offset = 0;                   // of the tile's first byte in the file
   std::vector<uint32_t> level_end;       // [k]: bytes from the tile's start that decode levels 0..k
   std::vector<float> level_error;        // [k]: largest vertex displacement between level k and the finest (a bound for LOD)
-  std::vector<uint32_t> level_checksum;  // [k]: of bytes [level_end[k - 1], level_end[k]) (k = 0: from 0)
-  Box3 box;
+  std::vector<uint64_t> level_triangles; // [k]: triangles of the tile shown at level k
+  Box3 box;                              // holds the surface at every level
   std::vector<uint32_t> neighbours;      // per curve slot: the tile across it, or kNoTile
   int levels() const { return static_cast<int>(level_end.size()) - 1; }
   uint64_t bytes() const { return level_end.empty() ? 0 : level_end.back(); }
@@ -49,9 +62,12 @@ struct TreeEntry {
 struct ContainerIndex {
   uint64_t input_vertices = 0, input_triangles = 0;
   Box3 box;
-  std::vector<uint8_t> codec_params;  // the codec's model-wide parameters (opaque here)
-  std::vector<TreeEntry> tree;        // node 0 is the root
+  Vec3d lattice_origin{};              // the global quantization lattice of the base positions
+  double lattice_step = 0;             //   (also in codec_params; here for readers without the codec)
+  std::vector<uint8_t> codec_params;   // the codec's model-wide parameters (opaque here)
+  std::vector<TreeEntry> tree;         // node 0 is the root
   std::vector<TileEntry> tiles;
+  std::vector<uint32_t> page_checksum; // per page of the tile data: the low 32 bits of its XXH3-64
 };
 
 // The checksum of a byte range (XXH3, 64 bits).
@@ -60,24 +76,27 @@ uint64_t checksum64(std::span<const uint8_t> bytes);
 class ContainerWriter {
  public:
   explicit ContainerWriter(const std::string& path);
-  // Appends a tile's stream (any order; ids are indices into the final index). Fills entry.offset
-  // and the level checksums.
+  // Appends a tile's stream (any order; ids are indices into the final index). Fills entry.offset.
   void add_tile(uint32_t id, std::span<const uint8_t> bytes, TileEntry entry);
-  // Writes the index and the header, then renames the file into place. `index.tiles` is replaced by
-  // the added tiles, which must be exactly ids 0..n-1.
+  // Writes the index and the header, fsyncs, then renames the file into place. `index.tiles` and
+  // `index.page_checksum` are replaced by the added tiles (exactly ids 0..n-1) and their pages.
   void finish(ContainerIndex index);
   uint64_t bytes_written() const;
 
  private:
+  void checksum_full_pages();
   AtomicOutputFile file_;
   std::vector<TileEntry> tiles_;
   std::vector<uint8_t> added_;
+  std::vector<uint32_t> page_checksum_;
+  std::vector<uint8_t> page_;  // the tile data of the page being filled
   mutable std::mutex mutex_;
 };
 
 class Container {
  public:
-  static std::unique_ptr<Container> open(const std::string& path);
+  // Opens a container; with a cache, pages are read through it (a cache may serve several containers).
+  static std::unique_ptr<Container> open(const std::string& path, std::shared_ptr<PageCache> cache = nullptr);
   ~Container();
   Container(const Container&) = delete;
   Container& operator=(const Container&) = delete;
@@ -85,25 +104,35 @@ class Container {
   const ContainerIndex& index() const { return index_; }
   const std::string& path() const { return path_; }
   uint64_t file_bytes() const { return file_bytes_; }
-  // The first bytes of a tile: levels 0..level (clamped), checksums verified. Thread-safe.
+  uint64_t page_count() const { return index_.page_checksum.size(); }
+  // The first bytes of a tile: levels 0..level (clamped).
   std::vector<uint8_t> read_levels(uint32_t tile, int level) const;
-  // The first `bytes` bytes of a tile (clamped); the levels complete in it are verified, a level cut
-  // short cannot be. Thread-safe.
+  // The first `bytes` bytes of a tile (clamped).
   std::vector<uint8_t> read_prefix(uint32_t tile, uint64_t bytes) const;
+  // Asks the operating system to start reading the pages of levels 0..level of a tile (returns at
+  // once; a later read finds them in memory).
+  void prefetch(uint32_t tile, int level) const;
+  // Bytes read from the file since open() (header and index included), for the loader's statistics.
+  uint64_t bytes_read() const;
 
  private:
   Container() = default;
   void read_at(uint64_t offset, void* data, size_t n) const;
-  void verify(uint32_t tile, const std::vector<uint8_t>& bytes) const;
+  // Page `page` of the tile data, verified (through the cache when there is one).
+  std::shared_ptr<const std::vector<uint8_t>> page(uint64_t page, uint32_t tile) const;
+  std::vector<uint8_t> load_page(uint64_t page, uint32_t tile) const;
   std::string path_;
   int fd_ = -1;
-  uint64_t file_bytes_ = 0;
+  uint64_t file_bytes_ = 0, data_offset_ = 0, data_bytes_ = 0;
+  uint64_t cache_id_ = 0;
+  std::shared_ptr<PageCache> cache_;
   ContainerIndex index_;
+  mutable std::atomic<uint64_t> bytes_read_{0};
 };
 
 // Index (de)serialization, exposed for tests and fuzzing: parse_index() validates everything against
-// `file_bytes` and throws ooc::Error (corrupt) naming the place.
+// the tile data [data_offset, data_offset + data_bytes) and throws ooc::Error (corrupt) naming the place.
 std::vector<uint8_t> serialize_index(const ContainerIndex& index);
-ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_end, const std::string& where);
+ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset, uint64_t data_bytes, const std::string& where);
 
 }  // namespace ooc

@@ -9,7 +9,7 @@ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DOOC_FUZZ=O
   -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 -DOOC_BUILD_TESTS=OFF -DOOC_BUILD_BENCH=OFF >/dev/null
 cmake --build build-fuzz -j "$(nproc)"
 mkdir -p build-fuzz/findings
-for target in ply obj; do
+for target in ply obj container; do
   work="build-fuzz/corpus-$target"
   rm -rf "$work" && mkdir -p "$work"
   cp "tests/fuzz/corpus/$target/"* "$work/"

@@ -60,5 +60,6 @@ target_link_libraries(kernels_tests PRIVATE ooc::kernels)
 
 ooc_test(renderer_tests
   renderer/camera_test.cpp
+  renderer/lod_test.cpp
 )
 target_link_libraries(renderer_tests PRIVATE ooc::renderer)

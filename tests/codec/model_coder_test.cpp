@@ -4,6 +4,7 @@
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <set>
@@ -13,6 +14,7 @@
 #include "ooc/mesh_stats.h"
 #include "ooc/surface_distance.h"
 #include "ooc/synth.h"
+#include "tests/fuzz/container_fixup.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
@@ -147,7 +149,7 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   EXPECT_TRUE(one == two);
   // Golden: the whole container (remesher, coder, index). Update only with a format change.
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 2074691512491725039ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 2386874354280676796ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {
@@ -210,16 +212,45 @@ TEST(ModelCoder, CorruptOrTruncatedContainersAreClearErrors) {
   };
   std::string flipped = good;
   flipped[tile.offset + tile.level_end[1] - 1] ^= 0x10;
-  expect_error(flipped, "tile 1 level 1: checksum mismatch");
+  expect_error(flipped, "): checksum mismatch");
   expect_error(good.substr(0, good.size() - 10), "truncated");
-  expect_error(good.substr(0, 40), "shorter than the header");
+  expect_error(good.substr(0, 40), "truncated inside the header");
+  expect_error(good.substr(0, 6), "shorter than the header");
   std::string index = good;
   index[good.size() - 5] ^= 1;
   expect_error(index, "index checksum mismatch");
   std::string header = good;
-  header[20] ^= 1;
+  header[40] ^= 1;
   expect_error(header, "header checksum mismatch");
   expect_error("PLY\n" + good.substr(4), "bad magic");
+}
+
+// The container fuzzer's corpus: the seeds are valid containers of this format version (so the fuzzer
+// starts from files that decode), and every input, checksums fixed up as the fuzzer does, decodes or
+// fails with an ooc::Error.
+TEST(ModelCoder, ContainerFuzzCorpusOpensOrFailsClearly) {
+  ScratchDir dir;
+  size_t seeds = 0, files = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(std::string(OOC_SOURCE_DIR) + "/tests/fuzz/corpus/container")) {
+    const std::string text = read_text(entry.path().string());
+    std::vector<uint8_t> bytes(text.begin(), text.end());
+    const bool seed = entry.path().extension() == ".ooc";
+    if (!seed) fuzz::fix_container_checksums(bytes);
+    write_bytes(dir.file("c.ooc"), std::string(bytes.begin(), bytes.end()));
+    try {
+      const auto container = Container::open(dir.file("c.ooc"));
+      const codec::DecodedModel m = codec::decode_model(*container, {});
+      if (seed) {
+        EXPECT_GT(m.mesh.triangles.size(), 100u) << entry.path();
+        ++seeds;
+      }
+    } catch (const Error& e) {
+      EXPECT_FALSE(seed) << entry.path() << ": " << e.what();
+    }
+    ++files;
+  }
+  EXPECT_GE(seeds, 3u);
+  EXPECT_GE(files, seeds);
 }
 
 TEST(ModelCoder, OptionsAreValidated) {

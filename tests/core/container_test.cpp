@@ -1,10 +1,14 @@
 // The container: tiles added in any order come back byte for byte at every level, the index round
-// trips, and damaged files (any byte of the index flipped, cut short, incomplete writes) are clear
-// errors, never a crash.
+// trips, and damaged files (any byte flipped, cut short, incomplete writes, other versions) are clear
+// errors, never a crash or garbage; the page cache keeps its budget and loads a page once.
+#include <atomic>
+#include <cstring>
 #include <random>
+#include <thread>
 
 #include "ooc/container.h"
 #include "ooc/error.h"
+#include "ooc/page_cache.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
@@ -20,6 +24,7 @@ TileEntry entry_for(uint32_t id, uint32_t size) {
   TileEntry e;
   e.level_end = {size / 4, size / 2, size};
   e.level_error = {0.5f * id, 0.25f, 0};
+  e.level_triangles = {10u + id, 40u + 4 * id, 160u + 16 * id};
   e.box.add(Vec3d(id, 0, 0));
   e.box.add(Vec3d(id + 1, 1, 1));
   e.neighbours = {id == 0 ? kNoTile : id - 1, kNoTile};
@@ -33,6 +38,8 @@ ContainerIndex index_for(uint32_t tiles) {
   index.box.add(Vec3d(0, 0, 0));
   index.box.add(Vec3d(tiles, 1, 1));
   index.codec_params = {1, 2, 3, 4, 5};
+  index.lattice_origin = {-1, -2, -3};
+  index.lattice_step = 0.125;
   index.tree.resize(3);
   index.tree[0].children = {1, 2};
   index.tree[1].tiles = {0};
@@ -41,12 +48,15 @@ ContainerIndex index_for(uint32_t tiles) {
   return index;
 }
 
-std::string write_container(const ScratchDir& dir, uint32_t tiles) {
+uint32_t size_of(uint32_t id, uint32_t scale) { return 100 + 37 * id * scale; }
+
+// `scale` > 1 makes tiles that cross page boundaries.
+std::string write_container(const ScratchDir& dir, uint32_t tiles, uint32_t scale = 1) {
   const std::string path = dir.file("c.ooc");
   ContainerWriter w(path);
   for (uint32_t i = 0; i < tiles; ++i) {
-    const uint32_t id = (i * 3) % tiles;  // out of order
-    w.add_tile(id, tile_bytes(id, 100 + 37 * id), entry_for(id, 100 + 37 * id));
+    const uint32_t id = (i * 7) % tiles;  // out of order (7 is prime to every count used here)
+    w.add_tile(id, tile_bytes(id, size_of(id, scale)), entry_for(id, size_of(id, scale)));
   }
   w.finish(index_for(tiles));
   return path;
@@ -60,6 +70,9 @@ TEST(Container, TilesAndIndexRoundTrip) {
   EXPECT_EQ(index.input_vertices, 1234u);
   EXPECT_EQ(index.input_triangles, 2466u);
   EXPECT_EQ(index.codec_params, (std::vector<uint8_t>{1, 2, 3, 4, 5}));
+  EXPECT_EQ(index.lattice_origin.y, -2);
+  EXPECT_EQ(index.lattice_step, 0.125);
+  EXPECT_EQ(index.box.hi.x, 5);
   ASSERT_EQ(index.tree.size(), 3u);
   EXPECT_EQ(index.tree[0].children, (std::vector<uint32_t>{1, 2}));
   EXPECT_EQ(index.tree[2].tiles, (std::vector<uint32_t>{1, 2, 3, 4}));
@@ -69,6 +82,7 @@ TEST(Container, TilesAndIndexRoundTrip) {
     const TileEntry want = entry_for(id, 100 + 37 * id);
     EXPECT_EQ(t.level_end, want.level_end);
     EXPECT_EQ(t.level_error, want.level_error);
+    EXPECT_EQ(t.level_triangles, want.level_triangles);
     EXPECT_EQ(t.neighbours, want.neighbours);
     EXPECT_EQ(t.box.lo.x, want.box.lo.x);
     const auto all = tile_bytes(id, 100 + 37 * id);
@@ -82,7 +96,164 @@ TEST(Container, TilesAndIndexRoundTrip) {
   EXPECT_THROW(c->read_levels(5, 0), Error);
   // The index alone round trips.
   const auto bytes = serialize_index(index);
-  EXPECT_EQ(serialize_index(parse_index(bytes, c->file_bytes(), "x")), bytes);
+  const uint64_t data_offset = index.tiles[0].offset;  // tile 0 was added first
+  const uint64_t data_bytes = c->page_count() * kPageBytes;  // any size with that many pages
+  EXPECT_EQ(serialize_index(parse_index(bytes, data_offset, data_bytes, "x")), bytes);
+}
+
+TEST(Container, TilesAcrossPagesComeBackWithAndWithoutACache) {
+  ScratchDir dir;
+  const std::string path = write_container(dir, 12, 40);  // tiles of 100..16380 bytes
+  auto cache = std::make_shared<PageCache>(uint64_t{1} << 20);
+  const auto plain = Container::open(path);
+  const auto cached = Container::open(path, cache);
+  uint64_t data = 0;
+  for (const TileEntry& t : plain->index().tiles) data += t.bytes();
+  EXPECT_EQ(plain->page_count(), (data + kPageBytes - 1) / kPageBytes);
+  for (uint32_t id = 0; id < 12; ++id) {
+    const auto all = tile_bytes(id, size_of(id, 40));
+    EXPECT_EQ(plain->read_levels(id, 2), all);
+    EXPECT_EQ(cached->read_levels(id, 2), all);
+    EXPECT_EQ(cached->read_prefix(id, 5000), std::vector<uint8_t>(all.begin(), all.begin() + std::min<size_t>(5000, all.size())));
+  }
+  // Every page was read once: the second pass over the tiles hits the cache only.
+  const uint64_t read = cached->bytes_read();
+  const PageCache::Stats first = cache->stats();
+  EXPECT_EQ(first.misses, cached->page_count());
+  for (uint32_t id = 0; id < 12; ++id) cached->read_levels(id, 2);
+  EXPECT_EQ(cached->bytes_read(), read);
+  EXPECT_GT(cache->stats().hits, first.hits);
+  EXPECT_EQ(cache->stats().misses, first.misses);
+  // Reading level 0 of a tile reads the pages that hold it only.
+  const auto fresh = Container::open(path);
+  const uint64_t opened = fresh->bytes_read();
+  fresh->read_levels(11, 0);
+  EXPECT_LE(fresh->bytes_read() - opened, 2u * kPageBytes);
+  fresh->prefetch(11, 2);  // only a hint; must not fail
+}
+
+TEST(Container, EveryFlippedByteAndEveryTruncationIsCaught) {
+  ScratchDir dir;
+  const std::string path = write_container(dir, 6, 30);
+  const std::string good = read_text(path);
+  std::mt19937 rng(11);
+  auto read_everything = [](const std::string& file) {
+    const auto c = Container::open(file);
+    for (uint32_t t = 0; t < c->index().tiles.size(); ++t) c->read_levels(t, 99);
+  };
+  read_everything(path);
+  for (int trial = 0; trial < 300; ++trial) {
+    std::string bad = good;
+    const size_t at = trial < 200 ? rng() % bad.size() : bad.size() - 1 - rng() % 400;  // and often in the index
+    bad[at] = static_cast<char>(bad[at] ^ (1 + rng() % 255));
+    write_bytes(dir.file("bad.ooc"), bad);
+    try {
+      read_everything(dir.file("bad.ooc"));
+      ADD_FAILURE() << "a flip at byte " << at << " went unnoticed";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(dir.file("bad.ooc")), std::string::npos) << e.what();
+    }
+  }
+  for (int trial = 0; trial < 100; ++trial) {
+    const size_t length = rng() % good.size();
+    write_bytes(dir.file("cut.ooc"), good.substr(0, length));
+    EXPECT_THROW(read_everything(dir.file("cut.ooc")), Error) << "cut at " << length;
+  }
+  // A flipped tile byte names the page and the tile.
+  std::string tile = good;
+  tile[168 + 5000] ^= 1;
+  write_bytes(dir.file("bad.ooc"), tile);
+  const auto opened = Container::open(dir.file("bad.ooc"));
+  EXPECT_NO_THROW(opened->read_levels(0, 2));  // tile 0 is in page 0
+  try {
+    for (uint32_t t = 0; t < 6; ++t) opened->read_levels(t, 2);
+    ADD_FAILURE() << "a damaged page was read";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("page 1 (file bytes 4264..8359, in tile "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("checksum mismatch"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Container, OtherVersionsAndFlagsAreRefusedClearly) {
+  ScratchDir dir;
+  const std::string good = read_text(write_container(dir, 3));
+  auto patched = [&](size_t offset, uint32_t value, size_t width) {
+    std::string bad = good;
+    std::memcpy(bad.data() + offset, &value, width);
+    const uint64_t sum = checksum64(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(bad.data()), 160));
+    std::memcpy(bad.data() + 160, &sum, 8);
+    write_bytes(dir.file("v.ooc"), bad);
+    try {
+      Container::open(dir.file("v.ooc"));
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("opened");
+  };
+  EXPECT_NE(patched(8, 3, 2).find("container version 3.0 (this build reads 2.x)"), std::string::npos);
+  EXPECT_NE(patched(8, 1, 2).find("container version 1.0"), std::string::npos);
+  EXPECT_EQ(patched(10, 7, 2), "opened");  // a later minor version of 2 reads
+  EXPECT_NE(patched(12, 4, 4).find("unknown header flags 4"), std::string::npos);
+  EXPECT_NE(patched(16, 0x04030201, 4).find("bad byte-order mark"), std::string::npos);
+  EXPECT_NE(patched(24, 65536, 4).find("page size 65536"), std::string::npos);
+  write_bytes(dir.file("v.ooc"), good.substr(0, 100));
+  try {
+    Container::open(dir.file("v.ooc"));
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("truncated inside the header"), std::string::npos) << e.what();
+  }
+}
+
+TEST(PageCache, KeepsItsBudgetAndEvictsTheLeastRecentlyUsed) {
+  PageCache cache(10 * 100);
+  int loads = 0;
+  auto loader = [&](uint8_t v) {
+    return [&loads, v] {
+      ++loads;
+      return std::vector<uint8_t>(100, v);
+    };
+  };
+  for (uint8_t p = 0; p < 10; ++p) EXPECT_EQ((*cache.get(1, p, loader(p)))[0], p);
+  EXPECT_EQ(loads, 10);
+  EXPECT_EQ(cache.stats().resident_bytes, 1000u);
+  cache.get(1, 0, loader(0));  // page 0 becomes the most recent
+  cache.get(1, 10, loader(10));  // evicts page 1, the least recent
+  EXPECT_EQ(cache.stats().resident_bytes, 1000u);
+  EXPECT_EQ(cache.stats().evictions, 1u);
+  loads = 0;
+  cache.get(1, 0, loader(0));
+  EXPECT_EQ(loads, 0);
+  cache.get(1, 1, loader(1));
+  EXPECT_EQ(loads, 1);
+  // Owners do not share pages; a page over the budget is returned and not kept.
+  EXPECT_EQ((*cache.get(2, 0, loader(42)))[0], 42);
+  const auto huge = cache.get(3, 0, [] { return std::vector<uint8_t>(5000, 1); });
+  EXPECT_EQ(huge->size(), 5000u);
+  EXPECT_LE(cache.stats().resident_bytes, 1000u);
+  // A failed load is not cached.
+  EXPECT_THROW(cache.get(4, 0, []() -> std::vector<uint8_t> { throw Error(ErrorKind::io, "no"); }), Error);
+  EXPECT_EQ((*cache.get(4, 0, loader(9)))[0], 9);
+}
+
+TEST(PageCache, ConcurrentMissesLoadAPageOnce) {
+  PageCache cache(uint64_t{1} << 20);
+  std::atomic<int> loads{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 8; ++t)
+    threads.emplace_back([&] {
+      for (uint64_t p = 0; p < 64; ++p) {
+        const auto page = cache.get(1, p, [&] {
+          ++loads;
+          std::this_thread::sleep_for(std::chrono::microseconds(200));
+          return std::vector<uint8_t>(64, static_cast<uint8_t>(p));
+        });
+        EXPECT_EQ((*page)[0], static_cast<uint8_t>(p));
+      }
+    });
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(loads.load(), 64);
+  EXPECT_EQ(cache.stats().hits + cache.stats().misses, 8u * 64);
 }
 
 TEST(Container, AnIncompleteWriteLeavesNothing) {
@@ -104,13 +275,16 @@ TEST(Container, EveryDamagedIndexByteIsAClearError) {
   const auto c = Container::open(path);
   // The index checksum catches any change of the file's tail; parse_index() must survive anything.
   const auto index = serialize_index(c->index());
+  const uint64_t data_offset = 168;
+  uint64_t data_bytes = 0;
+  for (const TileEntry& t : c->index().tiles) data_bytes = std::max(data_bytes, t.offset + t.bytes() - data_offset);
   std::mt19937 rng(7);
   for (size_t i = 0; i < index.size(); ++i)
     for (int bit = 0; bit < 8; ++bit) {
       std::vector<uint8_t> bad = index;
       bad[i] ^= static_cast<uint8_t>(1u << bit);
       try {
-        parse_index(bad, c->file_bytes(), "damaged");
+        parse_index(bad, data_offset, data_bytes, "damaged");
       } catch (const Error& e) {
         EXPECT_NE(std::string(e.what()).find("damaged: index: "), std::string::npos) << e.what();
       }
@@ -120,24 +294,24 @@ TEST(Container, EveryDamagedIndexByteIsAClearError) {
     for (int k = 0; k < 3; ++k)
       if (!bad.empty()) bad[rng() % bad.size()] = static_cast<uint8_t>(rng());
     try {
-      parse_index(bad, c->file_bytes(), "damaged");
+      parse_index(bad, data_offset, data_bytes, "damaged");
     } catch (const Error&) {
     }
   }
-  // In the file: the last byte (the index), a tile byte (its level checksum), the length.
+  // In the file: the last byte (the index), a tile byte (its page checksum), the length.
   std::string tail = good;
   tail.back() ^= 1;
   write_bytes(dir.file("bad.ooc"), tail);
   EXPECT_THROW(Container::open(dir.file("bad.ooc")), Error);
   std::string tile = good;
-  tile[64 + 3] ^= 1;  // tile 0, level 0
+  tile[168 + 3] ^= 1;  // tile 0, level 0
   write_bytes(dir.file("bad.ooc"), tile);
   const auto opened = Container::open(dir.file("bad.ooc"));
   try {
     opened->read_levels(0, 0);
     ADD_FAILURE() << "a damaged tile was read";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("tile 0 level 0: checksum mismatch (file offset 64)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("page 0 (file bytes 168.."), std::string::npos) << e.what();
   }
   write_bytes(dir.file("bad.ooc"), good + "x");
   try {
