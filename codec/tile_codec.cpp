@@ -378,21 +378,32 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
 
 namespace {
 
-// Dequantized coefficients of a tile.
+// The dequantization steps of levels 1..levels: [k - 1][curve][component], 0 for a dropped subband.
+// Curve subbands always use the model's step (both patches of a seam must quantize alike).
+std::vector<std::array<std::array<double, 3>, 2>> step_table(const CodingParams& params, const StepAdjustments& adjust, int levels) {
+  std::vector<std::array<std::array<double, 3>, 2>> steps(static_cast<size_t>(levels));
+  for (int k = 1; k <= levels; ++k)
+    for (int comp = 0; comp < 3; ++comp) {
+      const int8_t j = adjust[static_cast<size_t>(k - 1)][static_cast<size_t>(comp)];
+      steps[static_cast<size_t>(k - 1)][0][static_cast<size_t>(comp)] = j == kDropped ? 0.0 : subband_step(params, k, comp, j);
+      steps[static_cast<size_t>(k - 1)][1][static_cast<size_t>(comp)] = subband_step(params, k, comp, 0);
+    }
+  return steps;
+}
+
+// Dequantized coefficients of a tile; steps[k - 1][curve][component] (0: the subband is dropped).
 WaveletCoefficients dequantized(const SemiRegularMesh& mesh, const std::vector<Vec3d>& base, const std::vector<QuantizedDetail>& q,
-                                const CodingParams& params, const StepAdjustments& adjust, int levels) {
+                                const std::vector<std::array<std::array<double, 3>, 2>>& steps, int levels) {
   WaveletCoefficients c;
   c.base = base;
   for (int k = 1; k <= levels; ++k) {
     std::vector<Vec3d> d;
+    const auto& level_steps = steps[static_cast<size_t>(k - 1)];
     for (uint32_t v = mesh.level_end[static_cast<size_t>(k - 1)]; v < mesh.level_end[static_cast<size_t>(k)]; ++v) {
       Vec3d x{};
-      const bool curve = mesh.curve[v] >= 0;
-      for (int comp = 0; comp < 3; ++comp) {
-        const int8_t j = curve ? 0 : adjust[static_cast<size_t>(k - 1)][static_cast<size_t>(comp)];
-        if (j == kDropped) continue;
-        x[comp] = dequantize(q[v][static_cast<size_t>(comp)], subband_step(params, k, comp, j));
-      }
+      const auto& step = level_steps[mesh.curve[v] >= 0 ? 1 : 0];
+      for (int comp = 0; comp < 3; ++comp)
+        if (step[static_cast<size_t>(comp)] != 0) x[comp] = dequantize(q[v][static_cast<size_t>(comp)], step[static_cast<size_t>(comp)]);
       d.push_back(x);
     }
     c.details.push_back(std::move(d));
@@ -499,7 +510,7 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   // The error left at each level: against the finest decoded surface.
   std::vector<Vec3d> base(lattice.size());
   for (size_t i = 0; i < lattice.size(); ++i) base[i] = from_lattice(lattice[i], params);
-  const WaveletCoefficients dq = dequantized(mesh, base, q, params, adjust, levels);
+  const WaveletCoefficients dq = dequantized(mesh, base, q, step_table(params, adjust, levels), levels);
   const ButterflyWavelet wavelet(mesh);
   const std::vector<Vec3d> finest = wavelet.inverse(dq, levels);
   for (int k = 0; k < levels; ++k) {
@@ -513,7 +524,7 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   return out;
 }
 
-bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, DecodedTile& out, std::string* why) {
+bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, TileLayout& out, std::string* why) {
   auto fail = [&](const std::string& reason) {
     if (why) *why = reason;
     return false;
@@ -559,30 +570,55 @@ bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int
   }
   out = {};
   out.mesh = subdivide(base.topology, shown);
-  SemiRegularMesh& mesh = out.mesh;
-  std::vector<QuantizedDetail> q(mesh.parents.size(), QuantizedDetail{0, 0, 0});
+  const SemiRegularMesh& mesh = out.mesh;
+  out.base_positions.resize(n0);
+  for (size_t i = 0; i < n0; ++i) out.base_positions[i] = from_lattice(base.lattice[i], params);
+  out.steps = step_table(params, adjust, shown);
+  out.chunks.resize(static_cast<size_t>(shown));
   size_t pos = r.position();
   for (int k = 1; k <= shown; ++k) {
+    const ComponentMask mask = mask_of(adjust[static_cast<size_t>(k - 1)]);
     const uint32_t begin = mesh.level_end[static_cast<size_t>(k - 1)], end = mesh.level_end[static_cast<size_t>(k)];
     size_t ci = 0;
     for (uint32_t c0 = begin; c0 < end; c0 += kChunkVertices, ++ci) {
       const uint32_t c1 = std::min(end, c0 + kChunkVertices);
       const uint64_t size = chunk_sizes[static_cast<size_t>(k - 1)][ci];
       const size_t have = pos < bytes.size() ? static_cast<size_t>(std::min<uint64_t>(size, bytes.size() - pos)) : 0;
-      const auto ctx = contexts(mesh, q, c0, c1);
-      decode_chunk(bytes.subspan(std::min(pos, bytes.size()), have), have == size, ctx, mask_of(adjust[static_cast<size_t>(k - 1)]),
-                   std::span<QuantizedDetail>(q.data() + c0, c1 - c0));
+      TileLayout::Chunk chunk;
+      chunk.byte_offset = std::min(pos, bytes.size());
+      chunk.bytes = static_cast<uint32_t>(have);
+      chunk.complete = have == size;
+      chunk.first_vertex = c0;
+      chunk.vertices = c1 - c0;
+      chunk.mask = mask;
+      out.chunks[static_cast<size_t>(k - 1)].push_back(chunk);
       pos += size;
     }
   }
-  std::vector<Vec3d> base_positions(n0);
-  for (size_t i = 0; i < n0; ++i) base_positions[i] = from_lattice(base.lattice[i], params);
-  out.coefficients = dequantized(mesh, base_positions, q, params, adjust, shown);
-  const ButterflyWavelet wavelet(mesh);
-  const std::vector<Vec3d> x = wavelet.inverse(out.coefficients, shown);
-  for (size_t v = 0; v < x.size(); ++v) mesh.positions[v] = Vec3f(x[v]);
   out.complete_levels = complete;
   out.shown_level = shown;
+  return true;
+}
+
+bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, DecodedTile& out, std::string* why) {
+  TileLayout layout;
+  if (!parse_tile(bytes, params, max_level, layout, why)) return false;
+  out = {};
+  out.mesh = std::move(layout.mesh);
+  SemiRegularMesh& mesh = out.mesh;
+  std::vector<QuantizedDetail> q(mesh.parents.size(), QuantizedDetail{0, 0, 0});
+  for (const auto& level : layout.chunks)
+    for (const TileLayout::Chunk& chunk : level) {
+      const auto ctx = contexts(mesh, q, chunk.first_vertex, chunk.first_vertex + chunk.vertices);
+      decode_chunk(bytes.subspan(chunk.byte_offset, chunk.bytes), chunk.complete, ctx, chunk.mask,
+                   std::span<QuantizedDetail>(q.data() + chunk.first_vertex, chunk.vertices));
+    }
+  out.coefficients = dequantized(mesh, layout.base_positions, q, layout.steps, layout.shown_level);
+  const ButterflyWavelet wavelet(mesh);
+  const std::vector<Vec3d> x = wavelet.inverse(out.coefficients, layout.shown_level);
+  for (size_t v = 0; v < x.size(); ++v) mesh.positions[v] = Vec3f(x[v]);
+  out.complete_levels = layout.complete_levels;
+  out.shown_level = layout.shown_level;
   return true;
 }
 

@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "codec/base_coder.h"
+#include "codec/coefficient_coder.h"
 #include "codec/remesher.h"
 #include "codec/wavelet.h"
 
@@ -121,6 +122,24 @@ struct DecodedTile {
   int complete_levels = 0;     // levels whose every chunk was in the input
   int shown_level = 0;         // complete_levels, or one more when a level was partly present
 };
+
+// A tile's stream parsed up to the coefficients: what every decoder (decode_tile, the batch decoders
+// of kernels/) needs before entropy decoding.
+struct TileLayout {
+  SemiRegularMesh mesh;                  // subdivide(base, shown_level); positions zero
+  std::vector<Vec3d> base_positions;     // the base's lattice positions
+  std::vector<std::array<std::array<double, 3>, 2>> steps;  // [k - 1][curve][component]; 0: dropped subband
+  struct Chunk {
+    size_t byte_offset = 0;              // in the tile's bytes
+    uint32_t bytes = 0;                  // present (a prefix of the chunk when !complete)
+    bool complete = false;
+    uint32_t first_vertex = 0, vertices = 0;
+    ComponentMask mask;
+  };
+  std::vector<std::vector<Chunk>> chunks;  // [k - 1], k = 1..shown_level
+  int complete_levels = 0, shown_level = 0;
+};
+bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, TileLayout& out, std::string* why);
 
 // Decodes a tile (or a prefix of one) up to `max_level` (clamped to the tile's levels).
 bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, DecodedTile& out, std::string* why);
