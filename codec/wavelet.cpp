@@ -261,10 +261,9 @@ void ButterflyWavelet::apply_update(const Level& L, const std::vector<Vec3d>& wo
   }
 }
 
-std::array<Vec3d, 3> ButterflyWavelet::frame(const Odd& o, const std::vector<Vec3d>& x) const {
-  const Vec3d chord = x[o.b] - x[o.a];
-  if (o.curve) {
-    // From the curve alone: the chord, completed by the world axis least parallel to it.
+std::array<Vec3d, 3> detail_frame(bool curve, const Vec3d& a, const Vec3d& b, const Vec3d* c, const Vec3d* d) {
+  const Vec3d chord = b - a;
+  if (curve) {
     Vec3d t = normalized(chord);
     if (!(length(t) > 0)) t = {1, 0, 0};
     const Vec3d axis = std::fabs(t.x) <= std::fabs(t.y) && std::fabs(t.x) <= std::fabs(t.z) ? Vec3d{1, 0, 0}
@@ -274,14 +273,18 @@ std::array<Vec3d, 3> ButterflyWavelet::frame(const Odd& o, const std::vector<Vec
     return {n, t, cross(n, t)};
   }
   Vec3d n{};
-  if (o.c >= 0) n += normalized(cross(x[o.b] - x[o.a], x[static_cast<uint32_t>(o.c)] - x[o.a]));
-  if (o.d >= 0) n += normalized(cross(x[o.a] - x[o.b], x[static_cast<uint32_t>(o.d)] - x[o.b]));
+  if (c) n += normalized(cross(b - a, *c - a));
+  if (d) n += normalized(cross(a - b, *d - b));
   n = normalized(n);
   if (!(length(n) > 0)) n = {0, 0, 1};
   Vec3d t = chord - n * dot(n, chord);
   t = normalized(t);
   if (!(length(t) > 0)) t = normalized(cross(n, std::fabs(n.x) < 0.9 ? Vec3d{1, 0, 0} : Vec3d{0, 1, 0}));
   return {n, t, cross(n, t)};
+}
+
+std::array<Vec3d, 3> ButterflyWavelet::frame(const Odd& o, const std::vector<Vec3d>& x) const {
+  return detail_frame(o.curve, x[o.a], x[o.b], o.c >= 0 ? &x[static_cast<uint32_t>(o.c)] : nullptr, o.d >= 0 ? &x[static_cast<uint32_t>(o.d)] : nullptr);
 }
 
 WaveletCoefficients ButterflyWavelet::forward(const std::vector<Vec3d>& positions) const {

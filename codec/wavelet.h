@@ -33,6 +33,11 @@ struct WaveletCoefficients {
   std::vector<std::vector<Vec3d>> details;  // details[k - 1]: per vertex added by level k, (c0, c1, c2) in its frame
 };
 
+// The frame of a detail (normal, tangent, tangent) from the coarser level: for a curve vertex from the
+// chord a -> b alone, completed by the world axis least parallel to it; inside from the normals of the
+// edge's triangles (a, b, c) and (b, a, d) (null when absent) and the chord.
+std::array<Vec3d, 3> detail_frame(bool curve, const Vec3d& a, const Vec3d& b, const Vec3d* c, const Vec3d* d);
+
 class ButterflyWavelet {
  public:
   ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight = 0.125);
@@ -47,7 +52,7 @@ class ButterflyWavelet {
   // Whether a vertex lies on a boundary curve (its coefficients form the curve subbands).
   bool on_curve(uint32_t v) const { return mesh_.curve[v] >= 0; }
 
- private:
+  // The transform's tables, for decoders that run the inverse elsewhere (kernels/batch_decoder.h).
   struct Term {
     uint32_t vertex;
     double weight;
@@ -62,9 +67,13 @@ class ButterflyWavelet {
   struct Level {
     std::vector<Odd> odd;
     std::vector<Term> terms;
-    // Update: even vertex += weight * world detail of `odd index`.
+    // Update: even vertex += weight * world detail of `odd index`, grouped by even vertex (ascending);
+    // a vertex's terms are summed first, then added.
     std::vector<std::pair<uint32_t, Term>> update;  // (even vertex, {odd index, weight})
   };
+  const std::vector<Level>& level_tables() const { return levels_; }
+
+ private:
   std::array<Vec3d, 3> frame(const Odd& o, const std::vector<Vec3d>& x) const;
   static Vec3d predict(const Level& L, const Odd& o, const std::vector<Vec3d>& x);
   static void apply_update(const Level& L, const std::vector<Vec3d>& world, std::vector<Vec3d>& x, double sign);

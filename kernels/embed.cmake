@@ -1,5 +1,6 @@
 # Generates a C++ file holding the given OpenCL sources as raw string literals (run at build time).
-# -DOUTPUT=... -DSOURCES="a.cl;b.cl" -DSOURCE_DIR=...
+# -DOUTPUT=... -DSOURCES=a.cl,b.cl -DSOURCE_DIR=...
+string(REPLACE "," ";" SOURCES "${SOURCES}")
 set(body "// Generated from kernels/*.cl by kernels/embed.cmake. Do not edit.\n#include <string_view>\n\nnamespace ooc::kernels::embedded {\nstruct File { std::string_view name, text; };\nextern const File kFiles[];\nextern const int kFileCount;\nconst File kFiles[] = {\n")
 foreach(src ${SOURCES})
   file(READ "${SOURCE_DIR}/${src}" text)

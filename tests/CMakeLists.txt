@@ -55,8 +55,9 @@ target_link_libraries(codec_tests PRIVATE ooc::codec)
 
 ooc_test(kernels_tests
   kernels/opencl_test.cpp
+  kernels/batch_decoder_test.cpp
 )
-target_link_libraries(kernels_tests PRIVATE ooc::kernels)
+target_link_libraries(kernels_tests PRIVATE ooc::kernels ooc::codec)
 
 ooc_test(renderer_tests
   renderer/camera_test.cpp

@@ -1,0 +1,515 @@
+#include "kernels/batch_decoder.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cmath>
+#include <unordered_map>
+
+#include "codec/coefficient_coder.h"
+#include "codec/model_remesh.h"
+#include "codec/quantizer.h"
+#include "codec/wavelet.h"
+#include "ooc/error.h"
+
+namespace ooc::kernels {
+
+namespace {
+
+using codec::ButterflyWavelet;
+
+struct ParsedTile {
+  codec::TileLayout layout;
+  std::vector<ButterflyWavelet::Level> tables;
+};
+
+// The level of every vertex of a mesh (level_end is ascending).
+int level_of(const codec::SemiRegularMesh& m, uint32_t v) {
+  return static_cast<int>(std::upper_bound(m.level_end.begin(), m.level_end.end(), v) - m.level_end.begin());
+}
+
+}  // namespace
+
+BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::CodingParams& params, const std::string& where) {
+  const size_t n = tiles.size();
+  std::vector<ParsedTile> parsed(n);
+  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
+    std::string why;
+    if (!codec::parse_tile(tiles[i].bytes, params, tiles[i].max_level, parsed[i].layout, &why))
+      fail(ErrorKind::corrupt, where + ": tile " + std::to_string(tiles[i].tile) + ": " + why);
+    const ButterflyWavelet wavelet(parsed[i].layout.mesh);
+    parsed[i].tables = wavelet.level_tables();
+  });
+
+  BatchPlan p;
+  uint64_t vertices = 0, triangles = 0, bytes = 0;
+  std::vector<uint64_t> byte_begin(n);
+  std::unordered_map<uint32_t, size_t> batch_index;
+  p.vertex_begin.push_back(0);
+  p.triangle_begin.push_back(0);
+  for (size_t i = 0; i < n; ++i) {
+    const codec::TileLayout& l = parsed[i].layout;
+    byte_begin[i] = bytes;
+    bytes += tiles[i].bytes.size();
+    vertices += l.mesh.parents.size();
+    triangles += l.mesh.faces.back().size();
+    if (vertices >= (uint64_t{1} << 31) || triangles >= (uint64_t{1} << 31) || bytes >= (uint64_t{1} << 32))
+      fail(ErrorKind::invalid_argument, where + ": a decoding batch is limited to 2^31 vertices and triangles and 4 GiB of streams");
+    p.vertex_begin.push_back(static_cast<uint32_t>(vertices));
+    p.triangle_begin.push_back(static_cast<uint32_t>(triangles));
+    p.tile_ids.push_back(tiles[i].tile);
+    p.shown_level.push_back(l.shown_level);
+    p.complete_levels.push_back(l.complete_levels);
+    p.levels = std::max(p.levels, l.shown_level);
+    batch_index.emplace(tiles[i].tile, i);
+  }
+  p.bytes.reserve(bytes);
+  for (const TileRequest& t : tiles) p.bytes.insert(p.bytes.end(), t.bytes.begin(), t.bytes.end());
+
+  // Per vertex.
+  p.base_xyz.assign(3 * vertices, 0.0);
+  p.context_parents.assign(2 * vertices, -1);
+  p.curve.assign(vertices, 0);
+  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
+    const codec::TileLayout& l = parsed[i].layout;
+    const uint32_t begin = p.vertex_begin[i], n0 = l.mesh.level_end[0];
+    for (uint32_t v = 0; v < n0; ++v)
+      for (int c = 0; c < 3; ++c) p.base_xyz[3 * (begin + v) + static_cast<uint32_t>(c)] = l.base_positions[v][c];
+    for (uint32_t v = 0; v < l.mesh.parents.size(); ++v) {
+      p.curve[begin + v] = l.mesh.curve[v] >= 0 ? 1 : 0;
+      if (v < n0) continue;
+      for (int j = 0; j < 2; ++j) {
+        const uint32_t parent = l.mesh.parents[v][static_cast<size_t>(j)];
+        p.context_parents[2 * (begin + v) + static_cast<uint32_t>(j)] = parent >= n0 ? static_cast<int32_t>(begin + parent) : -1;
+      }
+    }
+  });
+
+  // Per level, tiles in batch order.
+  p.chunk_begin.push_back(0);
+  p.odd_begin.push_back(0);
+  p.update_begin.push_back(0);
+  std::vector<std::vector<uint32_t>> odd_offset(static_cast<size_t>(p.levels), std::vector<uint32_t>(n, 0));
+  for (int k = 1; k <= p.levels; ++k) {
+    const size_t kk = static_cast<size_t>(k - 1);
+    for (size_t i = 0; i < n; ++i) {
+      const codec::TileLayout& l = parsed[i].layout;
+      if (l.shown_level < k) continue;
+      const uint32_t begin = p.vertex_begin[i];
+      for (const codec::TileLayout::Chunk& c : l.chunks[kk]) {
+        const uint32_t mask = uint32_t{c.mask.interior} | (uint32_t{c.mask.curve} << 3);
+        p.chunks.insert(p.chunks.end(), {static_cast<uint32_t>(byte_begin[i] + c.byte_offset), c.bytes, begin + c.first_vertex,
+                                         c.vertices | (mask << 16) | (uint32_t{c.complete} << 24)});
+      }
+      const ButterflyWavelet::Level& L = parsed[i].tables[kk];
+      const uint32_t first_odd = static_cast<uint32_t>(p.odd.size() / 8);
+      odd_offset[kk][i] = first_odd;
+      const uint32_t first_term = static_cast<uint32_t>(p.term_vertex.size());
+      for (const ButterflyWavelet::Odd& o : L.odd) {
+        const bool curve = o.curve;
+        p.odd.insert(p.odd.end(), {static_cast<int32_t>(begin + o.vertex), static_cast<int32_t>(begin + o.a), static_cast<int32_t>(begin + o.b),
+                                   o.c >= 0 ? static_cast<int32_t>(begin + static_cast<uint32_t>(o.c)) : -1,
+                                   o.d >= 0 ? static_cast<int32_t>(begin + static_cast<uint32_t>(o.d)) : -1, curve ? 1 : 0,
+                                   static_cast<int32_t>(first_term + o.first), static_cast<int32_t>(o.count)});
+        const auto& steps = l.steps[kk][curve ? 1 : 0];
+        p.odd_steps.insert(p.odd_steps.end(), steps.begin(), steps.end());
+      }
+      for (const ButterflyWavelet::Term& t : L.terms) {
+        p.term_vertex.push_back(begin + t.vertex);
+        p.term_weight.push_back(t.weight);
+      }
+      for (size_t u = 0; u < L.update.size();) {
+        const uint32_t even = L.update[u].first;
+        size_t e = u;
+        while (e < L.update.size() && L.update[e].first == even) ++e;
+        p.update_groups.insert(p.update_groups.end(), {begin + even, static_cast<uint32_t>(p.update_odd.size()), static_cast<uint32_t>(e - u)});
+        for (size_t m = u; m < e; ++m) {
+          p.update_odd.push_back(first_odd + L.update[m].second.vertex);
+          p.update_weight.push_back(L.update[m].second.weight);
+        }
+        u = e;
+      }
+    }
+    p.chunk_begin.push_back(static_cast<uint32_t>(p.chunks.size() / 4));
+    p.odd_begin.push_back(static_cast<uint32_t>(p.odd.size() / 8));
+    p.update_begin.push_back(static_cast<uint32_t>(p.update_groups.size() / 3));
+  }
+
+  // Seams (decode_model's rule): a curve vertex whose neighbour across shows fewer complete levels takes
+  // its position at the level both have complete, and finer ones the midpoint of their parents.
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> snaps(static_cast<size_t>(p.levels) + 1);
+  uint32_t slots = 0;
+  p.seam_begin.push_back(0);
+  for (size_t i = 0; i < n; ++i) {
+    const codec::SemiRegularMesh& m = parsed[i].layout.mesh;
+    const uint32_t begin = p.vertex_begin[i];
+    const int complete = p.complete_levels[i], shown = p.shown_level[i];
+    for (uint32_t v = 0; v < m.parents.size(); ++v) {
+      const int32_t slot = m.curve[v];
+      if (slot < 0) continue;
+      const auto& nb = tiles[i].neighbours;
+      const uint32_t other = static_cast<size_t>(slot) < nb.size() ? nb[static_cast<size_t>(slot)] : kNoTile;
+      const auto it = other == kNoTile ? batch_index.end() : batch_index.find(other);
+      if (it == batch_index.end()) continue;  // the input's boundary, or a neighbour not in the batch
+      const int seam_level = std::min(complete, p.complete_levels[it->second]);
+      if (seam_level >= shown) continue;
+      if (level_of(m, v) <= seam_level) {
+        snaps[static_cast<size_t>(seam_level)].push_back({begin + v, slots});
+        p.seams.insert(p.seams.end(), {begin + v, 0, slots++, 0});
+      } else {
+        p.seams.insert(p.seams.end(), {begin + v, 1, begin + m.parents[v][0], begin + m.parents[v][1]});
+      }
+    }
+    p.seam_begin.push_back(static_cast<uint32_t>(p.seams.size() / 4));
+  }
+  p.snapshot_begin.push_back(0);
+  for (const auto& level : snaps) {
+    for (const auto& [v, s] : level) p.snapshots.insert(p.snapshots.end(), {v, s});
+    p.snapshot_begin.push_back(static_cast<uint32_t>(p.snapshots.size() / 2));
+  }
+
+  // Triangles of the shown levels and, per vertex, the triangles around it (for normals).
+  p.triangles.resize(3 * triangles);
+  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
+    const auto& faces = parsed[i].layout.mesh.faces.back();
+    uint32_t* out = p.triangles.data() + 3 * size_t{p.triangle_begin[i]};
+    for (const Triangle& t : faces)
+      for (int c = 0; c < 3; ++c) *out++ = p.vertex_begin[i] + t[static_cast<size_t>(c)];
+  });
+  p.vertex_triangles_begin.assign(vertices + 1, 0);
+  for (uint32_t v : p.triangles) ++p.vertex_triangles_begin[v + 1];
+  for (size_t v = 0; v < vertices; ++v) p.vertex_triangles_begin[v + 1] += p.vertex_triangles_begin[v];
+  p.vertex_triangles.resize(p.triangles.size());
+  std::vector<uint32_t> fill(p.vertex_triangles_begin.begin(), p.vertex_triangles_begin.end() - 1);
+  for (size_t t = 0; t < triangles; ++t)
+    for (int c = 0; c < 3; ++c) p.vertex_triangles[fill[p.triangles[3 * t + static_cast<size_t>(c)]]++] = static_cast<uint32_t>(t);
+
+  p.meshes.reserve(n);
+  for (ParsedTile& t : parsed) p.meshes.push_back(std::move(t.layout.mesh));
+  return p;
+}
+
+std::vector<TileRequest> read_requests(const Container& container, const std::vector<std::pair<uint32_t, int>>& tiles) {
+  std::vector<TileRequest> out(tiles.size());
+  tbb::parallel_for(size_t{0}, tiles.size(), [&](size_t i) {
+    const auto [tile, level] = tiles[i];
+    out[i].tile = tile;
+    out[i].max_level = level;
+    out[i].bytes = container.read_levels(tile, level);
+    out[i].neighbours = container.index().tiles[tile].neighbours;
+  });
+  return out;
+}
+
+TriangleMesh weld_geometry(const BatchPlan& plan, const std::vector<TileGeometry>& geometry) {
+  std::vector<codec::SemiRegularMesh> meshes(plan.meshes.size());
+  std::vector<const codec::SemiRegularMesh*> pointers;
+  for (size_t t = 0; t < meshes.size(); ++t) {
+    meshes[t] = plan.meshes[t];
+    for (size_t v = 0; v < meshes[t].positions.size(); ++v)
+      meshes[t].positions[v] = {geometry[t].positions[3 * v], geometry[t].positions[3 * v + 1], geometry[t].positions[3 * v + 2]};
+    pointers.push_back(&meshes[t]);
+  }
+  return codec::weld_meshes(pointers, plan.shown_level);
+}
+
+// --- the C++ reference
+
+namespace {
+
+Vec3d at(const std::vector<double>& x, uint32_t v) { return {x[3 * v], x[3 * v + 1], x[3 * v + 2]}; }
+void put(std::vector<double>& x, uint32_t v, const Vec3d& p) {
+  x[3 * v] = p.x;
+  x[3 * v + 1] = p.y;
+  x[3 * v + 2] = p.z;
+}
+
+template <class F>
+void for_range(uint32_t begin, uint32_t end, F&& f) {
+  if (end > begin) tbb::parallel_for(begin, end, f);
+}
+
+std::vector<TileGeometry> split_geometry(const BatchPlan& plan, const std::vector<float>& positions, const std::vector<float>& normals) {
+  const size_t n = plan.tile_ids.size();
+  std::vector<TileGeometry> out(n);
+  tbb::parallel_for(size_t{0}, n, [&](size_t t) {
+    TileGeometry& g = out[t];
+    g.tile = plan.tile_ids[t];
+    g.shown_level = plan.shown_level[t];
+    g.complete_levels = plan.complete_levels[t];
+    const size_t v0 = plan.vertex_begin[t], v1 = plan.vertex_begin[t + 1];
+    g.positions.assign(positions.begin() + static_cast<std::ptrdiff_t>(3 * v0), positions.begin() + static_cast<std::ptrdiff_t>(3 * v1));
+    g.normals.assign(normals.begin() + static_cast<std::ptrdiff_t>(3 * v0), normals.begin() + static_cast<std::ptrdiff_t>(3 * v1));
+    const size_t t0 = plan.triangle_begin[t], t1 = plan.triangle_begin[t + 1];
+    g.triangles.resize(3 * (t1 - t0));
+    for (size_t i = 0; i < g.triangles.size(); ++i) g.triangles[i] = plan.triangles[3 * t0 + i] - static_cast<uint32_t>(v0);
+  });
+  return out;
+}
+
+}  // namespace
+
+std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
+  const uint32_t vertices = plan.vertex_count();
+  std::vector<double> x = plan.base_xyz;
+  std::vector<codec::QuantizedDetail> q(vertices, codec::QuantizedDetail{0, 0, 0});
+  std::vector<double> world(3 * size_t{plan.odd_count()}, 0.0), snap(3 * size_t{plan.snapshot_count()}, 0.0);
+  auto snapshot = [&](int m) {
+    for_range(plan.snapshot_begin[static_cast<size_t>(m)], plan.snapshot_begin[static_cast<size_t>(m) + 1], [&](uint32_t s) {
+      const uint32_t v = plan.snapshots[2 * s], slot = plan.snapshots[2 * s + 1];
+      for (uint32_t c = 0; c < 3; ++c) snap[3 * slot + c] = x[3 * v + c];
+    });
+  };
+  snapshot(0);
+  for (int k = 1; k <= plan.levels; ++k) {
+    const size_t kk = static_cast<size_t>(k - 1);
+    for_range(plan.chunk_begin[kk], plan.chunk_begin[kk + 1], [&](uint32_t c) {
+      const uint32_t* chunk = plan.chunks.data() + 4 * size_t{c};
+      const uint32_t first = chunk[2], count = chunk[3] & 0xffff, mask = (chunk[3] >> 16) & 0xff;
+      const bool complete = (chunk[3] >> 24) & 1;
+      std::vector<codec::CoefficientContext> ctx(count);
+      const codec::QuantizedDetail zero{0, 0, 0};
+      for (uint32_t i = 0; i < count; ++i) {
+        const uint32_t v = first + i;
+        const int32_t a = plan.context_parents[2 * v], b = plan.context_parents[2 * v + 1];
+        ctx[i].curve = plan.curve[v] != 0;
+        ctx[i].parent_class = codec::parent_class(a >= 0 ? q[static_cast<uint32_t>(a)] : zero, b >= 0 ? q[static_cast<uint32_t>(b)] : zero);
+      }
+      codec::ComponentMask m;
+      m.interior = static_cast<uint8_t>(mask & 7);
+      m.curve = static_cast<uint8_t>((mask >> 3) & 7);
+      codec::decode_chunk(std::span<const uint8_t>(plan.bytes.data() + chunk[0], chunk[1]), complete, ctx, m,
+                          std::span<codec::QuantizedDetail>(q.data() + first, count));
+    });
+    const uint32_t odd0 = plan.odd_begin[kk], odd1 = plan.odd_begin[kk + 1];
+    for_range(odd0, odd1, [&](uint32_t i) {
+      const int32_t* o = plan.odd.data() + 8 * size_t{i};
+      const auto v = static_cast<uint32_t>(o[0]);
+      const Vec3d a = at(x, static_cast<uint32_t>(o[1])), b = at(x, static_cast<uint32_t>(o[2]));
+      Vec3d c{}, d{};
+      if (o[3] >= 0) c = at(x, static_cast<uint32_t>(o[3]));
+      if (o[4] >= 0) d = at(x, static_cast<uint32_t>(o[4]));
+      const auto f = codec::detail_frame(o[5] != 0, a, b, o[3] >= 0 ? &c : nullptr, o[4] >= 0 ? &d : nullptr);
+      Vec3d detail{};
+      for (int comp = 0; comp < 3; ++comp) {
+        const double step = plan.odd_steps[3 * size_t{i} + static_cast<size_t>(comp)];
+        if (step != 0) detail[comp] = codec::dequantize(q[v][static_cast<size_t>(comp)], step);
+      }
+      put(world, i, f[0] * detail.x + f[1] * detail.y + f[2] * detail.z);
+    });
+    for_range(plan.update_begin[kk], plan.update_begin[kk + 1], [&](uint32_t g) {
+      const uint32_t* group = plan.update_groups.data() + 3 * size_t{g};
+      Vec3d u{};
+      for (uint32_t j = group[1]; j < group[1] + group[2]; ++j) u = u + at(world, plan.update_odd[j]) * plan.update_weight[j];
+      put(x, group[0], at(x, group[0]) + u * -1.0);
+    });
+    for_range(odd0, odd1, [&](uint32_t i) {
+      const int32_t* o = plan.odd.data() + 8 * size_t{i};
+      const auto first = static_cast<uint32_t>(o[6]), count = static_cast<uint32_t>(o[7]);
+      Vec3d p{};
+      uint32_t j = 0;
+      for (; j + 1 < count; j += 2)
+        p += at(x, plan.term_vertex[first + j]) * plan.term_weight[first + j] + at(x, plan.term_vertex[first + j + 1]) * plan.term_weight[first + j + 1];
+      if (j < count) p += at(x, plan.term_vertex[first + j]) * plan.term_weight[first + j];
+      put(x, static_cast<uint32_t>(o[0]), p + at(world, i));
+    });
+    snapshot(k);
+  }
+  std::vector<float> positions(3 * size_t{vertices});
+  for_range(0, vertices, [&](uint32_t v) {
+    for (uint32_t c = 0; c < 3; ++c) positions[3 * v + c] = static_cast<float>(x[3 * v + c]);
+  });
+  for_range(0, static_cast<uint32_t>(plan.tile_ids.size()), [&](uint32_t t) {
+    for (uint32_t s = plan.seam_begin[t]; s < plan.seam_begin[t + 1]; ++s) {
+      const uint32_t* e = plan.seams.data() + 4 * size_t{s};
+      for (uint32_t c = 0; c < 3; ++c)
+        positions[3 * e[0] + c] = e[1] == 0 ? static_cast<float>(snap[3 * e[2] + c])
+                                            : static_cast<float>((double(positions[3 * e[2] + c]) + double(positions[3 * e[3] + c])) * 0.5);
+    }
+  });
+  std::vector<float> normals(3 * size_t{vertices}, 0.0f);
+  for_range(0, vertices, [&](uint32_t v) {
+    Vec3f n{};
+    for (uint32_t j = plan.vertex_triangles_begin[v]; j < plan.vertex_triangles_begin[v + 1]; ++j) {
+      const uint32_t* t = plan.triangles.data() + 3 * size_t{plan.vertex_triangles[j]};
+      const Vec3f p0{positions[3 * t[0]], positions[3 * t[0] + 1], positions[3 * t[0] + 2]};
+      const Vec3f p1{positions[3 * t[1]], positions[3 * t[1] + 1], positions[3 * t[1] + 2]};
+      const Vec3f p2{positions[3 * t[2]], positions[3 * t[2] + 1], positions[3 * t[2] + 2]};
+      n = n + cross(p1 - p0, p2 - p0);
+    }
+    const float len = std::sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
+    if (len > 0) n = n / len;
+    normals[3 * v] = n.x;
+    normals[3 * v + 1] = n.y;
+    normals[3 * v + 2] = n.z;
+  });
+  return split_geometry(plan, positions, normals);
+}
+
+}  // namespace ooc::kernels
+
+// --- OpenCL
+
+namespace ooc::kernels {
+
+namespace {
+
+// A buffer released on scope exit; never of size zero (OpenCL refuses that).
+class DeviceBuffer {
+ public:
+  DeviceBuffer(const Context& ctx, cl_mem_flags flags, size_t bytes, const void* host = nullptr) {
+    cl_int e = CL_SUCCESS;
+    static const uint64_t kDummy = 0;
+    if (bytes == 0) {
+      bytes = sizeof kDummy;
+      if (host) host = &kDummy;
+    }
+    if (host && !(flags & CL_MEM_USE_HOST_PTR)) flags |= CL_MEM_COPY_HOST_PTR;
+    if (!host) flags &= ~static_cast<cl_mem_flags>(CL_MEM_USE_HOST_PTR);
+    mem_ = clCreateBuffer(ctx.context(), flags, bytes, const_cast<void*>(host), &e);
+    check(e, "clCreateBuffer");
+  }
+  // A read-only table: the device may use the host's memory in place (PoCL's CPU device does), which
+  // saves copying the plan. The vector must outlive the buffer.
+  template <class T>
+  static DeviceBuffer of(const Context& ctx, const std::vector<T>& v) {
+    return DeviceBuffer(ctx, CL_MEM_READ_ONLY | CL_MEM_USE_HOST_PTR, v.size() * sizeof(T), v.empty() ? nullptr : v.data());
+  }
+  DeviceBuffer(DeviceBuffer&& o) noexcept : mem_(o.mem_) { o.mem_ = nullptr; }
+  ~DeviceBuffer() {
+    if (mem_) clReleaseMemObject(mem_);
+  }
+  cl_mem get() const { return mem_; }
+
+ private:
+  cl_mem mem_ = nullptr;
+};
+
+void set_args(cl_kernel, cl_uint) {}
+template <class T, class... Rest>
+void set_args(cl_kernel k, cl_uint i, const T& value, const Rest&... rest) {
+  if constexpr (std::is_same_v<T, DeviceBuffer>) {
+    const cl_mem m = value.get();
+    check(clSetKernelArg(k, i, sizeof m, &m), "clSetKernelArg");
+  } else {
+    check(clSetKernelArg(k, i, sizeof value, &value), "clSetKernelArg");
+  }
+  set_args(k, i + 1, rest...);
+}
+
+}  // namespace
+
+struct OpenClBatchDecoder::Kernels {
+  cl_program program = nullptr;
+  cl_kernel decode_chunks = nullptr, world_details = nullptr, inverse_update = nullptr, inverse_predict = nullptr, take_snapshots = nullptr,
+            to_float = nullptr, fix_seams = nullptr, vertex_normals = nullptr;
+  ~Kernels() {
+    for (cl_kernel k : {decode_chunks, world_details, inverse_update, inverse_predict, take_snapshots, to_float, fix_seams, vertex_normals})
+      if (k) clReleaseKernel(k);
+    if (program) clReleaseProgram(program);
+  }
+};
+
+OpenClBatchDecoder::OpenClBatchDecoder(const Context& context) : context_(context), kernels_(std::make_unique<Kernels>()) {
+  cl_device_fp_config fp64 = 0;
+  clGetDeviceInfo(context.device(), CL_DEVICE_DOUBLE_FP_CONFIG, sizeof fp64, &fp64, nullptr);
+  if (fp64 == 0) fail(ErrorKind::unsupported, "OpenCL device " + context.info().name + " has no double precision, which the decoder needs");
+  kernels_->program = context.build("decode.cl", "-cl-std=CL1.2");
+  auto make = [&](const char* name) {
+    cl_int e = CL_SUCCESS;
+    cl_kernel k = clCreateKernel(kernels_->program, name, &e);
+    check(e, name);
+    return k;
+  };
+  kernels_->decode_chunks = make("decode_chunks");
+  kernels_->world_details = make("world_details");
+  kernels_->inverse_update = make("inverse_update");
+  kernels_->inverse_predict = make("inverse_predict");
+  kernels_->take_snapshots = make("take_snapshots");
+  kernels_->to_float = make("to_float");
+  kernels_->fix_seams = make("fix_seams");
+  kernels_->vertex_normals = make("vertex_normals");
+}
+
+OpenClBatchDecoder::~OpenClBatchDecoder() = default;
+
+std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) const {
+  const Context& ctx = context_;
+  const cl_command_queue queue = ctx.queue();
+  const uint32_t vertices = plan.vertex_count();
+  const auto tiles = static_cast<uint32_t>(plan.tile_ids.size());
+  static const bool profile = std::getenv("OOC_KERNEL_PROFILE") != nullptr;
+  auto run = [&](cl_kernel k, uint32_t items) {
+    if (items == 0) return;
+    // Work-groups of 64 (the kernels ignore the items past the end): left to itself PoCL's CPU device
+    // makes tiny groups, whose overhead dominates these short kernels.
+    const size_t local = 64, global = (items + local - 1) / local * local;
+    const auto t0 = std::chrono::steady_clock::now();
+    check(clEnqueueNDRangeKernel(queue, k, 1, nullptr, &global, &local, 0, nullptr, nullptr), "clEnqueueNDRangeKernel");
+    if (profile) {
+      clFinish(queue);
+      char name[64] = {};
+      clGetKernelInfo(k, CL_KERNEL_FUNCTION_NAME, sizeof name - 1, name, nullptr);
+      std::fprintf(stderr, "kernel %s: %u items, %.2f ms\n", name, items, 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+  };
+  const DeviceBuffer bytes = DeviceBuffer::of(ctx, plan.bytes), chunks = DeviceBuffer::of(ctx, plan.chunks),
+                     parents = DeviceBuffer::of(ctx, plan.context_parents), curve = DeviceBuffer::of(ctx, plan.curve),
+                     odd = DeviceBuffer::of(ctx, plan.odd), steps = DeviceBuffer::of(ctx, plan.odd_steps),
+                     term_vertex = DeviceBuffer::of(ctx, plan.term_vertex), term_weight = DeviceBuffer::of(ctx, plan.term_weight),
+                     groups = DeviceBuffer::of(ctx, plan.update_groups), update_odd = DeviceBuffer::of(ctx, plan.update_odd),
+                     update_weight = DeviceBuffer::of(ctx, plan.update_weight), snapshots = DeviceBuffer::of(ctx, plan.snapshots),
+                     seams = DeviceBuffer::of(ctx, plan.seams), seam_begin = DeviceBuffer::of(ctx, plan.seam_begin),
+                     triangles = DeviceBuffer::of(ctx, plan.triangles), vt_begin = DeviceBuffer::of(ctx, plan.vertex_triangles_begin),
+                     vt = DeviceBuffer::of(ctx, plan.vertex_triangles);
+  const DeviceBuffer x(ctx, CL_MEM_READ_WRITE, plan.base_xyz.size() * sizeof(double), plan.base_xyz.empty() ? nullptr : plan.base_xyz.data());
+  const std::vector<int32_t> zeros(3 * size_t{vertices}, 0);
+  const DeviceBuffer q(ctx, CL_MEM_READ_WRITE, zeros.size() * sizeof(int32_t), zeros.empty() ? nullptr : zeros.data());
+  const DeviceBuffer world(ctx, CL_MEM_READ_WRITE, 3 * size_t{plan.odd_count()} * sizeof(double));
+  const DeviceBuffer snap(ctx, CL_MEM_READ_WRITE, 3 * size_t{plan.snapshot_count()} * sizeof(double));
+  const DeviceBuffer positions(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(float));
+  const DeviceBuffer normals(ctx, CL_MEM_WRITE_ONLY, 3 * size_t{vertices} * sizeof(float));
+
+  auto snapshot = [&](int m) {
+    const uint32_t first = plan.snapshot_begin[static_cast<size_t>(m)], count = plan.snapshot_begin[static_cast<size_t>(m) + 1] - first;
+    set_args(kernels_->take_snapshots, 0, snapshots, first, count, x, snap);
+    run(kernels_->take_snapshots, count);
+  };
+  snapshot(0);
+  for (int k = 1; k <= plan.levels; ++k) {
+    const size_t kk = static_cast<size_t>(k - 1);
+    const uint32_t chunk0 = plan.chunk_begin[kk], chunk_count = plan.chunk_begin[kk + 1] - chunk0;
+    set_args(kernels_->decode_chunks, 0, bytes, chunks, chunk0, chunk_count, parents, curve, q);
+    run(kernels_->decode_chunks, chunk_count);
+    const uint32_t odd0 = plan.odd_begin[kk], odd_count = plan.odd_begin[kk + 1] - odd0;
+    set_args(kernels_->world_details, 0, odd, steps, odd0, odd_count, x, q, world);
+    run(kernels_->world_details, odd_count);
+    const uint32_t group0 = plan.update_begin[kk], group_count = plan.update_begin[kk + 1] - group0;
+    set_args(kernels_->inverse_update, 0, groups, group0, group_count, update_odd, update_weight, world, x);
+    run(kernels_->inverse_update, group_count);
+    set_args(kernels_->inverse_predict, 0, odd, odd0, odd_count, term_vertex, term_weight, world, x);
+    run(kernels_->inverse_predict, odd_count);
+    snapshot(k);
+  }
+  const uint32_t scalars = 3 * vertices;
+  set_args(kernels_->to_float, 0, x, scalars, positions);
+  run(kernels_->to_float, scalars);
+  set_args(kernels_->fix_seams, 0, seams, seam_begin, tiles, snap, positions);
+  run(kernels_->fix_seams, tiles);
+  set_args(kernels_->vertex_normals, 0, positions, triangles, vt_begin, vt, vertices, normals);
+  run(kernels_->vertex_normals, vertices);
+  std::vector<float> host_positions(3 * size_t{vertices}), host_normals(3 * size_t{vertices});
+  if (vertices > 0) {
+    check(clEnqueueReadBuffer(queue, positions.get(), CL_TRUE, 0, host_positions.size() * sizeof(float), host_positions.data(), 0, nullptr, nullptr),
+          "clEnqueueReadBuffer");
+    check(clEnqueueReadBuffer(queue, normals.get(), CL_TRUE, 0, host_normals.size() * sizeof(float), host_normals.data(), 0, nullptr, nullptr),
+          "clEnqueueReadBuffer");
+  }
+  check(clFinish(queue), "clFinish");
+  return split_geometry(plan, host_positions, host_normals);
+}
+
+}  // namespace ooc::kernels

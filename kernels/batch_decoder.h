@@ -1,0 +1,126 @@
+// Batch decoding of tiles: many tiles, each at its own level, laid out flat (BatchPlan) and decoded
+// level by level over the whole batch, by OpenCL kernels (kernels/decode.cl) or by the same steps in
+// C++ with oneTBB (the reference).
+//
+// Per level k = 1..L, over every tile of the batch that shows level k:
+//   1. entropy decoding: one work-item per independent chunk (range decoder, adaptive contexts from
+//      the parents' coefficients of level k - 1) gives the quantized details;
+//   2. dequantization and frames: one work-item per new vertex turns its details into a world vector
+//      in the local frame of the coarser level;
+//   3. the inverse update on the coarser vertices, one work-item per updated vertex;
+//   4. the inverse predict (butterfly stencils), one work-item per new vertex;
+//   5. snapshots of the seam vertices whose neighbour shows level k (the seam rule of decode_model).
+// Then positions become float, seams take the positions both sides agree on, and normals are summed
+// from the finest triangles. Only the tiles' compressed bytes and the topology tables derived from
+// their base meshes go to the device; positions and normals come back.
+//
+// Where the work is: building the plan (parsing, base decoding, subdivision, stencils) runs on the
+// host, in the pool; the coefficient decoding and the arithmetic run on the device.
+//
+// Contracts: BatchPlan::build() validates every tile and throws ooc::Error (corrupt) naming the tile;
+// decode_batch_cpu() and OpenClBatchDecoder::decode() are deterministic; both give the positions of
+// codec::decode_tile() with decode_model()'s seam rule, the C++ path bit for bit, the OpenCL path
+// within floating-point rounding; tiles shown at different levels meet without cracks on both paths.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "codec/tile_codec.h"
+#include "kernels/opencl.h"
+#include "ooc/container.h"
+#include "ooc/mesh_io.h"
+
+namespace ooc::kernels {
+
+struct TileRequest {
+  uint32_t tile = 0;                 // the tile's id in its container (neighbours name these)
+  std::vector<uint8_t> bytes;        // a prefix of the tile's stream that holds at least its base
+  int max_level = codec::kMaxLevels; // show at most this level
+  std::vector<uint32_t> neighbours;  // per curve slot: the tile across it (kNoTile: none)
+};
+
+struct TileGeometry {
+  uint32_t tile = 0;
+  int shown_level = 0, complete_levels = 0;
+  std::vector<float> positions;      // xyz per vertex (the subdivision's numbering)
+  std::vector<float> normals;        // xyz per vertex, unit length (zero for an isolated vertex)
+  std::vector<uint32_t> triangles;   // 3 per triangle of the shown level, indices into positions
+};
+
+// The flat tables of a batch (global vertex ids: a tile's vertices are contiguous, in its numbering).
+struct BatchPlan {
+  std::vector<uint8_t> bytes;             // the tiles' bytes, concatenated
+  std::vector<uint32_t> tile_ids;         // per batch tile: its container id
+  std::vector<uint32_t> vertex_begin;     // per batch tile + 1: its first global vertex
+  std::vector<uint32_t> triangle_begin;   // per batch tile + 1: its first triangle
+  std::vector<int> shown_level, complete_levels;
+  std::vector<codec::SemiRegularMesh> meshes;  // per batch tile: the topology (positions zero)
+  int levels = 0;                         // the finest level shown by any tile
+
+  std::vector<double> base_xyz;           // 3 per vertex: the base positions, zero elsewhere
+  std::vector<int32_t> context_parents;   // 2 per vertex: the parents whose coefficients are contexts (-1: a base vertex)
+  std::vector<uint8_t> curve;             // per vertex: on a boundary curve
+  // Per chunk: byte begin, byte count, first vertex, vertices | mask << 16 | complete << 24 (mask:
+  // interior components in bits 0-2, curve components in bits 3-5).
+  std::vector<uint32_t> chunks;
+  std::vector<uint32_t> chunk_begin;      // per level 1..L + 1: its first chunk (index k - 1)
+  // Per new vertex, levels in order: vertex, a, b, c, d (-1: none), curve, first term, term count.
+  std::vector<int32_t> odd;
+  std::vector<double> odd_steps;          // 3 per new vertex: its dequantization steps (0: dropped)
+  std::vector<uint32_t> odd_begin;        // per level + 1
+  std::vector<uint32_t> term_vertex;
+  std::vector<double> term_weight;
+  // Per updated coarse vertex: vertex, first update term, count; terms name new vertices (batch-wide).
+  std::vector<uint32_t> update_groups;
+  std::vector<uint32_t> update_begin;     // per level + 1 (groups)
+  std::vector<uint32_t> update_odd;
+  std::vector<double> update_weight;
+  // Snapshots taken after level m (m = 0: before level 1): (vertex, slot) pairs.
+  std::vector<uint32_t> snapshots;
+  std::vector<uint32_t> snapshot_begin;   // per level 0..L + 1
+  // Seam fixes in vertex order per tile: (vertex, kind, a, b): kind 0 takes snapshot slot a, kind 1
+  // the midpoint of vertices a and b (already fixed).
+  std::vector<uint32_t> seams;
+  std::vector<uint32_t> seam_begin;       // per batch tile + 1
+  std::vector<uint32_t> triangles;        // 3 per triangle, global vertex ids
+  std::vector<uint32_t> vertex_triangles_begin;  // per vertex + 1 (CSR of the triangles around a vertex)
+  std::vector<uint32_t> vertex_triangles;
+
+  uint32_t vertex_count() const { return vertex_begin.empty() ? 0 : vertex_begin.back(); }
+  uint32_t odd_count() const { return odd_begin.empty() ? 0 : odd_begin.back(); }
+  uint32_t snapshot_count() const { return static_cast<uint32_t>(snapshots.size() / 2); }
+
+  // Parses every tile (in the pool) and builds the tables. `where` names the container in errors.
+  static BatchPlan build(const std::vector<TileRequest>& tiles, const codec::CodingParams& params, const std::string& where);
+};
+
+// The requests for (tile, level) pairs of a container: levels 0..level of each tile (pages verified),
+// read in the pool, and the tile's neighbours.
+std::vector<TileRequest> read_requests(const Container& container, const std::vector<std::pair<uint32_t, int>>& tiles);
+
+// The decoded tiles welded into one mesh at their seams (as codec::decode_model does).
+TriangleMesh weld_geometry(const BatchPlan& plan, const std::vector<TileGeometry>& geometry);
+
+// The reference: the plan's steps in C++, each step parallel over its items.
+std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan);
+
+class OpenClBatchDecoder {
+ public:
+  // Builds kernels/decode.cl for the context's device; throws Error(unsupported) when the device
+  // lacks double precision or the build fails.
+  explicit OpenClBatchDecoder(const Context& context);
+  ~OpenClBatchDecoder();
+  OpenClBatchDecoder(const OpenClBatchDecoder&) = delete;
+  OpenClBatchDecoder& operator=(const OpenClBatchDecoder&) = delete;
+  std::vector<TileGeometry> decode(const BatchPlan& plan) const;
+
+ private:
+  struct Kernels;
+  const Context& context_;
+  std::unique_ptr<Kernels> kernels_;
+};
+
+}  // namespace ooc::kernels

@@ -1,0 +1,289 @@
+// The batch decoder's kernels (host side: kernels/batch_decoder.cpp, which documents the tables).
+// They mirror codec/range_coder.cpp, codec/coefficient_coder.cpp, codec/quantizer.h and the inverse of
+// codec/wavelet.cpp operation for operation, in double precision and without contraction into fused
+// multiply-adds, so that they compute what the C++ path computes up to the rounding of the device's
+// sqrt and division.
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+#pragma OPENCL FP_CONTRACT OFF
+
+// --- range decoding (codec/range_coder.cpp)
+
+#define PROB_BITS 15
+#define TOP (1u << 24)
+#define PROB_MIN 31u
+
+typedef struct {
+  ushort p, seen;
+} BitModel;
+
+typedef struct {
+  __global const uchar* in;
+  uint size, pos;
+  uint range, code;
+  int overrun;
+} Decoder;
+
+uchar next_byte(Decoder* d) {
+  if (d->pos < d->size) return d->in[d->pos++];
+  d->overrun = 1;
+  return 0;
+}
+
+void decoder_init(Decoder* d, __global const uchar* in, uint size) {
+  d->in = in;
+  d->size = size;
+  d->pos = 0;
+  d->range = 0xffffffffu;
+  d->code = 0;
+  d->overrun = 0;
+  for (int i = 0; i < 4; ++i) d->code = (d->code << 8) | next_byte(d);
+}
+
+void model_update(BitModel* m, int bit) {
+  const int shift = m->seen < 4 ? 2 : m->seen < 16 ? 4 : m->seen < 64 ? 5 : m->seen < 256 ? 6 : 7;
+  if (m->seen < 256) ++m->seen;
+  if (bit == 0) m->p = (ushort)(m->p + (((1u << PROB_BITS) - m->p) >> shift));
+  else m->p = (ushort)(m->p - (m->p >> shift));
+}
+
+int decode_bit(Decoder* d, BitModel* m) {
+  uint p = m->p;
+  p = p < PROB_MIN ? PROB_MIN : (p > (1u << PROB_BITS) - PROB_MIN ? (1u << PROB_BITS) - PROB_MIN : p);
+  const uint bound = (d->range >> PROB_BITS) * p;
+  int bit;
+  if (d->code < bound) {
+    d->range = bound;
+    bit = 0;
+  } else {
+    d->code -= bound;
+    d->range -= bound;
+    bit = 1;
+  }
+  model_update(m, bit);
+  while (d->range < TOP) {
+    d->range <<= 8;
+    d->code = (d->code << 8) | next_byte(d);
+  }
+  return bit;
+}
+
+uint decode_direct_bit(Decoder* d) {
+  d->range >>= 1;
+  const uint bit = d->code >= d->range ? 1u : 0u;
+  if (bit) d->code -= d->range;
+  while (d->range < TOP) {
+    d->range <<= 8;
+    d->code = (d->code << 8) | next_byte(d);
+  }
+  return bit;
+}
+
+// --- coefficient chunks (codec/coefficient_coder.cpp)
+
+#define UNARY 14
+#define NEIGHBOURS 3
+
+int parent_class_of(__global const int* q, int a, int b) {
+  long s = 0;
+  if (a >= 0) s += (long)abs(q[3 * a]) + abs(q[3 * a + 1]) + abs(q[3 * a + 2]);
+  if (b >= 0) s += (long)abs(q[3 * b]) + abs(q[3 * b + 1]) + abs(q[3 * b + 2]);
+  return s == 0 ? 0 : (s <= 2 ? 1 : 2);
+}
+
+// One work-item per chunk: chunk = (byte begin, byte count, first vertex, count | mask << 16 | complete << 24).
+__kernel void decode_chunks(__global const uchar* bytes, __global const uint* chunks, const uint chunk0, const uint chunk_count,
+                            __global const int* context_parents, __global const uchar* curve, __global int* q) {
+  const uint id = get_global_id(0);
+  if (id >= chunk_count) return;
+  __global const uint* chunk = chunks + 4 * (chunk0 + id);
+  const uint first = chunk[2], count = chunk[3] & 0xffffu, mask = (chunk[3] >> 16) & 0xffu;
+  const int complete = (chunk[3] >> 24) & 1u;
+  BitModel zero[2][3][NEIGHBOURS];
+  BitModel magnitude[2][3][2][UNARY];
+  for (int i = 0; i < 2; ++i)
+    for (int c = 0; c < 3; ++c) {
+      for (int n = 0; n < NEIGHBOURS; ++n) {
+        zero[i][c][n].p = 1 << 14;
+        zero[i][c][n].seen = 0;
+      }
+      for (int n = 0; n < 2; ++n)
+        for (int b = 0; b < UNARY; ++b) {
+          magnitude[i][c][n][b].p = 1 << 14;
+          magnitude[i][c][n][b].seen = 0;
+        }
+    }
+  Decoder d;
+  decoder_init(&d, bytes + chunk[0], chunk[1]);
+  int prev[3] = {0, 0, 0};
+  for (uint i = 0; i < count; ++i) {
+    const uint v = first + i;
+    const int cv = curve[v] ? 1 : 0;
+    const int parent = parent_class_of(q, context_parents[2 * v], context_parents[2 * v + 1]);
+    const uint coded = cv ? (mask >> 3) & 7u : mask & 7u;
+    for (int c = 0; c < 3; ++c) {
+      if (!((coded >> c) & 1u)) {
+        q[3 * v + c] = 0;
+        continue;
+      }
+      int n = (prev[c] > 0 ? 1 : 0) + (parent > 0 ? 1 : 0) + (parent > 1 ? 1 : 0);
+      if (n > NEIGHBOURS - 1) n = NEIGHBOURS - 1;
+      int value = 0;
+      if (!decode_bit(&d, &zero[cv][c][n])) {
+        const int negative = decode_direct_bit(&d) != 0;
+        BitModel* bins = magnitude[cv][c][n > 0 ? 1 : 0];
+        uint mag = 0;
+        while (mag < UNARY && decode_bit(&d, &bins[mag])) ++mag;
+        if (mag == UNARY) {
+          int zeros = 0;
+          while (zeros < 30 && decode_direct_bit(&d) == 0) ++zeros;
+          uint x = 1;
+          for (int k = 0; k < zeros; ++k) x = (x << 1) | decode_direct_bit(&d);
+          mag += x - 1;
+        }
+        value = (int)(min(mag, 0x3fffffffu) + 1);
+        if (negative) value = -value;
+      }
+      q[3 * v + c] = value;
+      prev[c] = abs(value);
+    }
+    if (!complete && d.overrun) {
+      for (uint j = i; j < count; ++j) q[3 * (first + j)] = q[3 * (first + j) + 1] = q[3 * (first + j) + 2] = 0;
+      return;
+    }
+  }
+}
+
+// --- the inverse lifting (codec/wavelet.cpp)
+
+double3 load3(__global const double* x, int v) { return (double3)(x[3 * v], x[3 * v + 1], x[3 * v + 2]); }
+void store3(__global double* x, int v, double3 p) {
+  x[3 * v] = p.x;
+  x[3 * v + 1] = p.y;
+  x[3 * v + 2] = p.z;
+}
+double len3(double3 v) { return sqrt(v.x * v.x + v.y * v.y + v.z * v.z); }
+double3 normalized3(double3 v) {
+  const double l = len3(v);
+  return l > 0 ? (double3)(v.x / l, v.y / l, v.z / l) : (double3)(0, 0, 0);
+}
+double3 cross3(double3 a, double3 b) { return (double3)(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x); }
+double dot3(double3 a, double3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+double3 scale3(double3 v, double s) { return (double3)(v.x * s, v.y * s, v.z * s); }
+
+double dequantize(int q, double step) {
+  if (q == 0) return 0.0;
+  const double m = (fabs((double)q) - 0.0625) * step;
+  return q < 0 ? -m : m;
+}
+
+// odd = (vertex, a, b, c, d, curve, first term, term count) per new vertex.
+__kernel void world_details(__global const int* odd, __global const double* steps, const uint odd0, const uint odd_count,
+                            __global const double* x, __global const int* q, __global double* world) {
+  const uint id = get_global_id(0);
+  if (id >= odd_count) return;
+  const uint i = odd0 + id;
+  __global const int* o = odd + 8 * i;
+  const double3 a = load3(x, o[1]), b = load3(x, o[2]);
+  const double3 chord = b - a;
+  double3 f0, f1, f2;
+  if (o[5]) {
+    double3 t = normalized3(chord);
+    if (!(len3(t) > 0)) t = (double3)(1, 0, 0);
+    const double3 axis = fabs(t.x) <= fabs(t.y) && fabs(t.x) <= fabs(t.z) ? (double3)(1, 0, 0)
+                         : fabs(t.y) <= fabs(t.z)                         ? (double3)(0, 1, 0)
+                                                                          : (double3)(0, 0, 1);
+    f0 = normalized3(cross3(t, axis));
+    f1 = t;
+  } else {
+    double3 n = (double3)(0, 0, 0);
+    if (o[3] >= 0) n = n + normalized3(cross3(b - a, load3(x, o[3]) - a));
+    if (o[4] >= 0) n = n + normalized3(cross3(a - b, load3(x, o[4]) - b));
+    n = normalized3(n);
+    if (!(len3(n) > 0)) n = (double3)(0, 0, 1);
+    double3 t = chord - scale3(n, dot3(n, chord));
+    t = normalized3(t);
+    if (!(len3(t) > 0)) t = normalized3(cross3(n, fabs(n.x) < 0.9 ? (double3)(1, 0, 0) : (double3)(0, 1, 0)));
+    f0 = n;
+    f1 = t;
+  }
+  f2 = cross3(f0, f1);
+  const int v = o[0];
+  double dx = 0, dy = 0, dz = 0;
+  if (steps[3 * i] != 0) dx = dequantize(q[3 * v], steps[3 * i]);
+  if (steps[3 * i + 1] != 0) dy = dequantize(q[3 * v + 1], steps[3 * i + 1]);
+  if (steps[3 * i + 2] != 0) dz = dequantize(q[3 * v + 2], steps[3 * i + 2]);
+  store3(world, (int)i, scale3(f0, dx) + scale3(f1, dy) + scale3(f2, dz));
+}
+
+// group = (even vertex, first term, count); the vertex's terms are summed first, then subtracted.
+__kernel void inverse_update(__global const uint* groups, const uint group0, const uint group_count, __global const uint* update_odd,
+                             __global const double* update_weight, __global const double* world, __global double* x) {
+  const uint id = get_global_id(0);
+  if (id >= group_count) return;
+  __global const uint* g = groups + 3 * (group0 + id);
+  double3 u = (double3)(0, 0, 0);
+  for (uint j = g[1]; j < g[1] + g[2]; ++j) u = u + scale3(load3(world, (int)update_odd[j]), update_weight[j]);
+  store3(x, (int)g[0], load3(x, (int)g[0]) + scale3(u, -1.0));
+}
+
+// Terms summed in pairs, (t0 + t1) + (t2 + t3) + ..., as the encoder did.
+__kernel void inverse_predict(__global const int* odd, const uint odd0, const uint odd_count, __global const uint* term_vertex,
+                              __global const double* term_weight, __global const double* world, __global double* x) {
+  const uint id = get_global_id(0);
+  if (id >= odd_count) return;
+  const uint i = odd0 + id;
+  __global const int* o = odd + 8 * i;
+  const uint first = (uint)o[6], count = (uint)o[7];
+  double3 p = (double3)(0, 0, 0);
+  uint j = 0;
+  for (; j + 1 < count; j += 2)
+    p = p + (scale3(load3(x, (int)term_vertex[first + j]), term_weight[first + j]) +
+             scale3(load3(x, (int)term_vertex[first + j + 1]), term_weight[first + j + 1]));
+  if (j < count) p = p + scale3(load3(x, (int)term_vertex[first + j]), term_weight[first + j]);
+  store3(x, o[0], p + load3(world, (int)i));
+}
+
+// (vertex, slot) pairs: the position of a seam vertex at the level both sides of its seam have.
+__kernel void take_snapshots(__global const uint* snapshots, const uint first, const uint count, __global const double* x,
+                             __global double* snap) {
+  const uint id = get_global_id(0);
+  if (id >= count) return;
+  __global const uint* s = snapshots + 2 * (first + id);
+  store3(snap, (int)s[1], load3(x, (int)s[0]));
+}
+
+__kernel void to_float(__global const double* x, const uint count, __global float* out) {
+  const uint i = get_global_id(0);
+  if (i >= count) return;
+  out[i] = (float)x[i];
+}
+
+// One work-item per tile, in vertex order, so that a midpoint's parents are fixed before it.
+__kernel void fix_seams(__global const uint* seams, __global const uint* seam_begin, const uint tiles, __global const double* snap,
+                        __global float* positions) {
+  const uint t = get_global_id(0);
+  if (t >= tiles) return;
+  for (uint s = seam_begin[t]; s < seam_begin[t + 1]; ++s) {
+    __global const uint* e = seams + 4 * s;
+    for (uint c = 0; c < 3; ++c)
+      positions[3 * e[0] + c] = e[1] == 0 ? (float)snap[3 * e[2] + c]
+                                          : (float)(((double)positions[3 * e[2] + c] + (double)positions[3 * e[3] + c]) * 0.5);
+  }
+}
+
+// Area-weighted vertex normals from the triangles around each vertex, in the triangles' order.
+__kernel void vertex_normals(__global const float* positions, __global const uint* triangles, __global const uint* vt_begin,
+                             __global const uint* vt, const uint vertices, __global float* normals) {
+  const uint v = get_global_id(0);
+  if (v >= vertices) return;
+  float3 n = (float3)(0, 0, 0);
+  for (uint j = vt_begin[v]; j < vt_begin[v + 1]; ++j) {
+    __global const uint* t = triangles + 3 * vt[j];
+    const float3 p0 = vload3(t[0], positions), p1 = vload3(t[1], positions), p2 = vload3(t[2], positions);
+    const float3 e1 = p1 - p0, e2 = p2 - p0;
+    n = n + (float3)(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x);
+  }
+  const float len = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
+  if (len > 0) n = (float3)(n.x / len, n.y / len, n.z / len);
+  vstore3(n, v, normals);
+}
