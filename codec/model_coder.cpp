@@ -185,7 +185,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
   summary.spill_bytes = spill.compressed_bytes();
 
   // The quality for the whole model. The header, the index and the tree cost about this much.
-  const double overhead_bits = 8.0 * (168 + 64 + 120.0 * n + 40.0 * part.tree().size());
+  const double overhead_bits = 8.0 * (168 + 64 + 96.0 * n + 16.0 * part.tree().size());
   summary.quality = choose_quality(tiles, options, area, box.diagonal(), part.stats().input_vertices, overhead_bits,
                                    summary.estimated_bits, summary.estimated_psnr);
   const CodingParams params = at_quality(reference.params, summary.quality);
@@ -298,7 +298,7 @@ DecodedModel decode_model(const Container& container, const DecodeOptions& optio
     bytes_read += bytes.size();
     std::string why;
     if (!decode_tile(bytes, params, options.level, decoded[t], &why))
-      fail(ErrorKind::corrupt, container.path() + ": tile " + std::to_string(t) + " (file offset " + std::to_string(e.offset) + "): " + why);
+      fail(ErrorKind::corrupt, container.path() + ": tile " + std::to_string(t) + " (file offset " + std::to_string(e.level_offset[0]) + "): " + why);
   });
   // Seams: each tile's curve vertices at the level both sides have complete.
   tbb::parallel_for(uint32_t{0}, n, [&](uint32_t t) {

@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "ooc/bytes.h"
 #include "ooc/error.h"
@@ -55,9 +56,18 @@ static_assert(offsetof(Header, header_checksum) == kHeaderBytes - 8);
 
 uint64_t checksum_of_header(const uint8_t* bytes, uint32_t header_bytes) { return XXH3_64bits(bytes, header_bytes - 8); }
 
+// Boxes in the index are f32, rounded outwards so that they still hold what they bound.
 void put_box(ByteWriter& w, const Box3& b) {
-  for (int c = 0; c < 3; ++c) w.put(b.lo[c]);
-  for (int c = 0; c < 3; ++c) w.put(b.hi[c]);
+  for (int c = 0; c < 3; ++c) {
+    auto lo = static_cast<float>(b.lo[c]);
+    if (double(lo) > b.lo[c]) lo = std::nextafter(lo, -std::numeric_limits<float>::infinity());
+    w.put(lo);
+  }
+  for (int c = 0; c < 3; ++c) {
+    auto hi = static_cast<float>(b.hi[c]);
+    if (double(hi) < b.hi[c]) hi = std::nextafter(hi, std::numeric_limits<float>::infinity());
+    w.put(hi);
+  }
 }
 
 uint32_t page_checksum(std::span<const uint8_t> bytes) { return static_cast<uint32_t>(XXH3_64bits(bytes.data(), bytes.size())); }
@@ -87,7 +97,6 @@ std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
   }
   w.varint(index.tiles.size());
   for (const TileEntry& t : index.tiles) {
-    w.varint(t.offset);
     w.varint(t.level_end.size());
     uint32_t previous = 0;
     for (uint32_t e : t.level_end) {
@@ -123,10 +132,15 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
     return n;
   };
   auto box = [&](Box3& b) {
-    for (int c = 0; c < 3; ++c)
-      if (!r.get(b.lo[c])) bad("truncated box");
-    for (int c = 0; c < 3; ++c)
-      if (!r.get(b.hi[c])) bad("truncated box");
+    float f = 0;
+    for (int c = 0; c < 3; ++c) {
+      if (!r.get(f)) bad("truncated box");
+      b.lo[c] = f;
+    }
+    for (int c = 0; c < 3; ++c) {
+      if (!r.get(f)) bad("truncated box");
+      b.hi[c] = f;
+    }
   };
   ContainerIndex index;
   if (!r.varint(index.input_vertices) || !r.varint(index.input_triangles)) bad("truncated model block");
@@ -145,9 +159,9 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
   const uint64_t tiles = count(1u << 30, "tile count");
   index.tiles.resize(tiles);
   const uint64_t data_end = data_offset + data_bytes;
+  if (data_end < data_offset) bad("tile data out of range");
   for (size_t i = 0; i < tiles; ++i) {
     TileEntry& t = index.tiles[i];
-    if (!r.varint(t.offset)) bad("truncated tile offset");
     const uint64_t levels = count(kMaxLevels + 1, "tile level count");
     if (levels == 0) bad("tile " + std::to_string(i) + " has no levels");
     uint64_t end = 0;
@@ -170,9 +184,19 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
       const uint64_t n = id(tiles, "neighbour");
       t.neighbours.push_back(n == 0 ? kNoTile : static_cast<uint32_t>(n - 1));
     }
-    if (t.offset < data_offset || t.offset > data_end || t.bytes() > data_end - t.offset)
-      bad("tile " + std::to_string(i) + " lies outside the tile data");
   }
+  // Where the segments lie: level-major, tiles in id order within a level; they must fill the data.
+  uint64_t at = data_offset;
+  for (size_t k = 0; k <= kMaxLevels; ++k)
+    for (size_t i = 0; i < tiles; ++i) {
+      TileEntry& t = index.tiles[i];
+      if (k >= t.level_end.size()) continue;
+      const uint64_t size = t.level_end[k] - (k > 0 ? t.level_end[k - 1] : 0);
+      t.level_offset.push_back(at);
+      at += size;
+      if (at > data_end) bad("tile " + std::to_string(i) + " level " + std::to_string(k) + " lies outside the tile data");
+    }
+  if (at != data_end) bad("the tile data holds " + std::to_string(data_bytes) + " bytes, the levels " + std::to_string(at - data_offset));
   const uint64_t pages = count(uint64_t{1} << 40, "page count");
   if (pages != pages_for(data_bytes)) bad(std::to_string(pages) + " page checksums for " + std::to_string(pages_for(data_bytes)) + " pages");
   index.page_checksum.resize(pages);
@@ -194,11 +218,55 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
 
 // --- writer
 
-ContainerWriter::ContainerWriter(const std::string& path) : file_(path) {
+// The level segments of the tiles added so far, one temporary file per level.
+struct ContainerWriter::Segments {
+  explicit Segments(const std::string& output) : dir(parent_directory(output), ".ooc-levels-") {}
+  ~Segments() {
+    for (int fd : fds)
+      if (fd >= 0) ::close(fd);
+  }
+  int fd(size_t k) {
+    while (fds.size() <= k) {
+      const std::string path = dir.file("level-" + std::to_string(fds.size()));
+      const int f = ::open(path.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+      if (f < 0) fail(ErrorKind::io, path + ": cannot create: " + std::strerror(errno));
+      fds.push_back(f);
+      sizes.push_back(0);
+    }
+    return fds[k];
+  }
+  uint64_t append(size_t k, const uint8_t* data, size_t n) {
+    const int f = fd(k);
+    const uint64_t at = sizes[k];
+    for (size_t done = 0; done < n;) {
+      const ssize_t w = ::pwrite(f, data + done, n - done, static_cast<off_t>(at + done));
+      if (w < 0 && errno == EINTR) continue;
+      if (w <= 0) fail(ErrorKind::io, dir.path() + ": cannot write a level segment: " + std::strerror(errno));
+      done += static_cast<size_t>(w);
+    }
+    sizes[k] += n;
+    return at;
+  }
+  void read(size_t k, uint64_t at, uint8_t* out, size_t n) const {
+    for (size_t done = 0; done < n;) {
+      const ssize_t got = ::pread(fds[k], out + done, n - done, static_cast<off_t>(at + done));
+      if (got < 0 && errno == EINTR) continue;
+      if (got <= 0) fail(ErrorKind::io, dir.path() + ": cannot read a level segment back: " + std::strerror(errno));
+      done += static_cast<size_t>(got);
+    }
+  }
+  TempDir dir;
+  std::vector<int> fds;
+  std::vector<uint64_t> sizes;
+};
+
+ContainerWriter::ContainerWriter(const std::string& path) : file_(path), segments_(std::make_unique<Segments>(path)) {
   const std::vector<uint8_t> placeholder(kHeaderBytes, 0);
   file_.write(placeholder.data(), placeholder.size());
   page_.reserve(kPageBytes);
 }
+
+ContainerWriter::~ContainerWriter() = default;
 
 void ContainerWriter::add_tile(uint32_t id, std::span<const uint8_t> bytes, TileEntry entry) {
   const std::string where = file_.final_path() + ": tile " + std::to_string(id) + ": ";
@@ -212,35 +280,60 @@ void ContainerWriter::add_tile(uint32_t id, std::span<const uint8_t> bytes, Tile
   if (id == kNoTile) fail(ErrorKind::invalid_argument, where + "id out of range");
   std::lock_guard lock(mutex_);
   if (id < added_.size() && added_[id]) fail(ErrorKind::invalid_argument, where + "added twice");
-  entry.offset = file_.bytes_written();
-  file_.write(bytes.data(), bytes.size());
+  std::vector<uint64_t> at;
+  uint32_t begin = 0;
+  for (size_t k = 0; k < entry.level_end.size(); ++k) {
+    at.push_back(segments_->append(k, bytes.data() + begin, entry.level_end[k] - begin));
+    begin = entry.level_end[k];
+  }
+  if (tiles_.size() <= id) {
+    tiles_.resize(id + 1);
+    spilled_at_.resize(id + 1);
+    added_.resize(id + 1, 0);
+  }
+  added_[id] = 1;
+  entry.level_offset.clear();
+  tiles_[id] = std::move(entry);
+  spilled_at_[id] = std::move(at);
+  bytes_added_ += bytes.size();
+}
+
+uint64_t ContainerWriter::bytes_added() const {
+  std::lock_guard lock(mutex_);
+  return bytes_added_;
+}
+
+void ContainerWriter::write_data(const uint8_t* data, size_t n) {
+  file_.write(data, n);
   // The page checksums, as the bytes go by.
-  for (size_t done = 0; done < bytes.size();) {
-    const size_t take = std::min<size_t>(kPageBytes - page_.size(), bytes.size() - done);
-    page_.insert(page_.end(), bytes.begin() + static_cast<std::ptrdiff_t>(done), bytes.begin() + static_cast<std::ptrdiff_t>(done + take));
+  for (size_t done = 0; done < n;) {
+    const size_t take = std::min<size_t>(kPageBytes - page_.size(), n - done);
+    page_.insert(page_.end(), data + done, data + done + take);
     done += take;
     if (page_.size() == kPageBytes) {
       page_checksum_.push_back(page_checksum(page_));
       page_.clear();
     }
   }
-  if (tiles_.size() <= id) {
-    tiles_.resize(id + 1);
-    added_.resize(id + 1, 0);
-  }
-  added_[id] = 1;
-  tiles_[id] = std::move(entry);
-}
-
-uint64_t ContainerWriter::bytes_written() const {
-  std::lock_guard lock(mutex_);
-  return file_.bytes_written();
 }
 
 void ContainerWriter::finish(ContainerIndex index) {
   std::lock_guard lock(mutex_);
   for (size_t i = 0; i < added_.size(); ++i)
     if (!added_[i]) fail(ErrorKind::invalid_argument, file_.final_path() + ": tile " + std::to_string(i) + " was never added");
+  // The tile data, level-major (parse_index() derives the same offsets from the sizes).
+  std::vector<uint8_t> buffer;
+  for (size_t k = 0; k <= kMaxLevels; ++k)
+    for (size_t id = 0; id < tiles_.size(); ++id) {
+      TileEntry& t = tiles_[id];
+      if (k >= t.level_end.size()) continue;
+      const uint32_t size = t.level_end[k] - (k > 0 ? t.level_end[k - 1] : 0);
+      buffer.resize(size);
+      segments_->read(k, spilled_at_[id][k], buffer.data(), size);
+      t.level_offset.push_back(file_.bytes_written());
+      write_data(buffer.data(), size);
+    }
+  segments_.reset();  // the temporary files go
   if (!page_.empty()) {
     page_checksum_.push_back(page_checksum(page_));
     page_.clear();
@@ -296,7 +389,7 @@ std::unique_ptr<Container> Container::open(const std::string& path, std::shared_
   c->file_bytes_ = static_cast<uint64_t>(st.st_size);
   constexpr uint64_t kIdentBytes = offsetof(Header, flags);
   if (c->file_bytes_ < kIdentBytes) fail(ErrorKind::format, path + ": not an ooc container (" + std::to_string(c->file_bytes_) + " bytes, shorter than the header)");
-  std::vector<uint8_t> head(std::min<uint64_t>(c->file_bytes_, kMaxHeaderBytes));
+  std::vector<uint8_t> head(std::min<uint64_t>(c->file_bytes_, kHeaderBytes));
   c->read_at(0, head.data(), head.size());
   Header h{};
   std::memcpy(&h, head.data(), std::min<size_t>(head.size(), sizeof h));
@@ -309,6 +402,10 @@ std::unique_ptr<Container> Container::open(const std::string& path, std::shared_
   if (h.byte_order != kByteOrderMark) fail(ErrorKind::corrupt, path + ": bad byte-order mark (not a little-endian container, or a corrupt header)");
   if (h.header_bytes < kHeaderBytes || h.header_bytes > kMaxHeaderBytes || h.header_bytes > c->file_bytes_)
     fail(ErrorKind::corrupt, path + ": bad header size " + std::to_string(h.header_bytes));
+  if (h.header_bytes > head.size()) {  // a later minor version's longer header
+    head.resize(h.header_bytes);
+    c->read_at(kHeaderBytes, head.data() + kHeaderBytes, h.header_bytes - kHeaderBytes);
+  }
   uint64_t stored_checksum = 0;
   std::memcpy(&stored_checksum, head.data() + h.header_bytes - 8, 8);
   if (stored_checksum != checksum_of_header(head.data(), h.header_bytes)) fail(ErrorKind::corrupt, path + ": header checksum mismatch");
@@ -382,12 +479,17 @@ std::vector<uint8_t> Container::read_prefix(uint32_t tile, uint64_t bytes) const
   if (tile >= index_.tiles.size()) fail(ErrorKind::invalid_argument, path_ + ": no tile " + std::to_string(tile));
   const TileEntry& t = index_.tiles[tile];
   std::vector<uint8_t> out(std::min<uint64_t>(bytes, t.bytes()));
-  if (out.empty()) return out;
-  const uint64_t begin = t.offset - data_offset_, end = begin + out.size();
-  for (uint64_t p = begin / kPageBytes; p * kPageBytes < end; ++p) {
-    const auto data = page(p, tile);
-    const uint64_t from = std::max(begin, p * kPageBytes), to = std::min(end, p * kPageBytes + data->size());
-    std::memcpy(out.data() + (from - begin), data->data() + (from - p * kPageBytes), to - from);
+  // Level by level: each segment from its region, through its pages.
+  uint64_t level_begin = 0;
+  for (size_t k = 0; k < t.level_end.size() && level_begin < out.size(); ++k) {
+    const uint64_t level_size = t.level_end[k] - level_begin, take = std::min<uint64_t>(level_size, out.size() - level_begin);
+    const uint64_t begin = t.level_offset[k] - data_offset_, end = begin + take;
+    for (uint64_t p = begin / kPageBytes; p * kPageBytes < end; ++p) {
+      const auto data = page(p, tile);
+      const uint64_t from = std::max(begin, p * kPageBytes), to = std::min(end, p * kPageBytes + data->size());
+      std::memcpy(out.data() + level_begin + (from - begin), data->data() + (from - p * kPageBytes), to - from);
+    }
+    level_begin = t.level_end[k];
   }
   return out;
 }
@@ -395,9 +497,13 @@ std::vector<uint8_t> Container::read_prefix(uint32_t tile, uint64_t bytes) const
 void Container::prefetch(uint32_t tile, int level) const {
   if (tile >= index_.tiles.size()) return;
   const TileEntry& t = index_.tiles[tile];
-  const uint64_t bytes = t.level_end[static_cast<size_t>(std::clamp(level, 0, t.levels()))];
-  const uint64_t first = (t.offset - data_offset_) / kPageBytes * kPageBytes + data_offset_;
-  ::posix_fadvise(fd_, static_cast<off_t>(first), static_cast<off_t>(t.offset + bytes - first), POSIX_FADV_WILLNEED);
+  uint32_t begin = 0;
+  for (size_t k = 0; k <= static_cast<size_t>(std::clamp(level, 0, t.levels())); ++k) {
+    const uint64_t first = (t.level_offset[k] - data_offset_) / kPageBytes * kPageBytes + data_offset_;
+    const uint64_t end = t.level_offset[k] + (t.level_end[k] - begin);
+    ::posix_fadvise(fd_, static_cast<off_t>(first), static_cast<off_t>(end - first), POSIX_FADV_WILLNEED);
+    begin = t.level_end[k];
+  }
 }
 
 }  // namespace ooc

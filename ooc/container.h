@@ -4,8 +4,11 @@
 //   header  128 bytes at offset 0: magic, major/minor version, flags, byte-order mark, page size, the
 //           model's bounding box and global quantization lattice, where the tile data and the index
 //           are, the index checksum, and the header's own checksum
-//   tiles   the tile streams, each contiguous; any prefix of one that ends at a level boundary decodes.
-//           The tile data is cut into fixed pages of kPageBytes, each with a checksum in the index.
+//   tiles   the tile streams, level-major: every tile's level 0 (in tile id order), then every tile's
+//           level 1, and so on, so that a coarse view reads one dense region and a close-up reads the
+//           fine levels of its tiles only. A tile's stream is the concatenation of its level segments;
+//           any prefix of it that ends at a level boundary decodes. The tile data is cut into fixed
+//           pages of kPageBytes, each with a checksum in the index.
 //   index   at the end: the model (input counts, box, the codec's parameters as an opaque blob), the
 //           tile tree (boxes, children, tiles), per tile its offset, the byte end, remaining geometric
 //           error and triangle count of every level, its box and the tile across each of its curve
@@ -37,14 +40,15 @@ namespace ooc {
 class PageCache;
 
 inline constexpr uint32_t kNoTile = UINT32_MAX;
-// 4 KiB: the operating system's page and the usual file-system block, so that a page is one small
-// read; a tile's coarse levels (a few hundred bytes to a few KiB) cost one or two pages, which keeps
-// coarse views cheap; the page checksums cost 4 bytes per page (0.1% of the data).
-inline constexpr uint32_t kPageBytes = 4096;
+// 1 KiB: ooc codes whole models at about 1 bit per vertex, so a tile's level segment is typically 100
+// bytes to a few KiB; pages much larger than that would make a view read mostly bytes it does not
+// need. At 1 KiB the read amplification of a segment stays small, the page checksums cost 4 bytes per
+// page (0.4% of the data), and a read of several pages is still one system call per segment.
+inline constexpr uint32_t kPageBytes = 1024;
 
 struct TileEntry {
-  uint64_t offset = 0;                   // of the tile's first byte in the file
-  std::vector<uint32_t> level_end;       // [k]: bytes from the tile's start that decode levels 0..k
+  std::vector<uint32_t> level_end;       // [k]: bytes of the tile's stream that decode levels 0..k
+  std::vector<uint64_t> level_offset;    // [k]: where level k's segment lies in the file (from the sizes; not stored)
   std::vector<float> level_error;        // [k]: largest vertex displacement between level k and the finest (a bound for LOD)
   std::vector<uint64_t> level_triangles; // [k]: triangles of the tile shown at level k
   Box3 box;                              // holds the surface at every level
@@ -76,20 +80,28 @@ uint64_t checksum64(std::span<const uint8_t> bytes);
 class ContainerWriter {
  public:
   explicit ContainerWriter(const std::string& path);
-  // Appends a tile's stream (any order; ids are indices into the final index). Fills entry.offset.
+  ~ContainerWriter();
+  // Takes a tile's stream (any order; ids are indices into the final index). The level segments wait
+  // in temporary files next to the output (one per level) until finish() lays them out.
   void add_tile(uint32_t id, std::span<const uint8_t> bytes, TileEntry entry);
-  // Writes the index and the header, fsyncs, then renames the file into place. `index.tiles` and
-  // `index.page_checksum` are replaced by the added tiles (exactly ids 0..n-1) and their pages.
+  // Writes the tile data level by level, the index and the header, fsyncs, then renames the file into
+  // place. `index.tiles` and `index.page_checksum` are replaced by the added tiles (exactly ids
+  // 0..n-1) and their pages.
   void finish(ContainerIndex index);
-  uint64_t bytes_written() const;
+  // Bytes of tile streams taken so far.
+  uint64_t bytes_added() const;
 
  private:
-  void checksum_full_pages();
+  struct Segments;
+  void write_data(const uint8_t* data, size_t n);
   AtomicOutputFile file_;
+  std::unique_ptr<Segments> segments_;
   std::vector<TileEntry> tiles_;
+  std::vector<std::vector<uint64_t>> spilled_at_;  // [id][k]: offset in level k's temporary file
   std::vector<uint8_t> added_;
   std::vector<uint32_t> page_checksum_;
   std::vector<uint8_t> page_;  // the tile data of the page being filled
+  uint64_t bytes_added_ = 0;
   mutable std::mutex mutex_;
 };
 

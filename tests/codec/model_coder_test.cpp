@@ -149,7 +149,7 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   EXPECT_TRUE(one == two);
   // Golden: the whole container (remesher, coder, index). Update only with a format change.
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 2386874354280676796ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 3063934120109045544ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {
@@ -211,7 +211,7 @@ TEST(ModelCoder, CorruptOrTruncatedContainersAreClearErrors) {
     }
   };
   std::string flipped = good;
-  flipped[tile.offset + tile.level_end[1] - 1] ^= 0x10;
+  flipped[tile.level_offset[1] + (tile.level_end[1] - tile.level_end[0]) - 1] ^= 0x10;  // the last byte of its level 1
   expect_error(flipped, "): checksum mismatch");
   expect_error(good.substr(0, good.size() - 10), "truncated");
   expect_error(good.substr(0, 40), "truncated inside the header");

@@ -96,8 +96,11 @@ TEST(Container, TilesAndIndexRoundTrip) {
   EXPECT_THROW(c->read_levels(5, 0), Error);
   // The index alone round trips.
   const auto bytes = serialize_index(index);
-  const uint64_t data_offset = index.tiles[0].offset;  // tile 0 was added first
-  const uint64_t data_bytes = c->page_count() * kPageBytes;  // any size with that many pages
+  const uint64_t data_offset = 168;
+  uint64_t data_bytes = 0;
+  for (const TileEntry& t : index.tiles) data_bytes += t.bytes();
+  EXPECT_EQ(index.tiles[0].level_offset[0], data_offset);  // level-major: tile 0's level 0 first
+  EXPECT_EQ(index.tiles[1].level_offset[0], data_offset + index.tiles[0].level_end[0]);
   EXPECT_EQ(serialize_index(parse_index(bytes, data_offset, data_bytes, "x")), bytes);
 }
 
@@ -128,7 +131,7 @@ TEST(Container, TilesAcrossPagesComeBackWithAndWithoutACache) {
   const auto fresh = Container::open(path);
   const uint64_t opened = fresh->bytes_read();
   fresh->read_levels(11, 0);
-  EXPECT_LE(fresh->bytes_read() - opened, 2u * kPageBytes);
+  EXPECT_LE(fresh->bytes_read() - opened, fresh->index().tiles[11].level_end[0] + 2u * kPageBytes);
   fresh->prefetch(11, 2);  // only a hint; must not fail
 }
 
@@ -164,12 +167,12 @@ TEST(Container, EveryFlippedByteAndEveryTruncationIsCaught) {
   tile[168 + 5000] ^= 1;
   write_bytes(dir.file("bad.ooc"), tile);
   const auto opened = Container::open(dir.file("bad.ooc"));
-  EXPECT_NO_THROW(opened->read_levels(0, 2));  // tile 0 is in page 0
+  EXPECT_NO_THROW(opened->read_levels(0, 0));  // tile 0's level 0 is in page 0
   try {
     for (uint32_t t = 0; t < 6; ++t) opened->read_levels(t, 2);
     ADD_FAILURE() << "a damaged page was read";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("page 1 (file bytes 4264..8359, in tile "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("page 4 (file bytes 4264..5287, in tile "), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("checksum mismatch"), std::string::npos) << e.what();
   }
 }
@@ -277,7 +280,7 @@ TEST(Container, EveryDamagedIndexByteIsAClearError) {
   const auto index = serialize_index(c->index());
   const uint64_t data_offset = 168;
   uint64_t data_bytes = 0;
-  for (const TileEntry& t : c->index().tiles) data_bytes = std::max(data_bytes, t.offset + t.bytes() - data_offset);
+  for (const TileEntry& t : c->index().tiles) data_bytes += t.bytes();
   std::mt19937 rng(7);
   for (size_t i = 0; i < index.size(); ++i)
     for (int bit = 0; bit < 8; ++bit) {

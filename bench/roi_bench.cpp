@@ -1,0 +1,145 @@
+// How much of a container a close-up view reads: for several views that show about `--share` of the
+// model's surface, the LOD/ROI selection at a pixel error, the bytes read from the file through the
+// page cache (header, index and pages), and the decode of what was selected.
+//
+// The shown share of a view is measured on the finest decoded model: the area of the triangles that
+// face the camera, whose centroid projects inside the viewport and is the nearest (within 1%) in its
+// cell of a coarse depth buffer, over the whole area. Each view looks
+// at a surface point along its normal; its distance is bisected until the share is within 20% of the
+// target. Views are deterministic (points spread over the tiles).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "codec/model_coder.h"
+#include "kernels/batch_decoder.h"
+#include "ooc/container.h"
+#include "ooc/page_cache.h"
+#include "renderer/camera.h"
+#include "renderer/lod.h"
+#include "tools/tool_support.h"
+
+namespace {
+
+struct SurfaceSample {
+  ooc::Vec3d centroid, normal;  // normal: not normalized, oriented by the triangle
+  double area;
+};
+
+double shown_share(const std::vector<SurfaceSample>& samples, double total, const ooc::renderer::Camera& camera) {
+  const ooc::renderer::Mat4 m = camera.projection(1e-9, 1e9) * camera.view();
+  constexpr int kCellsX = 384, kCellsY = 216;
+  std::vector<double> nearest(kCellsX * kCellsY, INFINITY);
+  std::vector<int> cell(samples.size(), -1);
+  std::vector<double> depth(samples.size(), 0);
+  for (size_t i = 0; i < samples.size(); ++i) {
+    const SurfaceSample& s = samples[i];
+    if (!(dot(s.normal, camera.eye - s.centroid) > 0)) continue;  // facing away
+    double w = 0;
+    const ooc::Vec3d ndc = m.transform_point(s.centroid, &w);
+    if (!(w > 0 && std::fabs(ndc.x) <= 1 && std::fabs(ndc.y) <= 1)) continue;
+    const int cx = std::min(kCellsX - 1, static_cast<int>((ndc.x + 1) * 0.5 * kCellsX));
+    const int cy = std::min(kCellsY - 1, static_cast<int>((ndc.y + 1) * 0.5 * kCellsY));
+    cell[i] = cy * kCellsX + cx;
+    depth[i] = w;
+    nearest[static_cast<size_t>(cell[i])] = std::min(nearest[static_cast<size_t>(cell[i])], w);
+  }
+  double shown = 0;
+  for (size_t i = 0; i < samples.size(); ++i)
+    if (cell[i] >= 0 && depth[i] <= nearest[static_cast<size_t>(cell[i])] * 1.01) shown += samples[i].area;
+  return shown / total;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app("Bytes a close-up view reads from a container (LOD/ROI selection through the page cache).", "ooc-bench-roi");
+  std::string input;
+  double share = 0.05, pixel_error = 1;
+  int width = 1920, height = 1080, views = 5;
+  app.add_option("input", input, "Container (.ooc)")->required();
+  app.add_option("--share", share, "Share of the surface each view shows")->check(CLI::Range(1e-4, 1.0));
+  app.add_option("--pixel-error", pixel_error, "Screen-space error bound, pixels")->check(CLI::PositiveNumber);
+  app.add_option("--width", width)->check(CLI::Range(1, 16384));
+  app.add_option("--height", height)->check(CLI::Range(1, 16384));
+  app.add_option("--views", views, "Number of views")->check(CLI::Range(1, 100));
+  return ooc::tools::run(app, argc, argv, [&] {
+    // The finest model, once, for the shares.
+    const auto whole = ooc::Container::open(input);
+    const auto& index = whole->index();
+    const auto params = ooc::codec::container_params(*whole);
+    std::vector<std::pair<uint32_t, int>> all;
+    for (uint32_t t = 0; t < index.tiles.size(); ++t) all.push_back({t, ooc::codec::kMaxLevels});
+    const auto plan = ooc::kernels::BatchPlan::build(ooc::kernels::read_requests(*whole, all), params, input);
+    const auto finest = ooc::kernels::decode_batch_cpu(plan);
+    std::vector<SurfaceSample> samples;
+    double total = 0;
+    for (const auto& g : finest)
+      for (size_t i = 0; i < g.triangles.size(); i += 3) {
+        ooc::Vec3d p[3];
+        for (int c = 0; c < 3; ++c) {
+          const uint32_t v = g.triangles[i + static_cast<size_t>(c)];
+          p[c] = {g.positions[3 * v], g.positions[3 * v + 1], g.positions[3 * v + 2]};
+        }
+        const ooc::Vec3d n = cross(p[1] - p[0], p[2] - p[0]);
+        const double area = 0.5 * length(n);
+        samples.push_back({(p[0] + p[1] + p[2]) / 3.0, n, area});
+        total += area;
+      }
+    const double diagonal = index.box.diagonal();
+    std::printf("container: %s, %zu tiles, %llu bytes; %zu finest triangles\n", input.c_str(), index.tiles.size(),
+                static_cast<unsigned long long>(whole->file_bytes()), samples.size());
+    std::printf("view | shown share | tiles drawn / total | triangles | bytes read | of the file | select ms | read ms | decode ms\n");
+    double worst_fraction = 0;
+    for (int view = 0; view < views; ++view) {
+      // A surface point (a vertex of a tile spread over the model) and its normal.
+      const auto& g = finest[static_cast<size_t>(view) * finest.size() / static_cast<size_t>(views)];
+      const size_t v = g.positions.size() / 3 / 2;
+      const ooc::Vec3d point{g.positions[3 * v], g.positions[3 * v + 1], g.positions[3 * v + 2]};
+      ooc::Vec3d normal{g.normals[3 * v], g.normals[3 * v + 1], g.normals[3 * v + 2]};
+      if (!(length(normal) > 0)) normal = {0, 0, 1};
+      const ooc::Vec3d up = std::fabs(normal.y) < 0.9 ? ooc::Vec3d{0, 1, 0} : ooc::Vec3d{1, 0, 0};
+      auto camera_at = [&](double distance) {
+        ooc::renderer::Camera c;
+        c.eye = point + normal * distance;
+        c.target = point;
+        c.up = up;
+        c.fov_y_degrees = 45;
+        c.width = width;
+        c.height = height;
+        return c;
+      };
+      double lo = 1e-4 * diagonal, hi = 2 * diagonal, got = 0;
+      ooc::renderer::Camera camera = camera_at(hi);
+      for (int i = 0; i < 40; ++i) {
+        const double mid = std::sqrt(lo * hi);
+        camera = camera_at(mid);
+        got = shown_share(samples, total, camera);
+        if (std::fabs(got / share - 1) < 0.2) break;
+        (got < share ? lo : hi) = mid;
+      }
+      // A cold start: a fresh container and cache, so every byte the view needs is read.
+      auto cache = std::make_shared<ooc::PageCache>(uint64_t{1} << 30);
+      const double t0 = ooc::tools::now_seconds();
+      const auto container = ooc::Container::open(input, cache);
+      ooc::renderer::LodOptions lod;
+      lod.pixel_error = pixel_error;
+      const ooc::renderer::LodSelection selection = ooc::renderer::select_lod(container->index(), camera, lod);
+      const double t1 = ooc::tools::now_seconds();
+      std::vector<std::pair<uint32_t, int>> chosen;
+      for (const auto& t : selection.tiles) chosen.push_back({t.tile, t.level});
+      const auto requests = ooc::kernels::read_requests(*container, chosen);
+      const double t2 = ooc::tools::now_seconds();
+      const auto view_plan = ooc::kernels::BatchPlan::build(requests, params, input);
+      const auto decoded = ooc::kernels::decode_batch_cpu(view_plan);
+      const double t3 = ooc::tools::now_seconds();
+      const double fraction = double(container->bytes_read()) / double(container->file_bytes());
+      worst_fraction = std::max(worst_fraction, fraction);
+      std::printf("%d | %.3f | %zu / %zu | %llu | %llu | %.1f%% | %.1f | %.1f | %.1f\n", view, got, selection.tiles.size(), index.tiles.size(),
+                  static_cast<unsigned long long>(selection.triangles), static_cast<unsigned long long>(container->bytes_read()), 100 * fraction,
+                  1e3 * (t1 - t0), 1e3 * (t2 - t1), 1e3 * (t3 - t2));
+    }
+    std::printf("largest share of the file read: %.1f%%\n", 100 * worst_fraction);
+    return 0;
+  });
+}
