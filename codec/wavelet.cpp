@@ -10,8 +10,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-uint64_t key(uint32_t a, uint32_t b) { return (uint64_t{std::min(a, b)} << 32) | std::max(a, b); }
-
 // Zorin's weights for the neighbours s_0..s_{K-1} of an extraordinary vertex of valence K (s_0 the
 // other end of the edge); the vertex itself weighs 3/4.
 std::vector<double> zorin_weights(int k) {
@@ -27,15 +25,10 @@ std::vector<double> zorin_weights(int k) {
   return w;
 }
 
-// The coarse mesh of a level: for each edge the (up to two) opposite vertices with the triangle's
-// orientation, vertex fans, boundary neighbours.
+// The coarse mesh of a level: vertex fans (CSR), from which the opposite vertices of an edge, valences
+// and boundary neighbours follow. A fan holds a handful of triangles, so scanning it beats hashing.
 struct Coarse {
-  struct EdgeSide {
-    uint32_t opposite = UINT32_MAX, opposite2 = UINT32_MAX;  // third vertex of the triangles (a, b, c) and (b, a, d)
-    int count = 0;
-  };
-  std::unordered_map<uint64_t, EdgeSide> edges;  // keyed by (min, max); `opposite` is from the triangle running min -> max
-  // Per vertex (CSR): (next, prev) of each CCW triangle (v, next, prev).
+  // Per vertex (CSR): (next, prev) of each CCW triangle (v, next, prev), in triangle order.
   std::vector<uint32_t> fan_begin;
   std::vector<std::pair<uint32_t, uint32_t>> fan;
   std::vector<uint32_t> valences;       // distinct neighbours
@@ -44,24 +37,19 @@ struct Coarse {
 
   Coarse(const std::vector<Triangle>& tris, uint32_t vertices)
       : fan_begin(vertices + 1, 0), valences(vertices, 0), on_boundary(vertices, 0), boundary_nbrs(vertices) {
-    edges.reserve(tris.size() * 2);
     for (const Triangle& t : tris)
       for (int k = 0; k < 3; ++k) ++fan_begin[t[k] + 1];
     for (uint32_t v = 0; v < vertices; ++v) fan_begin[v + 1] += fan_begin[v];
     fan.resize(fan_begin[vertices]);
     std::vector<uint32_t> fill(fan_begin.begin(), fan_begin.end() - 1);
     for (const Triangle& t : tris)
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t a = t[k], b = t[(k + 1) % 3], c = t[(k + 2) % 3];
-        EdgeSide& e = edges[key(a, b)];
-        if (a < b) e.opposite = c;
-        else e.opposite2 = c;
-        ++e.count;
-        fan[fill[a]++] = {b, c};
-      }
-    for (const auto& [k, e] : edges)
-      if (e.count == 1) {
-        const auto a = static_cast<uint32_t>(k >> 32), b = static_cast<uint32_t>(k);
+      for (int k = 0; k < 3; ++k) fan[fill[t[k]]++] = {t[(k + 1) % 3], t[(k + 2) % 3]};
+    // A boundary edge is used by one triangle: a -> b with no other a -> b and no b -> a. Each is met
+    // once, from its only triangle, in vertex then triangle order.
+    for (uint32_t a = 0; a < vertices; ++a)
+      for (uint32_t i = fan_begin[a]; i < fan_begin[a + 1]; ++i) {
+        const uint32_t b = fan[i].first;
+        if (runs(a, b) + runs(b, a) != 1) continue;
         boundary_nbrs[a].push_back(b);
         boundary_nbrs[b].push_back(a);
         on_boundary[a] = on_boundary[b] = 1;
@@ -77,13 +65,22 @@ struct Coarse {
       valences[v] = static_cast<uint32_t>(std::unique(n.begin(), n.end()) - n.begin());
     }
   }
+  // Triangles that run a -> b.
+  int runs(uint32_t a, uint32_t b) const {
+    int count = 0;
+    for (uint32_t i = fan_begin[a]; i < fan_begin[a + 1]; ++i) count += fan[i].first == b;
+    return count;
+  }
   uint32_t valence(uint32_t v) const { return valences[v]; }
   bool boundary(uint32_t v) const { return on_boundary[v] != 0; }
-  // The opposite vertex across edge (a, b) of the triangle that runs a -> b, or UINT32_MAX.
+  // The opposite vertex across edge (a, b) of the triangle that runs a -> b (the last such triangle on
+  // a non-manifold edge), or UINT32_MAX.
   uint32_t opposite(uint32_t a, uint32_t b) const {
-    auto it = edges.find(key(a, b));
-    if (it == edges.end()) return UINT32_MAX;
-    return a < b ? it->second.opposite : it->second.opposite2;
+    if (a >= valences.size()) return UINT32_MAX;
+    uint32_t found = UINT32_MAX;
+    for (uint32_t i = fan_begin[a]; i < fan_begin[a + 1]; ++i)
+      if (fan[i].first == b) found = fan[i].second;
+    return found;
   }
   // Neighbours of v in CCW order starting at s0 (empty when the fan is not a closed disk).
   std::vector<uint32_t> ring(uint32_t v, uint32_t s0) const {
@@ -120,6 +117,8 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
     // Is vertex x an end of curve c (a corner, which may be listed under another curve)?
     auto curve_end = [&](uint32_t x, int c) { return mesh.corner[x] != 0 || mesh.curve[x] != c; };
     auto term = [&](uint32_t v, double w) { L.terms.push_back({v, w}); };
+    L.odd.reserve(fine_n - coarse_n);
+    L.terms.reserve(8 * size_t{fine_n - coarse_n});  // the regular butterfly's count
     for (uint32_t v = coarse_n; v < fine_n; ++v) {
       Odd o;
       o.vertex = v;

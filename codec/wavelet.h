@@ -72,6 +72,7 @@ class ButterflyWavelet {
     std::vector<std::pair<uint32_t, Term>> update;  // (even vertex, {odd index, weight})
   };
   const std::vector<Level>& level_tables() const { return levels_; }
+  std::vector<Level> release_tables() { return std::move(levels_); }  // leaves the transform empty
 
  private:
   std::array<Vec3d, 3> frame(const Odd& o, const std::vector<Vec3d>& x) const;

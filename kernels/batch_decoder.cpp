@@ -40,8 +40,8 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     std::string why;
     if (!codec::parse_tile(tiles[i].bytes, params, tiles[i].max_level, parsed[i].layout, &why))
       fail(ErrorKind::corrupt, where + ": tile " + std::to_string(tiles[i].tile) + ": " + why);
-    const ButterflyWavelet wavelet(parsed[i].layout.mesh);
-    parsed[i].tables = wavelet.level_tables();
+    ButterflyWavelet wavelet(parsed[i].layout.mesh);
+    parsed[i].tables = wavelet.release_tables();
   });
 
   BatchPlan p;
@@ -88,7 +88,27 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     }
   });
 
-  // Per level, tiles in batch order.
+  // Per level, tiles in batch order. Sized first: growing these arrays would copy them over and over.
+  {
+    size_t odd = 0, terms = 0, groups = 0, updates = 0, chunks = 0;
+    for (const ParsedTile& t : parsed) {
+      for (const auto& level : t.layout.chunks) chunks += level.size();
+      for (const ButterflyWavelet::Level& L : t.tables) {
+        odd += L.odd.size();
+        terms += L.terms.size();
+        updates += L.update.size();
+        groups += L.update.size();  // at most one group per update term
+      }
+    }
+    p.chunks.reserve(4 * chunks);
+    p.odd.reserve(8 * odd);
+    p.odd_steps.reserve(3 * odd);
+    p.term_vertex.reserve(terms);
+    p.term_weight.reserve(terms);
+    p.update_groups.reserve(3 * groups);
+    p.update_odd.reserve(updates);
+    p.update_weight.reserve(updates);
+  }
   p.chunk_begin.push_back(0);
   p.odd_begin.push_back(0);
   p.update_begin.push_back(0);
