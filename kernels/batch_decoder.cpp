@@ -171,10 +171,15 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
       const int32_t slot = m.curve[v];
       if (slot < 0) continue;
       const auto& nb = tiles[i].neighbours;
-      const uint32_t other = static_cast<size_t>(slot) < nb.size() ? nb[static_cast<size_t>(slot)] : kNoTile;
-      const auto it = other == kNoTile ? batch_index.end() : batch_index.find(other);
-      if (it == batch_index.end()) continue;  // the input's boundary, or a neighbour not in the batch
-      const int seam_level = std::min(complete, p.complete_levels[it->second]);
+      const auto s = static_cast<size_t>(slot);
+      const uint32_t other = s < nb.size() ? nb[s] : kNoTile;
+      if (other == kNoTile) continue;  // the input's boundary
+      const auto it = batch_index.find(other);
+      const int other_level = it != batch_index.end() ? p.complete_levels[it->second]
+                              : s < tiles[i].neighbour_levels.size() ? tiles[i].neighbour_levels[s]
+                                                                     : -1;
+      if (other_level < 0) continue;  // not shown: nothing to match
+      const int seam_level = std::min(complete, other_level);
       if (seam_level >= shown) continue;
       if (level_of(m, v) <= seam_level) {
         snaps[static_cast<size_t>(seam_level)].push_back({begin + v, slots});
@@ -212,14 +217,23 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   return p;
 }
 
-std::vector<TileRequest> read_requests(const Container& container, const std::vector<std::pair<uint32_t, int>>& tiles) {
+std::vector<TileRequest> read_requests(const Container& container, const std::vector<std::pair<uint32_t, int>>& tiles,
+                                       const std::vector<std::pair<uint32_t, int>>& shown) {
+  const auto& entries = container.index().tiles;
+  std::unordered_map<uint32_t, int> level_of_tile;
+  for (const auto& [tile, level] : shown.empty() ? tiles : shown)
+    if (tile < entries.size()) level_of_tile[tile] = std::clamp(level, 0, entries[tile].levels());
   std::vector<TileRequest> out(tiles.size());
   tbb::parallel_for(size_t{0}, tiles.size(), [&](size_t i) {
     const auto [tile, level] = tiles[i];
     out[i].tile = tile;
     out[i].max_level = level;
     out[i].bytes = container.read_levels(tile, level);
-    out[i].neighbours = container.index().tiles[tile].neighbours;
+    out[i].neighbours = entries[tile].neighbours;
+    for (uint32_t n : out[i].neighbours) {
+      const auto it = n == kNoTile ? level_of_tile.end() : level_of_tile.find(n);
+      out[i].neighbour_levels.push_back(it == level_of_tile.end() ? -1 : it->second);
+    }
   });
   return out;
 }

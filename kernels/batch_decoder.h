@@ -40,6 +40,9 @@ struct TileRequest {
   std::vector<uint8_t> bytes;        // a prefix of the tile's stream that holds at least its base
   int max_level = codec::kMaxLevels; // show at most this level
   std::vector<uint32_t> neighbours;  // per curve slot: the tile across it (kNoTile: none)
+  // Per curve slot: the complete levels the tile across shows when it is decoded in another batch
+  // (-1: not shown). A neighbour in the same batch is taken from the batch instead.
+  std::vector<int> neighbour_levels;
 };
 
 struct TileGeometry {
@@ -98,8 +101,10 @@ struct BatchPlan {
 };
 
 // The requests for (tile, level) pairs of a container: levels 0..level of each tile (pages verified),
-// read in the pool, and the tile's neighbours.
-std::vector<TileRequest> read_requests(const Container& container, const std::vector<std::pair<uint32_t, int>>& tiles);
+// read in the pool, and the tile's neighbours with the levels `shown` gives them (all of `tiles` when
+// empty; a batch of a larger selection passes the whole selection).
+std::vector<TileRequest> read_requests(const Container& container, const std::vector<std::pair<uint32_t, int>>& tiles,
+                                       const std::vector<std::pair<uint32_t, int>>& shown = {});
 
 // The decoded tiles welded into one mesh at their seams (as codec::decode_model does).
 TriangleMesh weld_geometry(const BatchPlan& plan, const std::vector<TileGeometry>& geometry);

@@ -1,9 +1,11 @@
 // ooc-extract: decode a container (every tile at one level, or a prefix of every tile's stream) with
 // the batch decoder (OpenCL or C++) and write the welded surface as one PLY.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
 #include "codec/model_coder.h"
+#include "codec/model_remesh.h"
 #include "kernels/batch_decoder.h"
 #include "ooc/container.h"
 #include "ooc/memory.h"
@@ -34,36 +36,77 @@ int main(int argc, char** argv) {
     const double t_device = ooc::tools::now_seconds();
     const auto container = ooc::Container::open(input);
     const auto& entries = container->index().tiles;
-    std::vector<ooc::kernels::TileRequest> requests(entries.size());
-    uint64_t bytes_read = 0;
-    for (uint32_t t = 0; t < entries.size(); ++t) {
+    const auto params = ooc::codec::container_params(*container);
+    const auto n = static_cast<uint32_t>(entries.size());
+    // What each tile shows: its prefix, and the levels complete in it (for the seams across batches).
+    std::vector<uint64_t> prefix(n);
+    std::vector<int> complete(n);
+    for (uint32_t t = 0; t < n; ++t) {
       const ooc::TileEntry& e = entries[t];
       // A prefix holds at least the base: nothing shows without it.
       const auto wanted = static_cast<uint64_t>(std::ceil(fraction * double(e.bytes())));
-      requests[t].tile = t;
-      requests[t].max_level = level;
-      requests[t].neighbours = e.neighbours;
-      requests[t].bytes = fraction < 1.0 ? container->read_prefix(t, std::max<uint64_t>(e.level_end[0], wanted)) : container->read_levels(t, level);
-      bytes_read += requests[t].bytes.size();
+      prefix[t] = fraction < 1.0 ? std::clamp<uint64_t>(wanted, e.level_end[0], e.bytes()) : e.level_end[static_cast<size_t>(std::clamp(level, 0, e.levels()))];
+      int k = 0;
+      while (k < e.levels() && e.level_end[static_cast<size_t>(k) + 1] <= prefix[t]) ++k;
+      complete[t] = k;
     }
-    const double t_read = ooc::tools::now_seconds();
-    const auto plan = ooc::kernels::BatchPlan::build(requests, ooc::codec::container_params(*container), input);
-    requests = {};
-    const double t_plan = ooc::tools::now_seconds();
     std::unique_ptr<ooc::kernels::OpenClBatchDecoder> opencl;
     if (selection.context) opencl = std::make_unique<ooc::kernels::OpenClBatchDecoder>(*selection.context);
     const double t_build = ooc::tools::now_seconds();
-    const auto geometry = opencl ? opencl->decode(plan) : ooc::kernels::decode_batch_cpu(plan);
-    const double t_decode = ooc::tools::now_seconds();
+    // Batches of at most about kBatchTriangles output triangles bound the decoder's memory.
+    constexpr uint64_t kBatchTriangles = uint64_t{1} << 22;
+    std::vector<ooc::codec::SemiRegularMesh> meshes(n);
     ooc::codec::DecodedModel model;
-    model.mesh = ooc::kernels::weld_geometry(plan, geometry);
-    model.tile_levels = plan.shown_level;
+    model.tile_levels.assign(n, 0);
+    uint64_t bytes_read = 0, triangles = 0;
+    double seconds_read = 0, seconds_plan = 0, seconds_decode = 0;
+    for (uint32_t first = 0; first < n;) {
+      uint32_t last = first;
+      uint64_t batch_triangles = 0;
+      while (last < n && (last == first || batch_triangles < kBatchTriangles)) {
+        const ooc::TileEntry& e = entries[last];
+        batch_triangles += e.level_triangles[static_cast<size_t>(std::min(complete[last] + 1, e.levels()))];
+        ++last;
+      }
+      const double t_batch = ooc::tools::now_seconds();
+      std::vector<ooc::kernels::TileRequest> requests(last - first);
+      for (uint32_t t = first; t < last; ++t) {
+        ooc::kernels::TileRequest& r = requests[t - first];
+        r.tile = t;
+        r.max_level = level;
+        r.neighbours = entries[t].neighbours;
+        for (uint32_t other : r.neighbours) r.neighbour_levels.push_back(other < n ? complete[other] : -1);
+        r.bytes = container->read_prefix(t, prefix[t]);
+        bytes_read += r.bytes.size();
+      }
+      const double t1 = ooc::tools::now_seconds();
+      auto plan = ooc::kernels::BatchPlan::build(requests, params, input);
+      requests = {};
+      const double t2 = ooc::tools::now_seconds();
+      const auto geometry = opencl ? opencl->decode(plan) : ooc::kernels::decode_batch_cpu(plan);
+      const double t3 = ooc::tools::now_seconds();
+      for (uint32_t t = first; t < last; ++t) {
+        ooc::codec::SemiRegularMesh& m = meshes[t];
+        m = std::move(plan.meshes[t - first]);
+        const auto& g = geometry[t - first];
+        for (size_t v = 0; v < m.positions.size(); ++v) m.positions[v] = {g.positions[3 * v], g.positions[3 * v + 1], g.positions[3 * v + 2]};
+        model.tile_levels[t] = g.shown_level;
+        triangles += g.triangles.size() / 3;
+      }
+      seconds_read += t1 - t_batch;
+      seconds_plan += t2 - t1;
+      seconds_decode += t3 - t2;
+      first = last;
+    }
+    std::vector<const ooc::codec::SemiRegularMesh*> pointers;
+    for (const auto& m : meshes) pointers.push_back(&m);
+    const double t_welding = ooc::tools::now_seconds();
+    model.mesh = ooc::codec::weld_meshes(pointers, model.tile_levels);
     model.bytes_read = bytes_read;
     const double t_weld = ooc::tools::now_seconds();
+    meshes = {};
     ooc::write_ply(output, model.mesh);
     if (quiet) return 0;
-    uint64_t triangles = 0;
-    for (const auto& g : geometry) triangles += g.triangles.size() / 3;
     std::vector<int> histogram(ooc::codec::kMaxLevels + 1, 0);
     for (int l : model.tile_levels) ++histogram[static_cast<size_t>(l)];
     std::printf("tiles: %zu; shown at level:", model.tile_levels.size());
@@ -71,8 +114,8 @@ int main(int argc, char** argv) {
       if (histogram[k]) std::printf(" %zu:%d", k, histogram[k]);
     std::printf("\nread: %s of %s\n", ooc::format_bytes(model.bytes_read).c_str(), ooc::format_bytes(container->file_bytes()).c_str());
     std::printf("time: device %.3f s, read %.3f s, plan (parse, base, topology) %.3f s, kernel build %.3f s, decode %.3f s (%.2f M triangles/s), weld %.3f s\n",
-                t_device - t0, t_read - t_device, t_plan - t_read, t_build - t_plan, t_decode - t_build,
-                1e-6 * double(triangles) / std::max(1e-9, t_decode - t_build), t_weld - t_decode);
+                t_device - t0, seconds_read, seconds_plan, t_build - t_device, seconds_decode, 1e-6 * double(triangles) / std::max(1e-9, seconds_decode),
+                t_weld - t_welding);
     const double seconds = t_weld - t_device;
     const ooc::MeshStatistics st = ooc::compute_mesh_statistics(model.mesh);
     std::printf("output: %s, %zu vertices, %zu triangles; boundary edges %llu, non-manifold edges %llu, components %llu\n", output.c_str(),

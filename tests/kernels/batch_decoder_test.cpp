@@ -5,6 +5,7 @@
 #include <map>
 
 #include "codec/model_coder.h"
+#include "codec/model_remesh.h"
 #include "kernels/batch_decoder.h"
 #include "ooc/error.h"
 #include "ooc/mesh_stats.h"
@@ -114,6 +115,38 @@ TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
       }
     EXPECT_GT(outward, total * 99 / 100) << "mode " << mode;
   }
+}
+
+// A selection decoded in several batches (as ooc-extract bounds its memory) gives the same model: the
+// neighbours' levels cross the batches.
+TEST(BatchDecoder, SeveralBatchesMatchOne) {
+  ScratchDir dir;
+  const auto container = Container::open(build_container(sphere(dir, 40000), dir, 4000, 3));
+  const auto params = codec::container_params(*container);
+  const auto tiles = choose(*container, -1, 2);
+  const size_t half = tiles.size() / 2;
+  const std::vector<std::pair<uint32_t, int>> first(tiles.begin(), tiles.begin() + static_cast<std::ptrdiff_t>(half)),
+      second(tiles.begin() + static_cast<std::ptrdiff_t>(half), tiles.end());
+  const BatchPlan a = BatchPlan::build(kernels::read_requests(*container, first, tiles), params, container->path());
+  const BatchPlan b = BatchPlan::build(kernels::read_requests(*container, second, tiles), params, container->path());
+  auto ga = kernels::decode_batch_cpu(a), gb = kernels::decode_batch_cpu(b);
+  std::vector<codec::SemiRegularMesh> meshes;
+  std::vector<int> levels;
+  for (const auto* part : {&a, &b}) {
+    const auto& g = part == &a ? ga : gb;
+    for (size_t t = 0; t < part->meshes.size(); ++t) {
+      meshes.push_back(part->meshes[t]);
+      for (size_t v = 0; v < meshes.back().positions.size(); ++v)
+        meshes.back().positions[v] = {g[t].positions[3 * v], g[t].positions[3 * v + 1], g[t].positions[3 * v + 2]};
+      levels.push_back(part->shown_level[t]);
+    }
+  }
+  std::vector<const codec::SemiRegularMesh*> pointers;
+  for (const auto& m : meshes) pointers.push_back(&m);
+  expect_identical(codec::weld_meshes(pointers, levels), reference(*container, tiles).mesh);
+  // Without the neighbours' levels the seams across the two batches would not be fixed.
+  const BatchPlan alone = BatchPlan::build(kernels::read_requests(*container, first), params, container->path());
+  EXPECT_LT(alone.seams.size(), a.seams.size());
 }
 
 TEST(BatchDecoder, ASubsetOfTilesAndPrefixesDecode) {

@@ -1,4 +1,5 @@
 // ooc-build --stop-after partition as a program: memory bound, summary, dumps, errors, interruption.
+#include <cstdio>
 #include <nlohmann/json.hpp>
 
 #include "ooc/memory.h"
@@ -106,6 +107,16 @@ TEST(BuildTool, BuildsAContainerThatExtractDecodes) {
   const auto coarse = run_command(extract + " " + dir.file("m.ooc") + " -o " + dir.file("coarse.ply") + " --level 1");
   ASSERT_EQ(coarse.exit_code, 0) << coarse.output;
   EXPECT_LT(read_text(dir.file("coarse.ply")).size(), read_text(dir.file("full.ply")).size());
+  // The OpenCL kernels and the C++ path write the same file; the device is named.
+  for (const std::string device : {"opencl", "cpu"}) {
+    const auto r = run_command(extract + " " + dir.file("m.ooc") + " -o " + dir.file(device + ".ply") + " --device " + device + " --level 1");
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_NE(r.output.find(device == "cpu" ? "C++ path" : "with OpenCL on"), std::string::npos) << r.output;
+  }
+  EXPECT_TRUE(read_text(dir.file("opencl.ply")) == read_text(dir.file("cpu.ply")));
+  EXPECT_TRUE(read_text(dir.file("cpu.ply")) == read_text(dir.file("coarse.ply")));
+  std::remove(dir.file("opencl.ply").c_str());
+  std::remove(dir.file("cpu.ply").c_str());
   // A truncated container: a clear error, no output.
   const std::string bytes = read_text(dir.file("m.ooc"));
   write_bytes(dir.file("cut.ooc"), bytes.substr(0, bytes.size() / 2));
@@ -134,6 +145,7 @@ TEST(BuildTool, ExtractAndRemeshRefuseBadInputAndLeaveNothing) {
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --bytes-fraction 2", "--bytes-fraction", 2},
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --level 1 --bytes-fraction 0.5", "excludes", 2},
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --level 99", "--level", 2},
+      {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --device gpu", "--device", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --error-samples 0", "--error-samples", 2},
   };
   for (const Case& c : cases) {

@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# Decode throughput in output triangles per second, side by side on the same meshes: ooc's batch
+# decoder on PoCL's OpenCL device and in C++ (ooc-extract --device opencl|cpu, the whole model at its
+# finest level), draco_decoder on the same mesh encoded by draco_encoder -cl 10 -qp 14, and
+# meshoptimizer's index and vertex decoders (ooc-bench-meshopt, 16-bit positions).
+# ooc's "decode" is the kernels' part (entropy decoding, dequantization, inverse lifting, seams,
+# normals); "whole" adds building the batch plan (parsing, base meshes, subdivision topology and
+# stencils on the host). draco_decoder's time is its process wall time, writing a PLY (ooc-extract's
+# wall time, also writing a PLY, is beside it). Best of 3 runs each. Also the bytes of each file.
+# Usage: bench/bench_decode.sh [MESH...]  (default: the public meshes and a 2M-face synthetic sphere)
+source "$(dirname "$0")/common.sh"
+meshes="$root/../shared/meshes"
+dec="$work/decode"
+mkdir -p "$dec"
+need=()
+command -v draco_encoder > /dev/null || need+=(draco)
+[[ -f /usr/include/meshoptimizer.h ]] || need+=(libmeshoptimizer-dev)
+install_missing bench_decode "$dec/apt.log" ${need[@]+"${need[@]}"}
+[[ -x "$build/bench/ooc-bench-meshopt" ]] || cmake -S "$root" -B "$build" > /dev/null
+cmake --build "$build" --target ooc-build ooc-extract ooc-synth ooc-bench-meshopt > "$dec/build.log"
+
+if (($#)); then
+  inputs=("$@")
+else
+  "$build/tools/ooc-synth" --faces 2M -o "$dec/synthetic-2M.ply" -q
+  inputs=("$meshes/bunny.ply" "$meshes/armadillo_86k.ply" "$meshes/horse.ply" "$meshes/igea.ply" "$meshes/laurana_50k.ply" "$dec/synthetic-2M.ply")
+fi
+best() { sort -g | head -1; }
+rate() { awk -v t="$1" -v s="$2" 'BEGIN {printf "%.1f", t / s / 1e6}'; }
+
+printf "| mesh | input tri | ooc bytes | ooc out tri | ooc C++ decode | ooc C++ whole | ooc OpenCL decode | ooc OpenCL whole | ooc-extract wall (OpenCL) | draco bytes | draco_decoder wall | meshopt bytes | meshopt decode | ooc OpenCL whole / draco |\n"
+printf "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+for mesh in "${inputs[@]}"; do
+  name=$(basename "$mesh" .ply)
+  ooc="$dec/$name.ooc"
+  "$build/tools/ooc-build" "$mesh" -o "$ooc" -q
+  input_tri=$(LC_ALL=C sed -n '/^end_header/q; p' "$mesh" | awk '$1 == "element" && $2 == "face" {print $3}')
+  declare -A stage=()
+  for device in cpu opencl; do
+    "$build/tools/ooc-extract" "$ooc" -o "$dec/$name-$device.ply" --device "$device" > /dev/null  # warm (kernel cache)
+    decode=(); whole=(); wall=()
+    for run in 1 2 3; do
+      timed "extract-$name-$device" "$build/tools/ooc-extract" "$ooc" -o "$dec/$name-$device.ply" --device "$device"
+      line=$(grep "^time: device" "$work/out-extract-$name-$device.log")
+      plan=$(sed -E 's/.*plan \(parse, base, topology\) ([0-9.]+) s.*/\1/' <<< "$line")
+      d=$(sed -E 's/.*, decode ([0-9.]+) s .*/\1/' <<< "$line")
+      decode+=("$d"); whole+=("$(awk -v a="$plan" -v b="$d" 'BEGIN {print a + b}')"); wall+=("$WALL")
+    done
+    out_tri=$(grep "^output:" "$work/out-extract-$name-$device.log" | sed -E 's/.* ([0-9]+) triangles.*/\1/')
+    stage[$device-decode]=$(printf "%s\n" "${decode[@]}" | best)
+    stage[$device-whole]=$(printf "%s\n" "${whole[@]}" | best)
+    stage[$device-wall]=$(printf "%s\n" "${wall[@]}" | best)
+  done
+  cmp -s "$dec/$name-cpu.ply" "$dec/$name-opencl.ply" || echo "bench_decode: $name: the OpenCL and C++ outputs differ" >&2
+  draco_encoder -i "$mesh" -o "$dec/$name.drc" -cl 10 -qp 14 > /dev/null
+  dwall=()
+  for run in 1 2 3; do
+    timed "draco-$name" draco_decoder -i "$dec/$name.drc" -o "$dec/$name-draco.ply"
+    dwall+=("$WALL")
+  done
+  draco_wall=$(printf "%s\n" "${dwall[@]}" | best)
+  mo=$("$build/bench/ooc-bench-meshopt" "$mesh")
+  mo_bytes=$(sed -E 's/.*index ([0-9]+) bytes, vertex \(16-bit xyz\) ([0-9]+) bytes.*/\1 \2/' <<< "$mo" | awk '{print $1 + $2}')
+  mo_rate=$(sed -E 's/.* = ([0-9.]+) M triangles\/s.*/\1/' <<< "$mo")
+  printf "| %s | %s | %s | %s | %s M/s | %s M/s | %s M/s | %s M/s | %s s | %s | %s s (%s M/s) | %s | %s M/s | %s |\n" \
+    "$name" "$input_tri" "$(stat -c %s "$ooc")" "$out_tri" \
+    "$(rate "$out_tri" "${stage[cpu-decode]}")" "$(rate "$out_tri" "${stage[cpu-whole]}")" \
+    "$(rate "$out_tri" "${stage[opencl-decode]}")" "$(rate "$out_tri" "${stage[opencl-whole]}")" "${stage[opencl-wall]}" \
+    "$(stat -c %s "$dec/$name.drc")" "$draco_wall" "$(rate "$input_tri" "$draco_wall")" "$mo_bytes" "$mo_rate" \
+    "$(awk -v o="$(rate "$out_tri" "${stage[opencl-whole]}")" -v d="$(rate "$input_tri" "$draco_wall")" 'BEGIN {printf "%.1f x", o / d}')"
+done
