@@ -17,9 +17,14 @@ model="$out/demo_sphere_2M.ply"
 ./build/tools/ooc-extract "$out/demo.ooc" -o "$out/demo_decoded.ply" | tee "$out/demo_extract.txt"
 ./build/tools/ooc-extract "$out/demo.ooc" -o "$out/demo_level2.ply" --level 2 | tee -a "$out/demo_extract.txt"
 ./build/tools/ooc-compare "$model" "$out/demo_decoded.ply" --samples 200000 | tee "$out/demo_compare.txt"
+# ooc-view renders the container (only what the view needs) and, beside it, the original PLY.
+./build/tools/ooc-view "$out/demo.ooc" -o "$out/demo_view.png" --width 1280 --height 720 --stats "$out/demo_view.json"
+./build/tools/ooc-view "$out/demo.ooc" -o "$out/demo_view_tiles.png" --width 1280 --height 720 --color-by tile -q
+./build/tools/ooc-view "$model" -o "$out/demo_view_ply.png" --width 1280 --height 720 -q
 echo
 echo "outputs:"
 echo "  model:      $model ($out/demo_info.txt)"
 echo "  container:  $out/demo.ooc (summary in $out/demo_build.txt)"
 echo "  decoded:    $out/demo_decoded.ply (finest), $out/demo_level2.ply (level 2) ($out/demo_extract.txt)"
 echo "  distance:   $out/demo_compare.txt (decoded against the model)"
+echo "  images:     $out/demo_view.png (the container), $out/demo_view_tiles.png (its tiles), $out/demo_view_ply.png (the PLY)"

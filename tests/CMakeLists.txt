@@ -62,5 +62,8 @@ target_link_libraries(kernels_tests PRIVATE ooc::kernels ooc::codec)
 ooc_test(renderer_tests
   renderer/camera_test.cpp
   renderer/lod_test.cpp
+  renderer/render_test.cpp
+  renderer/view_tool_test.cpp
 )
-target_link_libraries(renderer_tests PRIVATE ooc::renderer)
+target_link_libraries(renderer_tests PRIVATE ooc::renderer nlohmann_json::nlohmann_json)
+add_dependencies(renderer_tests ooc-view ooc-build)
