@@ -57,7 +57,7 @@ ooc_test(kernels_tests
   kernels/opencl_test.cpp
   kernels/batch_decoder_test.cpp
 )
-target_link_libraries(kernels_tests PRIVATE ooc::kernels ooc::codec)
+target_link_libraries(kernels_tests PRIVATE ooc::kernels ooc::codec ooc::renderer)
 
 ooc_test(renderer_tests
   renderer/camera_test.cpp

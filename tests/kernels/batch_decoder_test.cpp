@@ -3,6 +3,7 @@
 // levels, on a synthetic sphere and on every public mesh.
 #include <cmath>
 #include <map>
+#include <set>
 
 #include "codec/model_coder.h"
 #include "codec/model_remesh.h"
@@ -11,6 +12,7 @@
 #include "ooc/mesh_stats.h"
 #include "ooc/synth.h"
 #include "partition/partition.h"
+#include "renderer/render.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
@@ -180,6 +182,54 @@ TEST(BatchDecoder, ASubsetOfTilesAndPrefixesDecode) {
     ADD_FAILURE() << "a truncated tile was accepted";
   } catch (const Error& e2) {
     EXPECT_NE(std::string(e2.what()).find("model.ooc: tile " + std::to_string(requests[1].tile)), std::string::npos) << e2.what();
+  }
+}
+
+// Rendered, a closed model with neighbouring tiles at mixed levels shows no background inside its
+// silhouette: every background pixel connects to the image border.
+TEST(BatchDecoder, MixedLevelsRenderWithoutCracks) {
+  ScratchDir dir;
+  const auto container = Container::open(build_container(sphere(dir, 40000), dir, 2000, 3));
+  const auto params = codec::container_params(*container);
+  const Box3 box = container->index().box;
+  renderer::OffscreenRenderer r(480, 360);
+  for (uint32_t seed = 0; seed < 3; ++seed) {
+    const BatchPlan plan = BatchPlan::build(kernels::read_requests(*container, choose(*container, -1, seed)), params, container->path());
+    EXPECT_GT(std::set<int>(plan.shown_level.begin(), plan.shown_level.end()).size(), 2u);
+    const auto tiles = kernels::decode_batch_cpu(plan);
+    std::vector<renderer::DrawMesh> draw;
+    for (const TileGeometry& g : tiles)
+      draw.push_back({g.positions.data(), g.normals.data(), static_cast<uint32_t>(g.positions.size() / 3), g.triangles.data(),
+                      static_cast<uint32_t>(g.triangles.size() / 3), g.tile, g.shown_level});
+    for (int view = 0; view < 4; ++view) {
+      const renderer::Camera camera = renderer::Camera::orbit(box, view, 4, {0, 1, 0}, 30, 480, 360);
+      const renderer::Image image = r.render(camera, draw, {});
+      const int w = image.width, h = image.height;
+      auto background = [&](int x, int y) {
+        const size_t i = 4 * (size_t(y) * size_t(w) + size_t(x));
+        return image.rgba[i] == 255 && image.rgba[i + 1] == 255 && image.rgba[i + 2] == 255;
+      };
+      std::vector<uint8_t> outside(size_t(w) * size_t(h), 0);
+      std::vector<std::pair<int, int>> stack;
+      for (int x = 0; x < w; ++x) stack.insert(stack.end(), {{x, 0}, {x, h - 1}});
+      for (int y = 0; y < h; ++y) stack.insert(stack.end(), {{0, y}, {w - 1, y}});
+      size_t object = 0;
+      while (!stack.empty()) {
+        const auto [x, y] = stack.back();
+        stack.pop_back();
+        if (x < 0 || y < 0 || x >= w || y >= h || outside[size_t(y) * size_t(w) + size_t(x)] || !background(x, y)) continue;
+        outside[size_t(y) * size_t(w) + size_t(x)] = 1;
+        stack.insert(stack.end(), {{x + 1, y}, {x - 1, y}, {x, y + 1}, {x, y - 1}});
+      }
+      size_t holes = 0;
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          if (!background(x, y)) ++object;
+          else if (!outside[size_t(y) * size_t(w) + size_t(x)]) ++holes;
+        }
+      EXPECT_GT(object, size_t(w) * size_t(h) / 20) << "the model is in view";
+      EXPECT_EQ(holes, 0u) << "seed " << seed << " view " << view;
+    }
   }
 }
 
