@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# ooc-view on a container against ooc-view on the original PLY, same renderer, 1920x1080, pixel error 1:
+# time to first frame (process start to PNG written, the process's wall time), peak resident memory,
+# and the steady frames of an 8-frame orbit around the container (the page cache already warm).
+# Usage: bench/bench_view.sh [MESH.ply...]  (default: igea.ply, the largest public mesh, and a 2M-face
+# synthetic sphere). The container is built with ooc-build's defaults.
+source "$(dirname "$0")/common.sh"
+view="$work/view"
+mkdir -p "$view"
+cmake --build "$build" --target ooc-build ooc-view ooc-synth > "$view/build.log"
+if (($#)); then
+  inputs=("$@")
+else
+  "$build/tools/ooc-synth" --faces 2M -o "$view/synthetic-2M.ply" -q
+  inputs=("$root/../shared/meshes/igea.ply" "$view/synthetic-2M.ply")
+fi
+printf "| mesh | input tri | container first frame | its peak RSS | tiles drawn / total | triangles drawn | bytes read | PLY first frame | its peak RSS | PLY / container time | orbit frame (median of 7) |\n"
+printf "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+for mesh in "${inputs[@]}"; do
+  name=$(basename "$mesh" .ply)
+  "$build/tools/ooc-build" "$mesh" -o "$view/$name.ooc" -q
+  "$build/tools/ooc-view" "$view/$name.ooc" -o "$view/$name-warm.png" -q  # warms PoCL's and llvmpipe's caches
+  timed "view-$name-ooc" "$build/tools/ooc-view" "$view/$name.ooc" -o "$view/$name-ooc.png" --stats "$view/$name-ooc.json" -q
+  ooc_wall=$WALL ooc_peak=$PEAK_KB
+  timed "view-$name-ply" "$build/tools/ooc-view" "$mesh" -o "$view/$name-ply.png" -q
+  ply_wall=$WALL ply_peak=$PEAK_KB
+  "$build/tools/ooc-view" "$view/$name.ooc" --orbit 8 --out-dir "$view/$name-orbit" --stats "$view/$name-orbit.json" -q
+  stats=$(python3 -c "
+import json
+s = json.load(open('$view/$name-ooc.json'))[0]
+o = json.load(open('$view/$name-orbit.json'))
+frames = sorted(f['frame_s'] for f in o[1:])
+print(s['tiles_drawn'], s['tiles_total'], s['triangles_drawn'], s['bytes_read'], '%.3f' % frames[len(frames) // 2])")
+  read -r drawn total tri bytes orbit_s <<< "$stats"
+  input_tri=$(LC_ALL=C sed -n '/^end_header/q; p' "$mesh" | awk '$1 == "element" && $2 == "face" {print $3}')
+  printf "| %s | %s | %s s | %s MiB | %s / %s | %s | %s | %s s | %s MiB | %s | %s s |\n" "$name" "$input_tri" "$ooc_wall" "$(mib "$ooc_peak")" \
+    "$drawn" "$total" "$tri" "$bytes" "$ply_wall" "$(mib "$ply_peak")" "$(ratio "$ply_wall" "$ooc_wall")" "$orbit_s"
+done
