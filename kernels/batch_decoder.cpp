@@ -88,75 +88,103 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     }
   });
 
-  // Per level, tiles in batch order. Sized first: growing these arrays would copy them over and over.
-  {
-    size_t odd = 0, terms = 0, groups = 0, updates = 0, chunks = 0;
-    for (const ParsedTile& t : parsed) {
-      for (const auto& level : t.layout.chunks) chunks += level.size();
-      for (const ButterflyWavelet::Level& L : t.tables) {
-        odd += L.odd.size();
-        terms += L.terms.size();
-        updates += L.update.size();
-        groups += L.update.size();  // at most one group per update term
-      }
+  // Per level, tiles in batch order: every (level, tile) block's place from counts, then the blocks
+  // filled in parallel.
+  struct Block {
+    size_t chunks = 0, odd = 0, terms = 0, groups = 0, updates = 0;
+  };
+  const auto levels = static_cast<size_t>(p.levels);
+  std::vector<Block> count(levels * n), at(levels * n);
+  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
+    const codec::TileLayout& l = parsed[i].layout;
+    for (size_t kk = 0; kk < static_cast<size_t>(l.shown_level); ++kk) {
+      const ButterflyWavelet::Level& L = parsed[i].tables[kk];
+      Block& c = count[kk * n + i];
+      c.chunks = l.chunks[kk].size();
+      c.odd = L.odd.size();
+      c.terms = L.terms.size();
+      c.updates = L.update.size();
+      for (size_t u = 0; u < L.update.size(); ++u) c.groups += u == 0 || L.update[u].first != L.update[u - 1].first;
     }
-    p.chunks.reserve(4 * chunks);
-    p.odd.reserve(8 * odd);
-    p.odd_steps.reserve(3 * odd);
-    p.term_vertex.reserve(terms);
-    p.term_weight.reserve(terms);
-    p.update_groups.reserve(3 * groups);
-    p.update_odd.reserve(updates);
-    p.update_weight.reserve(updates);
-  }
+  });
+  Block total;
   p.chunk_begin.push_back(0);
   p.odd_begin.push_back(0);
   p.update_begin.push_back(0);
-  std::vector<std::vector<uint32_t>> odd_offset(static_cast<size_t>(p.levels), std::vector<uint32_t>(n, 0));
-  for (int k = 1; k <= p.levels; ++k) {
-    const size_t kk = static_cast<size_t>(k - 1);
+  for (size_t kk = 0; kk < levels; ++kk) {
     for (size_t i = 0; i < n; ++i) {
-      const codec::TileLayout& l = parsed[i].layout;
-      if (l.shown_level < k) continue;
-      const uint32_t begin = p.vertex_begin[i];
-      for (const codec::TileLayout::Chunk& c : l.chunks[kk]) {
-        const uint32_t mask = uint32_t{c.mask.interior} | (uint32_t{c.mask.curve} << 3);
-        p.chunks.insert(p.chunks.end(), {static_cast<uint32_t>(byte_begin[i] + c.byte_offset), c.bytes, begin + c.first_vertex,
-                                         c.vertices | (mask << 16) | (uint32_t{c.complete} << 24)});
-      }
-      const ButterflyWavelet::Level& L = parsed[i].tables[kk];
-      const uint32_t first_odd = static_cast<uint32_t>(p.odd.size() / 8);
-      odd_offset[kk][i] = first_odd;
-      const uint32_t first_term = static_cast<uint32_t>(p.term_vertex.size());
-      for (const ButterflyWavelet::Odd& o : L.odd) {
-        const bool curve = o.curve;
-        p.odd.insert(p.odd.end(), {static_cast<int32_t>(begin + o.vertex), static_cast<int32_t>(begin + o.a), static_cast<int32_t>(begin + o.b),
-                                   o.c >= 0 ? static_cast<int32_t>(begin + static_cast<uint32_t>(o.c)) : -1,
-                                   o.d >= 0 ? static_cast<int32_t>(begin + static_cast<uint32_t>(o.d)) : -1, curve ? 1 : 0,
-                                   static_cast<int32_t>(first_term + o.first), static_cast<int32_t>(o.count)});
-        const auto& steps = l.steps[kk][curve ? 1 : 0];
-        p.odd_steps.insert(p.odd_steps.end(), steps.begin(), steps.end());
-      }
-      for (const ButterflyWavelet::Term& t : L.terms) {
-        p.term_vertex.push_back(begin + t.vertex);
-        p.term_weight.push_back(t.weight);
-      }
-      for (size_t u = 0; u < L.update.size();) {
-        const uint32_t even = L.update[u].first;
-        size_t e = u;
-        while (e < L.update.size() && L.update[e].first == even) ++e;
-        p.update_groups.insert(p.update_groups.end(), {begin + even, static_cast<uint32_t>(p.update_odd.size()), static_cast<uint32_t>(e - u)});
-        for (size_t m = u; m < e; ++m) {
-          p.update_odd.push_back(first_odd + L.update[m].second.vertex);
-          p.update_weight.push_back(L.update[m].second.weight);
-        }
-        u = e;
-      }
+      at[kk * n + i] = total;
+      const Block& c = count[kk * n + i];
+      total.chunks += c.chunks;
+      total.odd += c.odd;
+      total.terms += c.terms;
+      total.groups += c.groups;
+      total.updates += c.updates;
     }
-    p.chunk_begin.push_back(static_cast<uint32_t>(p.chunks.size() / 4));
-    p.odd_begin.push_back(static_cast<uint32_t>(p.odd.size() / 8));
-    p.update_begin.push_back(static_cast<uint32_t>(p.update_groups.size() / 3));
+    p.chunk_begin.push_back(static_cast<uint32_t>(total.chunks));
+    p.odd_begin.push_back(static_cast<uint32_t>(total.odd));
+    p.update_begin.push_back(static_cast<uint32_t>(total.groups));
   }
+  if (total.terms >= (uint64_t{1} << 32) || total.updates >= (uint64_t{1} << 32))
+    fail(ErrorKind::invalid_argument, where + ": a decoding batch is limited to 2^32 stencil terms");
+  p.chunks.resize(4 * total.chunks);
+  p.odd.resize(8 * total.odd);
+  p.odd_steps.resize(3 * total.odd);
+  p.term_vertex.resize(total.terms);
+  p.term_weight.resize(total.terms);
+  p.update_groups.resize(3 * total.groups);
+  p.update_odd.resize(total.updates);
+  p.update_weight.resize(total.updates);
+  tbb::parallel_for(size_t{0}, levels * n, [&](size_t block) {
+    const size_t kk = block / n, i = block % n;
+    const codec::TileLayout& l = parsed[i].layout;
+    if (kk >= static_cast<size_t>(l.shown_level)) return;
+    const uint32_t begin = p.vertex_begin[i];
+    const Block& o0 = at[block];
+    uint32_t* chunk = p.chunks.data() + 4 * o0.chunks;
+    for (const codec::TileLayout::Chunk& c : l.chunks[kk]) {
+      const uint32_t mask = uint32_t{c.mask.interior} | (uint32_t{c.mask.curve} << 3);
+      *chunk++ = static_cast<uint32_t>(byte_begin[i] + c.byte_offset);
+      *chunk++ = c.bytes;
+      *chunk++ = begin + c.first_vertex;
+      *chunk++ = c.vertices | (mask << 16) | (uint32_t{c.complete} << 24);
+    }
+    const ButterflyWavelet::Level& L = parsed[i].tables[kk];
+    const auto first_odd = static_cast<uint32_t>(o0.odd);
+    const auto first_term = static_cast<uint32_t>(o0.terms);
+    int32_t* odd = p.odd.data() + 8 * o0.odd;
+    double* steps_out = p.odd_steps.data() + 3 * o0.odd;
+    for (const ButterflyWavelet::Odd& o : L.odd) {
+      *odd++ = static_cast<int32_t>(begin + o.vertex);
+      *odd++ = static_cast<int32_t>(begin + o.a);
+      *odd++ = static_cast<int32_t>(begin + o.b);
+      *odd++ = o.c >= 0 ? static_cast<int32_t>(begin + static_cast<uint32_t>(o.c)) : -1;
+      *odd++ = o.d >= 0 ? static_cast<int32_t>(begin + static_cast<uint32_t>(o.d)) : -1;
+      *odd++ = o.curve ? 1 : 0;
+      *odd++ = static_cast<int32_t>(first_term + o.first);
+      *odd++ = static_cast<int32_t>(o.count);
+      for (double step : l.steps[kk][o.curve ? 1 : 0]) *steps_out++ = step;
+    }
+    for (size_t t = 0; t < L.terms.size(); ++t) {
+      p.term_vertex[o0.terms + t] = begin + L.terms[t].vertex;
+      p.term_weight[o0.terms + t] = L.terms[t].weight;
+    }
+    uint32_t* group = p.update_groups.data() + 3 * o0.groups;
+    size_t update = o0.updates;
+    for (size_t u = 0; u < L.update.size();) {
+      const uint32_t even = L.update[u].first;
+      size_t e = u;
+      while (e < L.update.size() && L.update[e].first == even) ++e;
+      *group++ = begin + even;
+      *group++ = static_cast<uint32_t>(update);
+      *group++ = static_cast<uint32_t>(e - u);
+      for (size_t m = u; m < e; ++m, ++update) {
+        p.update_odd[update] = first_odd + L.update[m].second.vertex;
+        p.update_weight[update] = L.update[m].second.weight;
+      }
+      u = e;
+    }
+  });
 
   // Seams (decode_model's rule): a curve vertex whose neighbour across shows fewer complete levels takes
   // its position at the level both have complete, and finer ones the midpoint of their parents.
