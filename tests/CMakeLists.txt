@@ -14,11 +14,19 @@ target_compile_definitions(ooc_test_support PUBLIC
   $<$<BOOL:${OOC_SANITIZE}>:OOC_SANITIZED=1>)
 ooc_set_warnings(ooc_test_support)
 
+# ooc_test(name [USES_OPENCL] sources...). USES_OPENCL: in sanitizer builds LeakSanitizer is off for the
+# test process, whose exit-time scan crashes now and then after PoCL's threads ran ("Tracer caught
+# signal 11"); ASan and UBSan stay on (tests/test_support.h: opencl_env() does the same for programs).
 function(ooc_test name)
-  add_executable(${name} ${ARGN})
+  cmake_parse_arguments(T "USES_OPENCL" "" "" ${ARGN})
+  add_executable(${name} ${T_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE ooc_test_support GTest::gtest_main)
   ooc_set_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  set(properties TIMEOUT 600)
+  if(OOC_SANITIZE AND T_USES_OPENCL)
+    list(APPEND properties ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${properties})
 endfunction()
 
 ooc_test(core_tests
@@ -53,7 +61,7 @@ ooc_test(codec_tests
 )
 target_link_libraries(codec_tests PRIVATE ooc::codec)
 
-ooc_test(kernels_tests
+ooc_test(kernels_tests USES_OPENCL
   kernels/opencl_test.cpp
   kernels/batch_decoder_test.cpp
 )

@@ -63,6 +63,14 @@ ScratchDir::~ScratchDir() {
 
 std::string tool_path(const std::string& name) { return std::string(OOC_TOOLS_DIR) + "/" + name; }
 
+std::string opencl_env() {
+#ifdef OOC_SANITIZED
+  return "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 ";
+#else
+  return "";
+#endif
+}
+
 CommandResult run_command(const std::string& command_line) {
   CommandResult r;
   const std::string cmd = command_line + " 2>&1";

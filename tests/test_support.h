@@ -42,6 +42,10 @@ class ScratchDir {
 };
 
 std::string tool_path(const std::string& name);  // build/tools/<name>
+// A command line prefix for programs that run OpenCL (PoCL's threads): in sanitizer builds it turns
+// LeakSanitizer off for them, whose exit-time scan crashes now and then in such processes ("Tracer
+// caught signal 11"); ASan and UBSan stay on. Empty otherwise.
+std::string opencl_env();
 
 struct CommandResult {
   int exit_code = -1;

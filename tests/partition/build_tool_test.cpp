@@ -100,7 +100,7 @@ TEST(BuildTool, BuildsAContainerThatExtractDecodes) {
   const auto build = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 4000 --psnr 60");
   ASSERT_EQ(build.exit_code, 0) << build.output;
   EXPECT_NE(build.output.find("bits per input vertex"), std::string::npos) << build.output;
-  const std::string extract = tool_path("ooc-extract");
+  const std::string extract = opencl_env() + tool_path("ooc-extract");
   const auto full = run_command(extract + " " + dir.file("m.ooc") + " -o " + dir.file("full.ply"));
   ASSERT_EQ(full.exit_code, 0) << full.output;
   EXPECT_NE(full.output.find("boundary edges 0, non-manifold edges 0, components 1"), std::string::npos) << full.output;
@@ -134,7 +134,7 @@ TEST(BuildTool, ExtractAndRemeshRefuseBadInputAndLeaveNothing) {
   write_synthetic_ply(dir.file("m.ply"), so, false);
   const auto build = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --quiet");
   ASSERT_EQ(build.exit_code, 0) << build.output;
-  const std::string extract = tool_path("ooc-extract"), remesh = tool_path("ooc-remesh");
+  const std::string extract = opencl_env() + tool_path("ooc-extract"), remesh = tool_path("ooc-remesh");
   struct Case {
     std::string command, expect;
     int code;

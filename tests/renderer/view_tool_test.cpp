@@ -47,7 +47,7 @@ TEST(ViewTool, AContainerRendersLikeItsMeshAndAnOrbitReusesTheCache) {
   const double d = 1.5 * box.diagonal();
   char camera[256];
   std::snprintf(camera, sizeof camera, " --eye %.9g,%.9g,%.9g --target %.9g,%.9g,%.9g ", c.x, c.y, c.z + d, c.x, c.y, c.z);
-  const std::string view = tool_path("ooc-view") + " --width 320 --height 240 ";
+  const std::string view = opencl_env() + tool_path("ooc-view") + " --width 320 --height 240 ";
   const auto a = run_command(view + camera + dir.file("m.ooc") + " -o " + dir.file("a.png") + " --stats " + dir.file("a.json"));
   ASSERT_EQ(a.exit_code, 0) << a.output;
   const auto b = run_command(view + camera + dir.file("m.ply") + " -o " + dir.file("b.png") + " -q");
@@ -83,7 +83,7 @@ TEST(ViewTool, BadUsageIsAClearErrorAndLeavesNoImage) {
   SynthOptions so;
   so.faces = 2000;
   write_synthetic_ply(dir.file("m.ply"), so, false);
-  const std::string view = tool_path("ooc-view") + " --width 64 --height 48 ";
+  const std::string view = opencl_env() + tool_path("ooc-view") + " --width 64 --height 48 ";
   struct Case {
     std::string args, expect;
     int code;
