@@ -71,7 +71,6 @@ class ButterflyWavelet {
     // a vertex's terms are summed first, then added.
     std::vector<std::pair<uint32_t, Term>> update;  // (even vertex, {odd index, weight})
   };
-  const std::vector<Level>& level_tables() const { return levels_; }
   std::vector<Level> release_tables() { return std::move(levels_); }  // leaves the transform empty
 
  private:

@@ -266,15 +266,17 @@ std::vector<TileRequest> read_requests(const Container& container, const std::ve
   return out;
 }
 
+codec::SemiRegularMesh with_positions(codec::SemiRegularMesh topology, const TileGeometry& geometry) {
+  for (size_t v = 0; v < topology.positions.size(); ++v)
+    topology.positions[v] = {geometry.positions[3 * v], geometry.positions[3 * v + 1], geometry.positions[3 * v + 2]};
+  return topology;
+}
+
 TriangleMesh weld_geometry(const BatchPlan& plan, const std::vector<TileGeometry>& geometry) {
-  std::vector<codec::SemiRegularMesh> meshes(plan.meshes.size());
+  std::vector<codec::SemiRegularMesh> meshes;
+  for (size_t t = 0; t < plan.meshes.size(); ++t) meshes.push_back(with_positions(plan.meshes[t], geometry[t]));
   std::vector<const codec::SemiRegularMesh*> pointers;
-  for (size_t t = 0; t < meshes.size(); ++t) {
-    meshes[t] = plan.meshes[t];
-    for (size_t v = 0; v < meshes[t].positions.size(); ++v)
-      meshes[t].positions[v] = {geometry[t].positions[3 * v], geometry[t].positions[3 * v + 1], geometry[t].positions[3 * v + 2]};
-    pointers.push_back(&meshes[t]);
-  }
+  for (const auto& m : meshes) pointers.push_back(&m);
   return codec::weld_meshes(pointers, plan.shown_level);
 }
 

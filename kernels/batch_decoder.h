@@ -106,6 +106,10 @@ struct BatchPlan {
 std::vector<TileRequest> read_requests(const Container& container, const std::vector<std::pair<uint32_t, int>>& tiles,
                                        const std::vector<std::pair<uint32_t, int>>& shown = {});
 
+// A tile's mesh (topology from the plan, moved or copied in) carrying its decoded positions, as
+// codec::weld_meshes takes it.
+codec::SemiRegularMesh with_positions(codec::SemiRegularMesh topology, const TileGeometry& geometry);
+
 // The decoded tiles welded into one mesh at their seams (as codec::decode_model does).
 TriangleMesh weld_geometry(const BatchPlan& plan, const std::vector<TileGeometry>& geometry);
 
@@ -120,6 +124,8 @@ class OpenClBatchDecoder {
   ~OpenClBatchDecoder();
   OpenClBatchDecoder(const OpenClBatchDecoder&) = delete;
   OpenClBatchDecoder& operator=(const OpenClBatchDecoder&) = delete;
+  // With OOC_KERNEL_PROFILE set in the environment, each kernel launch waits for the device and prints
+  // its time to stderr (for profiling; off otherwise).
   std::vector<TileGeometry> decode(const BatchPlan& plan) const;
 
  private:

@@ -295,12 +295,6 @@ void ContainerWriter::add_tile(uint32_t id, std::span<const uint8_t> bytes, Tile
   entry.level_offset.clear();
   tiles_[id] = std::move(entry);
   spilled_at_[id] = std::move(at);
-  bytes_added_ += bytes.size();
-}
-
-uint64_t ContainerWriter::bytes_added() const {
-  std::lock_guard lock(mutex_);
-  return bytes_added_;
 }
 
 void ContainerWriter::write_data(const uint8_t* data, size_t n) {

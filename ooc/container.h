@@ -88,8 +88,6 @@ class ContainerWriter {
   // place. `index.tiles` and `index.page_checksum` are replaced by the added tiles (exactly ids
   // 0..n-1) and their pages.
   void finish(ContainerIndex index);
-  // Bytes of tile streams taken so far.
-  uint64_t bytes_added() const;
 
  private:
   struct Segments;
@@ -101,7 +99,6 @@ class ContainerWriter {
   std::vector<uint8_t> added_;
   std::vector<uint32_t> page_checksum_;
   std::vector<uint8_t> page_;  // the tile data of the page being filled
-  uint64_t bytes_added_ = 0;
   mutable std::mutex mutex_;
 };
 

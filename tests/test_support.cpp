@@ -14,6 +14,7 @@
 
 #include "ooc/error.h"
 #include "ooc/io.h"
+#include "ooc/synth.h"
 
 extern char** environ;
 
@@ -62,6 +63,14 @@ ScratchDir::~ScratchDir() {
 }
 
 std::string tool_path(const std::string& name) { return std::string(OOC_TOOLS_DIR) + "/" + name; }
+
+std::string synthetic_sphere(const ScratchDir& dir, uint64_t faces) {
+  SynthOptions so;
+  so.faces = faces;
+  const std::string path = dir.file("sphere.ply");
+  write_synthetic_ply(path, so, false);
+  return path;
+}
 
 std::string opencl_env() {
 #ifdef OOC_SANITIZED

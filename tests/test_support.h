@@ -42,6 +42,8 @@ class ScratchDir {
 };
 
 std::string tool_path(const std::string& name);  // build/tools/<name>
+// Writes `dir`/sphere.ply, the default procedural sphere with `faces` faces, and returns its path.
+std::string synthetic_sphere(const ScratchDir& dir, uint64_t faces);
 // A command line prefix for programs that run OpenCL (PoCL's threads): in sanitizer builds it turns
 // LeakSanitizer off for them, whose exit-time scan crashes now and then in such processes ("Tracer
 // caught signal 11"); ASan and UBSan stay on. Empty otherwise.

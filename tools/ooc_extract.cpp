@@ -86,10 +86,8 @@ int main(int argc, char** argv) {
       const auto geometry = opencl ? opencl->decode(plan) : ooc::kernels::decode_batch_cpu(plan);
       const double t3 = ooc::tools::now_seconds();
       for (uint32_t t = first; t < last; ++t) {
-        ooc::codec::SemiRegularMesh& m = meshes[t];
-        m = std::move(plan.meshes[t - first]);
         const auto& g = geometry[t - first];
-        for (size_t v = 0; v < m.positions.size(); ++v) m.positions[v] = {g.positions[3 * v], g.positions[3 * v + 1], g.positions[3 * v + 2]};
+        meshes[t] = ooc::kernels::with_positions(std::move(plan.meshes[t - first]), g);
         model.tile_levels[t] = g.shown_level;
         triangles += g.triangles.size() / 3;
       }

@@ -13,7 +13,6 @@
 #include "ooc/error.h"
 #include "ooc/mesh_stats.h"
 #include "ooc/surface_distance.h"
-#include "ooc/synth.h"
 #include "tests/fuzz/container_fixup.h"
 #include "tests/test_support.h"
 
@@ -41,14 +40,6 @@ Coded code(const std::string& input, const ScratchDir& dir, const std::string& n
   c.path = dir.file(name);
   c.summary = codec::code_model(*c.part, o, c.path);
   return c;
-}
-
-std::string sphere(const ScratchDir& dir, uint64_t faces) {
-  SynthOptions so;
-  so.faces = faces;
-  const std::string path = dir.file("sphere.ply");
-  write_synthetic_ply(path, so, false);
-  return path;
 }
 
 std::string file_bytes(const std::string& path) { return read_text(path); }
@@ -84,7 +75,7 @@ double largest_gap(const TriangleMesh& m) {
 
 TEST(ModelCoder, ClosedSurfaceDecodesWatertightAtEveryLevel) {
   ScratchDir dir;
-  const Coded c = code(sphere(dir, 40000), dir, "s.ooc", 4000, 3, [](codec::ModelCodeOptions&) {});
+  const Coded c = code(synthetic_sphere(dir, 40000), dir, "s.ooc", 4000, 3, [](codec::ModelCodeOptions&) {});
   ASSERT_GE(c.summary.tiles, 8u);
   const auto container = Container::open(c.path);
   EXPECT_EQ(container->index().tiles.size(), c.summary.tiles);
@@ -109,7 +100,7 @@ TEST(ModelCoder, ClosedSurfaceDecodesWatertightAtEveryLevel) {
 
 TEST(ModelCoder, PrefixesOfEveryTileDecodeWithoutCracks) {
   ScratchDir dir;
-  const Coded c = code(sphere(dir, 40000), dir, "s.ooc", 4000, 3, [](codec::ModelCodeOptions&) {});
+  const Coded c = code(synthetic_sphere(dir, 40000), dir, "s.ooc", 4000, 3, [](codec::ModelCodeOptions&) {});
   const auto container = Container::open(c.path);
   const double diagonal = container->index().box.diagonal();
   uint64_t previous_bytes = 0;
@@ -138,7 +129,7 @@ TEST(ModelCoder, PrefixesOfEveryTileDecodeWithoutCracks) {
 
 TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   ScratchDir dir;
-  const std::string input = sphere(dir, 30000);
+  const std::string input = synthetic_sphere(dir, 30000);
   std::string one, two;
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
@@ -195,7 +186,7 @@ TEST(ModelCoder, RateTargetIsMetWithinAFewPercent) {
 
 TEST(ModelCoder, CorruptOrTruncatedContainersAreClearErrors) {
   ScratchDir dir;
-  const Coded c = code(sphere(dir, 20000), dir, "s.ooc", 4000, 2, [](codec::ModelCodeOptions&) {});
+  const Coded c = code(synthetic_sphere(dir, 20000), dir, "s.ooc", 4000, 2, [](codec::ModelCodeOptions&) {});
   const std::string good = file_bytes(c.path);
   const auto container = Container::open(c.path);
   const TileEntry tile = container->index().tiles[1];
@@ -255,7 +246,7 @@ TEST(ModelCoder, ContainerFuzzCorpusOpensOrFailsClearly) {
 
 TEST(ModelCoder, OptionsAreValidated) {
   ScratchDir dir;
-  const std::string input = sphere(dir, 2000);
+  const std::string input = synthetic_sphere(dir, 2000);
   EXPECT_THROW(code(input, dir, "x.ooc", 4000, 2, [](codec::ModelCodeOptions& o) { o.psnr = 60; }), Error);  // two targets
   EXPECT_THROW(code(input, dir, "x.ooc", 4000, 2, [](codec::ModelCodeOptions& o) { o.remesh.adaptive = 0.1; }), Error);
   EXPECT_FALSE(file_exists(dir.file("x.ooc")));

@@ -10,7 +10,6 @@
 #include "kernels/batch_decoder.h"
 #include "ooc/error.h"
 #include "ooc/mesh_stats.h"
-#include "ooc/synth.h"
 #include "partition/partition.h"
 #include "renderer/render.h"
 #include "tests/test_support.h"
@@ -32,14 +31,6 @@ std::string build_container(const std::string& input, const ScratchDir& dir, uin
   o.quality = 80;
   const std::string path = dir.file("m.ooc");
   codec::code_model(*part, o, path);
-  return path;
-}
-
-std::string sphere(const ScratchDir& dir, uint64_t faces) {
-  SynthOptions so;
-  so.faces = faces;
-  const std::string path = dir.file("sphere.ply");
-  write_synthetic_ply(path, so, false);
   return path;
 }
 
@@ -84,7 +75,7 @@ void expect_identical(const TriangleMesh& a, const TriangleMesh& b) {
 
 TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
   ScratchDir dir;
-  const auto container = Container::open(build_container(sphere(dir, 40000), dir, 4000, 3));
+  const auto container = Container::open(build_container(synthetic_sphere(dir, 40000), dir, 4000, 3));
   const double diagonal = container->index().box.diagonal();
   const auto params = codec::container_params(*container);
   const auto cl = kernels::Context::open();
@@ -123,7 +114,7 @@ TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
 // neighbours' levels cross the batches.
 TEST(BatchDecoder, SeveralBatchesMatchOne) {
   ScratchDir dir;
-  const auto container = Container::open(build_container(sphere(dir, 40000), dir, 4000, 3));
+  const auto container = Container::open(build_container(synthetic_sphere(dir, 40000), dir, 4000, 3));
   const auto params = codec::container_params(*container);
   const auto tiles = choose(*container, -1, 2);
   const size_t half = tiles.size() / 2;
@@ -137,9 +128,7 @@ TEST(BatchDecoder, SeveralBatchesMatchOne) {
   for (const auto* part : {&a, &b}) {
     const auto& g = part == &a ? ga : gb;
     for (size_t t = 0; t < part->meshes.size(); ++t) {
-      meshes.push_back(part->meshes[t]);
-      for (size_t v = 0; v < meshes.back().positions.size(); ++v)
-        meshes.back().positions[v] = {g[t].positions[3 * v], g[t].positions[3 * v + 1], g[t].positions[3 * v + 2]};
+      meshes.push_back(kernels::with_positions(part->meshes[t], g[t]));
       levels.push_back(part->shown_level[t]);
     }
   }
@@ -153,7 +142,7 @@ TEST(BatchDecoder, SeveralBatchesMatchOne) {
 
 TEST(BatchDecoder, ASubsetOfTilesAndPrefixesDecode) {
   ScratchDir dir;
-  const auto container = Container::open(build_container(sphere(dir, 20000), dir, 3000, 2));
+  const auto container = Container::open(build_container(synthetic_sphere(dir, 20000), dir, 3000, 2));
   const auto params = codec::container_params(*container);
   // Every other tile, a neighbour missing from the batch leaves its seams alone.
   std::vector<std::pair<uint32_t, int>> tiles;
@@ -189,7 +178,7 @@ TEST(BatchDecoder, ASubsetOfTilesAndPrefixesDecode) {
 // silhouette: every background pixel connects to the image border.
 TEST(BatchDecoder, MixedLevelsRenderWithoutCracks) {
   ScratchDir dir;
-  const auto container = Container::open(build_container(sphere(dir, 40000), dir, 2000, 3));
+  const auto container = Container::open(build_container(synthetic_sphere(dir, 40000), dir, 2000, 3));
   const auto params = codec::container_params(*container);
   const Box3 box = container->index().box;
   renderer::OffscreenRenderer r(480, 360);
