@@ -298,6 +298,17 @@ int OffscreenRenderer::width() const { return state_->width; }
 int OffscreenRenderer::height() const { return state_->height; }
 std::string OffscreenRenderer::gl_version() const { return state_->version; }
 
+void OffscreenRenderer::resize(int width, int height) {
+  if (width < 1 || width > kMaxSize || height < 1 || height > kMaxSize)
+    fail(ErrorKind::invalid_argument, "renderer: size " + std::to_string(width) + " x " + std::to_string(height) +
+                                          " outside 1..4096");
+  State& s = *state_;
+  if (width == s.width && height == s.height) return;
+  s.width = width;
+  s.height = height;
+  s.framebuffer_scale = 0;  // the renderbuffers get the new size on the next use
+}
+
 Image OffscreenRenderer::render(const Camera& camera, const std::vector<DrawMesh>& meshes, const RenderOptions& options,
                                 RenderStats* stats) {
   State& s = *state_;
@@ -451,7 +462,7 @@ void on_png_flush(png_structp) {}
 
 // libpng reports errors by longjmp back here, so nothing in this function may own a resource with a
 // destructor; the encoded bytes go to memory and reach the file outside it.
-bool encode_png(const Image& image, int compression, PngWriteState& state) {
+bool encode_png_into(const Image& image, int compression, PngWriteState& state) {
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &state, on_png_error, on_png_warning);
   if (!png) {
     std::snprintf(state.message, sizeof state.message, "cannot create the PNG writer");
@@ -492,23 +503,57 @@ struct PngImageGuard {
 
 }  // namespace
 
-void write_png(const std::string& path, const Image& image, int compression) {
+namespace {
+
+// Checks the image and the level; `where` names the output in errors.
+std::vector<uint8_t> encode_checked(const Image& image, int compression, const std::string& where) {
   if (image.width < 1 || image.height < 1 ||
       image.rgba.size() != static_cast<size_t>(image.width) * static_cast<size_t>(image.height) * 4)
-    fail(ErrorKind::invalid_argument, path + ": image of " + std::to_string(image.width) + " x " +
+    fail(ErrorKind::invalid_argument, where + ": image of " + std::to_string(image.width) + " x " +
                                           std::to_string(image.height) + " pixels with " +
                                           std::to_string(image.rgba.size()) + " bytes of RGBA");
   if (compression < 0 || compression > 9)
-    fail(ErrorKind::invalid_argument, path + ": PNG compression level " + std::to_string(compression) + " outside 0..9");
+    fail(ErrorKind::invalid_argument, where + ": PNG compression level " + std::to_string(compression) + " outside 0..9");
   std::vector<uint8_t> bytes;
   bytes.reserve(image.rgba.size() / 4 + 1024);
   PngWriteState state;
   state.bytes = &bytes;
-  if (!encode_png(image, compression, state)) fail(ErrorKind::io, path + ": PNG encoding failed: " + state.message);
+  if (!encode_png_into(image, compression, state)) fail(ErrorKind::io, where + ": PNG encoding failed: " + state.message);
+  return bytes;
+}
+
+}  // namespace
+
+void write_png(const std::string& path, const Image& image, int compression) {
+  const std::vector<uint8_t> bytes = encode_checked(image, compression, path);
   AtomicOutputFile out(path);
   out.write(bytes.data(), bytes.size());
   out.commit();
 }
+
+std::vector<uint8_t> encode_png(const Image& image, int compression) { return encode_checked(image, compression, "PNG"); }
+
+namespace {
+
+// Far beyond any frame this project writes; keeps a hostile header from asking for gigabytes.
+constexpr uint64_t kMaxPngPixels = uint64_t{1} << 28;
+
+// Finishes a read begun on `png` (the guard frees it however this ends).
+Image finish_png_read(png_image& png, const std::string& where) {
+  if (uint64_t{png.width} * png.height > kMaxPngPixels || png.width > INT_MAX || png.height > INT_MAX)
+    fail(ErrorKind::resource, where + ": PNG of " + std::to_string(png.width) + " x " + std::to_string(png.height) +
+                                  " pixels is too large");
+  png.format = PNG_FORMAT_RGBA;
+  Image image;
+  image.width = static_cast<int>(png.width);
+  image.height = static_cast<int>(png.height);
+  image.rgba.resize(static_cast<size_t>(png.width) * png.height * 4);
+  if (!png_image_finish_read(&png, nullptr, image.rgba.data(), 0, nullptr))
+    fail(ErrorKind::format, where + ": PNG decoding failed: " + png.message);
+  return image;
+}
+
+}  // namespace
 
 Image read_png(const std::string& path) {
   std::unique_ptr<FILE, FileCloser> file(std::fopen(path.c_str(), "rb"));
@@ -519,19 +564,16 @@ Image read_png(const std::string& path) {
   PngImageGuard guard{&png};
   if (!png_image_begin_read_from_stdio(&png, file.get()))
     fail(ErrorKind::format, path + ": not a readable PNG: " + png.message);
-  // Far beyond any frame this project writes; keeps a hostile header from asking for gigabytes.
-  constexpr uint64_t kMaxPixels = uint64_t{1} << 28;
-  if (uint64_t{png.width} * png.height > kMaxPixels || png.width > INT_MAX || png.height > INT_MAX)
-    fail(ErrorKind::resource, path + ": PNG of " + std::to_string(png.width) + " x " + std::to_string(png.height) +
-                                  " pixels is too large");
-  png.format = PNG_FORMAT_RGBA;
-  Image image;
-  image.width = static_cast<int>(png.width);
-  image.height = static_cast<int>(png.height);
-  image.rgba.resize(static_cast<size_t>(png.width) * png.height * 4);
-  if (!png_image_finish_read(&png, nullptr, image.rgba.data(), 0, nullptr))
-    fail(ErrorKind::format, path + ": PNG decoding failed: " + png.message);
-  return image;
+  return finish_png_read(png, path);
+}
+
+Image decode_png(const uint8_t* data, size_t size, const std::string& where) {
+  png_image png;
+  std::memset(&png, 0, sizeof png);
+  png.version = PNG_IMAGE_VERSION;
+  PngImageGuard guard{&png};
+  if (!png_image_begin_read_from_memory(&png, data, size)) fail(ErrorKind::format, where + ": not a readable PNG: " + png.message);
+  return finish_png_read(png, where);
 }
 
 }  // namespace ooc::renderer

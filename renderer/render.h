@@ -63,6 +63,9 @@ class OffscreenRenderer {
 
   int width() const;
   int height() const;
+  // Changes the output size (1..4096 each; invalid_argument otherwise); the framebuffer is remade on
+  // the next render(). Cheap when the size is unchanged.
+  void resize(int width, int height);
   // GL_VERSION of the context, e.g. "4.5 (Core Profile) Mesa 22.3.6".
   std::string gl_version() const;
 
@@ -80,7 +83,11 @@ class OffscreenRenderer {
 // Writes RGBA8 as an 8-bit RGB PNG (alpha dropped) at zlib level `compression` (0..9; 1 is fast for
 // services), atomically. Throws ooc::Error naming the path on failure.
 void write_png(const std::string& path, const Image& image, int compression = 6);
+// The same PNG in memory (for the render service). Throws ooc::Error on a malformed image or level.
+std::vector<uint8_t> encode_png(const Image& image, int compression = 6);
 // Reads a PNG (any kind libpng decodes) as RGBA8, top row first. Throws ooc::Error naming the path.
 Image read_png(const std::string& path);
+// Decodes PNG bytes held in memory; `where` names them in errors.
+Image decode_png(const uint8_t* data, size_t size, const std::string& where);
 
 }  // namespace ooc::renderer

@@ -17,3 +17,11 @@ ooc_tool(ooc-remesh ooc_remesh.cpp ooc::codec)
 ooc_tool(ooc-compare ooc_compare.cpp)
 ooc_tool(ooc-extract ooc_extract.cpp ooc::codec ooc::kernels)
 ooc_tool(ooc-view ooc_view.cpp ooc::codec ooc::kernels ooc::renderer)
+
+# The render service: a library (tests link it) and the ooc-serve program.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # Debian's httplib is a compiled library
+add_library(ooc_service STATIC render_service.cpp)
+target_link_libraries(ooc_service PUBLIC ooc_tool_support ooc::renderer ooc::kernels PkgConfig::HTTPLIB)
+ooc_set_warnings(ooc_service)
+ooc_tool(ooc-serve ooc_serve.cpp ooc_service)

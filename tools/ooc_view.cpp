@@ -10,16 +10,14 @@
 #include <filesystem>
 #include <fstream>
 
-#include "codec/model_coder.h"
 #include "kernels/batch_decoder.h"
-#include "ooc/container.h"
 #include "ooc/error.h"
 #include "ooc/io.h"
 #include "ooc/memory.h"
 #include "ooc/mesh_io.h"
 #include "ooc/page_cache.h"
 #include "renderer/camera.h"
-#include "renderer/lod.h"
+#include "renderer/frame.h"
 #include "renderer/render.h"
 #include "tools/tool_support.h"
 
@@ -27,15 +25,6 @@ namespace {
 
 using ooc::Vec3d;
 using ooc::renderer::Camera;
-
-Vec3d parse_vec3(const std::string& text, const std::string& what) {
-  Vec3d v{};
-  char comma1 = 0, comma2 = 0, rest = 0;
-  if (std::sscanf(text.c_str(), "%lf %c %lf %c %lf %c", &v.x, &comma1, &v.y, &comma2, &v.z, &rest) != 5 || comma1 != ',' || comma2 != ',' ||
-      !std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
-    ooc::fail(ooc::ErrorKind::invalid_argument, what + ": expected three finite numbers x,y,z (got \"" + text + "\")");
-  return v;
-}
 
 // Per-vertex normals of a plain mesh (area-weighted), for the PLY path.
 std::vector<float> vertex_normals(const ooc::TriangleMesh& m) {
@@ -88,26 +77,24 @@ int main(int argc, char** argv) {
     if (orbit > 0 && out_dir.empty()) ooc::fail(ooc::ErrorKind::invalid_argument, "--orbit needs --out-dir");
     if (eye_text.empty() != target_text.empty()) ooc::fail(ooc::ErrorKind::invalid_argument, "--eye and --target go together");
     const uint64_t memory = ooc::parse_byte_size(memory_text, "--memory");
-    const Vec3d up = parse_vec3(up_text, "--up");
+    const Vec3d up = ooc::tools::parse_vec3(up_text, "--up");
     ooc::renderer::RenderOptions render_options;
     render_options.color_by = ooc::renderer::parse_color_by(color_by);
     render_options.supersample = supersample;
 
     // The model: a container (decoded per frame from what the view needs) or a plain mesh.
     const bool is_container = std::filesystem::path(input).extension() == ".ooc";
-    std::unique_ptr<ooc::Container> container;
     std::shared_ptr<ooc::PageCache> cache;
+    std::unique_ptr<ooc::renderer::PagedModel> model;
     ooc::TriangleMesh plain;
     std::vector<float> plain_normals;
     ooc::Box3 box;
     ooc::kernels::Selection selection;
     std::unique_ptr<ooc::kernels::OpenClBatchDecoder> opencl;
-    ooc::codec::CodingParams params;
     if (is_container) {
       cache = std::make_shared<ooc::PageCache>(memory / 2);
-      container = ooc::Container::open(input, cache);
-      box = container->index().box;
-      params = ooc::codec::container_params(*container);
+      model = std::make_unique<ooc::renderer::PagedModel>(input, cache);
+      box = model->box();
       selection = ooc::kernels::select_device(ooc::kernels::parse_device_choice(device));
       if (selection.context) opencl = std::make_unique<ooc::kernels::OpenClBatchDecoder>(*selection.context);
       if (!quiet) std::printf("device: %s\n", selection.note.c_str());
@@ -116,7 +103,6 @@ int main(int argc, char** argv) {
       plain_normals = vertex_normals(plain);
       for (const auto& p : plain.positions) box.add(p);
     }
-    if (box.empty()) ooc::fail(ooc::ErrorKind::invalid_argument, input + ": the model is empty");
     ooc::renderer::OffscreenRenderer renderer(width, height);
 
     const int frames = orbit > 0 ? orbit : 1;
@@ -127,68 +113,61 @@ int main(int argc, char** argv) {
       if (orbit > 0) {
         camera = Camera::orbit(box, frame, frames, up, fov, width, height);
       } else if (!eye_text.empty()) {
-        camera.eye = parse_vec3(eye_text, "--eye");
-        camera.target = parse_vec3(target_text, "--target");
+        camera.eye = ooc::tools::parse_vec3(eye_text, "--eye");
+        camera.target = ooc::tools::parse_vec3(target_text, "--target");
         camera.up = up;
         camera.fov_y_degrees = fov;
         camera.width = width;
         camera.height = height;
       } else {
-        camera = Camera::fit(box, parse_vec3(fit_text, "--fit"), up, fov, width, height);
+        camera = Camera::fit(box, ooc::tools::parse_vec3(fit_text, "--fit"), up, fov, width, height);
       }
       camera.validate();
       nlohmann::json stats;
       const double t0 = ooc::tools::now_seconds();
-      std::vector<ooc::renderer::DrawMesh> draw;
-      std::vector<ooc::kernels::TileGeometry> geometry;
-      if (container) {
-        ooc::renderer::LodOptions lod;
-        lod.pixel_error = pixel_error;
-        lod.memory_budget = memory / 2;
-        const ooc::renderer::LodSelection chosen = ooc::renderer::select_lod(container->index(), camera, lod);
-        const double t1 = ooc::tools::now_seconds();
-        const uint64_t read_before = container->bytes_read();
+      ooc::renderer::Image image;
+      if (model) {
+        ooc::renderer::FrameOptions options;
+        options.lod.pixel_error = pixel_error;
+        options.lod.memory_budget = memory / 2;
+        options.render = render_options;
+        const uint64_t read_before = model->container().bytes_read();
         const auto cache_before = cache->stats();
-        std::vector<std::pair<uint32_t, int>> tiles;
-        for (const auto& t : chosen.tiles) tiles.push_back({t.tile, t.level});
-        const auto requests = ooc::kernels::read_requests(*container, tiles);
-        const double t2 = ooc::tools::now_seconds();
-        const auto plan = ooc::kernels::BatchPlan::build(requests, params, input);
-        geometry = opencl ? opencl->decode(plan) : ooc::kernels::decode_batch_cpu(plan);
-        const double t3 = ooc::tools::now_seconds();
+        ooc::renderer::FrameStats fs;
+        image = model->render_frame(renderer, opencl.get(), camera, options, &fs);
         const auto cache_after = cache->stats();
-        stats["tiles_total"] = chosen.tiles_total;
-        stats["tiles_visible"] = chosen.tiles.size();
-        stats["bytes_read"] = container->bytes_read() - read_before;
+        stats["tiles_total"] = fs.tiles_total;
+        stats["tiles_visible"] = fs.tiles_visible;
+        stats["bytes_read"] = model->container().bytes_read() - read_before;
         stats["cache_hits"] = cache_after.hits - cache_before.hits;
         stats["cache_misses"] = cache_after.misses - cache_before.misses;
-        stats["budget_limited"] = chosen.budget_limited;
-        stats["select_s"] = t1 - t0;
-        stats["read_s"] = t2 - t1;
-        stats["decode_s"] = t3 - t2;
-        for (const auto& g : geometry)
-          draw.push_back({g.positions.data(), g.normals.data(), static_cast<uint32_t>(g.positions.size() / 3), g.triangles.data(),
-                          static_cast<uint32_t>(g.triangles.size() / 3), g.tile, g.shown_level});
+        stats["budget_limited"] = fs.budget_limited;
+        stats["select_s"] = fs.select_seconds;
+        stats["read_s"] = fs.read_seconds;
+        stats["decode_s"] = fs.decode_seconds;
+        stats["tiles_drawn"] = fs.tiles_drawn;
+        stats["triangles_drawn"] = fs.triangles;
+        stats["upload_s"] = fs.upload_seconds;
+        stats["render_s"] = fs.render_seconds;
       } else {
-        draw.push_back({reinterpret_cast<const float*>(plain.positions.data()), plain_normals.data(), static_cast<uint32_t>(plain.positions.size()),
-                        reinterpret_cast<const uint32_t*>(plain.triangles.data()), static_cast<uint32_t>(plain.triangles.size()), 0, 0});
+        const std::vector<ooc::renderer::DrawMesh> draw{
+            {reinterpret_cast<const float*>(plain.positions.data()), plain_normals.data(), static_cast<uint32_t>(plain.positions.size()),
+             reinterpret_cast<const uint32_t*>(plain.triangles.data()), static_cast<uint32_t>(plain.triangles.size()), 0, 0}};
+        ooc::renderer::RenderStats rs;
+        image = renderer.render(camera, draw, render_options, &rs);
+        stats["tiles_drawn"] = 1;
+        stats["triangles_drawn"] = rs.triangles;
+        stats["upload_s"] = rs.upload_seconds;
+        stats["render_s"] = rs.draw_seconds + rs.readback_seconds;
       }
-      ooc::renderer::RenderStats rs;
-      const ooc::renderer::Image image = renderer.render(camera, draw, render_options, &rs);
       const double t4 = ooc::tools::now_seconds();
       char name[64];
       std::snprintf(name, sizeof name, "frame-%04d.png", frame);
       const std::string path = orbit > 0 ? (std::filesystem::path(out_dir) / name).string() : output;
       ooc::renderer::write_png(path, image, compression);
       const double t5 = ooc::tools::now_seconds();
-      uint64_t triangles = 0;
-      for (const auto& d : draw) triangles += d.triangle_count;
       stats["frame"] = frame;
       stats["png"] = path;
-      stats["tiles_drawn"] = draw.size();
-      stats["triangles_drawn"] = triangles;
-      stats["upload_s"] = rs.upload_seconds;
-      stats["render_s"] = rs.draw_seconds + rs.readback_seconds;
       stats["png_s"] = t5 - t4;
       stats["frame_s"] = t5 - t0;
       stats["resident_bytes"] = ooc::current_rss_bytes();

@@ -56,6 +56,7 @@ CLI::Validator byte_size_validator() {
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 
 namespace ooc::tools {
 
@@ -84,6 +85,15 @@ uint64_t parse_count(const std::string& text, const std::string& what) {
   v *= scale;
   if (!std::isfinite(v) || v < 0 || v > 1.8e19 || v != std::floor(v)) return bad();
   return static_cast<uint64_t>(v);
+}
+
+Vec3d parse_vec3(const std::string& text, const std::string& what) {
+  Vec3d v{};
+  char comma1 = 0, comma2 = 0, rest = 0;
+  if (std::sscanf(text.c_str(), "%lf %c %lf %c %lf %c", &v.x, &comma1, &v.y, &comma2, &v.z, &rest) != 5 || comma1 != ',' ||
+      comma2 != ',' || !std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
+    fail(ErrorKind::invalid_argument, what + ": expected three finite numbers x,y,z (got \"" + text + "\")");
+  return v;
 }
 
 double now_seconds() {

@@ -6,6 +6,8 @@
 #include <functional>
 #include <string>
 
+#include "ooc/geometry.h"
+
 namespace ooc::tools {
 
 // Exit codes: 0 success, 1 an error (bad input, I/O, ...), 2 bad usage, 130 interrupted.
@@ -22,6 +24,9 @@ namespace ooc::tools {
 
 // Parses a count such as 2000000, 2M, 1.5G or 1e9 (decimal units). Throws invalid_argument naming `what`.
 uint64_t parse_count(const std::string& text, const std::string& what);
+
+// Parses "x,y,z" (three finite numbers); throws invalid_argument naming `what`.
+Vec3d parse_vec3(const std::string& text, const std::string& what);
 
 // Seconds since an arbitrary start (steady clock).
 double now_seconds();

@@ -11,7 +11,7 @@
 #include "ooc/error.h"
 #include "ooc/mesh_stats.h"
 #include "partition/partition.h"
-#include "renderer/render.h"
+#include "renderer/frame.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
@@ -186,10 +186,7 @@ TEST(BatchDecoder, MixedLevelsRenderWithoutCracks) {
     const BatchPlan plan = BatchPlan::build(kernels::read_requests(*container, choose(*container, -1, seed)), params, container->path());
     EXPECT_GT(std::set<int>(plan.shown_level.begin(), plan.shown_level.end()).size(), 2u);
     const auto tiles = kernels::decode_batch_cpu(plan);
-    std::vector<renderer::DrawMesh> draw;
-    for (const TileGeometry& g : tiles)
-      draw.push_back({g.positions.data(), g.normals.data(), static_cast<uint32_t>(g.positions.size() / 3), g.triangles.data(),
-                      static_cast<uint32_t>(g.triangles.size() / 3), g.tile, g.shown_level});
+    const std::vector<renderer::DrawMesh> draw = renderer::draw_meshes(tiles);
     for (int view = 0; view < 4; ++view) {
       const renderer::Camera camera = renderer::Camera::orbit(box, view, 4, {0, 1, 0}, 30, 480, 360);
       const renderer::Image image = r.render(camera, draw, {});
