@@ -75,3 +75,9 @@ ooc_test(renderer_tests
 )
 target_link_libraries(renderer_tests PRIVATE ooc::renderer nlohmann_json::nlohmann_json)
 add_dependencies(renderer_tests ooc-view ooc-build)
+
+ooc_test(service_tests USES_OPENCL
+  tools/serve_test.cpp
+)
+target_link_libraries(service_tests PRIVATE ooc_service nlohmann_json::nlohmann_json)
+add_dependencies(service_tests ooc-serve ooc-build ooc-view)

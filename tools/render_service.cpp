@@ -81,12 +81,13 @@ class RenderPool {
 
   const std::string& device_note() const { return device_note_; }
 
-  // Queues the job, or returns nothing when the queue is full (or the pool stopping).
+  // Queues the job, or returns nothing when every worker is busy and `queue_limit` jobs already wait
+  // (or the pool is stopping).
   std::optional<std::future<RenderOutcome>> submit(RenderJob job) {
     std::future<RenderOutcome> result = job.done.get_future();
     {
       std::lock_guard lock(mutex_);
-      if (stopping_ || jobs_.size() >= queue_limit_) return std::nullopt;
+      if (stopping_ || jobs_.size() + running_ >= threads_.size() + queue_limit_) return std::nullopt;
       jobs_.push_back(std::move(job));
     }
     wake_.notify_one();
@@ -97,7 +98,10 @@ class RenderPool {
     std::lock_guard lock(mutex_);
     return jobs_.size();
   }
-  size_t running() const { return running_.load(); }
+  size_t running() const {
+    std::lock_guard lock(mutex_);
+    return running_;
+  }
   size_t workers() const { return threads_.size(); }
 
   // Finishes the queued jobs, then joins the workers.
@@ -135,8 +139,13 @@ class RenderPool {
         jobs_.pop_front();
         ++running_;
       }
-      job.done.set_value(render(job, renderer, decoder.get()));
-      --running_;
+      RenderOutcome outcome = render(job, renderer, decoder.get());
+      {
+        // Before the answer goes out, so that a client's next request finds this worker free.
+        std::lock_guard lock(mutex_);
+        --running_;
+      }
+      job.done.set_value(std::move(outcome));
     }
   }
 
@@ -173,7 +182,7 @@ class RenderPool {
   std::condition_variable wake_;
   std::deque<RenderJob> jobs_;
   bool stopping_ = false;
-  std::atomic<size_t> running_{0};
+  size_t running_ = 0;  // jobs taken by a worker and not yet answered
   std::vector<std::thread> threads_;
   std::string device_note_;
 };
