@@ -9,6 +9,7 @@
 #include <condition_variable>
 #include <cstdlib>
 #include <deque>
+#include <functional>
 #include <future>
 #include <map>
 #include <mutex>
@@ -62,8 +63,12 @@ struct RenderJob {
 // decoder, fed from one bounded queue.
 class RenderPool {
  public:
-  RenderPool(int workers, size_t queue_limit, kernels::DeviceChoice device, int compression)
-      : queue_limit_(queue_limit), compression_(compression) {
+  // Renders one small frame on a worker's new renderer and decoder, so that the code llvmpipe and
+  // PoCL generate on first use is generated while the workers start one at a time.
+  using WarmUp = std::function<void(renderer::OffscreenRenderer&, const kernels::OpenClBatchDecoder*)>;
+
+  RenderPool(int workers, size_t queue_limit, kernels::DeviceChoice device, int compression, WarmUp warm_up)
+      : queue_limit_(queue_limit), compression_(compression), warm_up_(std::move(warm_up)) {
     std::vector<std::future<std::string>> started;
     for (int w = 0; w < workers; ++w) {
       std::promise<std::string> ready;
@@ -121,9 +126,14 @@ class RenderPool {
     kernels::Selection selection;
     std::unique_ptr<kernels::OpenClBatchDecoder> decoder;
     try {
+      // llvmpipe and PoCL share libLLVM, whose set-up (target registration, command-line options)
+      // is not thread-safe: two workers making their contexts at once crash now and then.
+      static std::mutex llvm_setup;
+      std::lock_guard lock(llvm_setup);
       renderer = std::make_unique<renderer::OffscreenRenderer>(64, 64);
       selection = kernels::select_device(device);
       if (selection.context) decoder = std::make_unique<kernels::OpenClBatchDecoder>(*selection.context);
+      if (warm_up_) warm_up_(*renderer, decoder.get());
       ready.set_value(selection.note + "; " + renderer->gl_version());
     } catch (...) {
       ready.set_exception(std::current_exception());
@@ -178,6 +188,7 @@ class RenderPool {
 
   const size_t queue_limit_;
   const int compression_;
+  const WarmUp warm_up_;
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::deque<RenderJob> jobs_;
@@ -418,8 +429,18 @@ RenderService::RenderService(ServiceOptions options) : impl_(std::make_unique<Im
     if (s.models.count(name)) fail(ErrorKind::invalid_argument, "--model: the name \"" + name + "\" is given twice");
     s.models.emplace(name, std::make_unique<PagedModel>(file, s.cache));
   }
+  // Any model that renders will do (a corrupt one is answered 500 later, not refused at start).
+  auto warm_up = [&s](renderer::OffscreenRenderer& r, const kernels::OpenClBatchDecoder* decoder) {
+    for (const auto& [name, model] : s.models) {
+      try {
+        model->render_frame(r, decoder, Camera::fit(model->box(), {0, 0, -1}, {0, 1, 0}, 45, 64, 48), FrameOptions{});
+        return;
+      } catch (const Error&) {
+      }
+    }
+  };
   s.pool = std::make_unique<RenderPool>(s.options.workers, static_cast<size_t>(s.options.queue),
-                                        kernels::parse_device_choice(s.options.device), s.options.png_compression);
+                                        kernels::parse_device_choice(s.options.device), s.options.png_compression, warm_up);
   const size_t http_threads = static_cast<size_t>(s.options.http_threads);
   s.server.new_task_queue = [http_threads] { return new httplib::ThreadPool(http_threads); };
   auto split = [](double seconds, auto&& set) {

@@ -71,7 +71,9 @@ class ServiceProcess {
   }
 
   int port() const { return port_; }  // 0 when the service did not come up
-  std::string output() const { return file_exists(log_) ? read_text(log_) : std::string(); }
+  std::string output() const {
+    return (file_exists(log_) ? read_text(log_) : std::string()) + (exit_code_ >= 0 ? "[exit " + std::to_string(exit_code_) + "]" : "");
+  }
   // Sends a signal and waits for the exit; returns the exit code (-1: still running after `timeout`).
   int stop(int signal_number, std::chrono::seconds timeout = 60s) {
     if (pid_ > 0) kill(pid_, signal_number);
