@@ -1,6 +1,10 @@
 #include "renderer/frame.h"
 
+#include <atomic>
 #include <chrono>
+#include <list>
+#include <mutex>
+#include <unordered_map>
 
 namespace ooc::renderer {
 
@@ -10,10 +14,68 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
+uint64_t bytes_of(const kernels::TileGeometry& g) {
+  return sizeof g + 4 * (g.positions.size() + g.normals.size() + g.triangles.size());
+}
+
+std::atomic<uint64_t> next_model_id{1};
+
 }  // namespace
 
-PagedModel::PagedModel(const std::string& path, std::shared_ptr<PageCache> cache)
-    : path_(path), container_(Container::open(path, std::move(cache))), params_(codec::container_params(*container_)) {}
+struct GeometryCache::State {
+  using Entry = std::pair<std::string, std::shared_ptr<const kernels::TileGeometry>>;
+  mutable std::mutex mutex;
+  std::list<Entry> lru;  // most recent first
+  std::unordered_map<std::string, std::list<Entry>::iterator> where;
+  Stats stats;
+};
+
+GeometryCache::GeometryCache(uint64_t budget_bytes) : state_(std::make_unique<State>()) { state_->stats.budget_bytes = budget_bytes; }
+GeometryCache::~GeometryCache() = default;
+
+std::shared_ptr<const kernels::TileGeometry> GeometryCache::find(const std::string& key) {
+  State& s = *state_;
+  std::lock_guard lock(s.mutex);
+  const auto it = s.where.find(key);
+  if (it == s.where.end()) {
+    ++s.stats.misses;
+    return nullptr;
+  }
+  ++s.stats.hits;
+  s.lru.splice(s.lru.begin(), s.lru, it->second);
+  return it->second->second;
+}
+
+void GeometryCache::insert(const std::string& key, std::shared_ptr<const kernels::TileGeometry> geometry) {
+  State& s = *state_;
+  const uint64_t bytes = bytes_of(*geometry);
+  std::lock_guard lock(s.mutex);
+  if (bytes > s.stats.budget_bytes || s.where.count(key)) return;  // too large to keep, or a racing thread was first
+  s.lru.emplace_front(key, std::move(geometry));
+  s.where.emplace(key, s.lru.begin());
+  s.stats.bytes += bytes;
+  while (s.stats.bytes > s.stats.budget_bytes) {
+    s.stats.bytes -= bytes_of(*s.lru.back().second);
+    s.where.erase(s.lru.back().first);
+    s.lru.pop_back();
+    ++s.stats.evictions;
+  }
+  s.stats.entries = s.lru.size();
+}
+
+GeometryCache::Stats GeometryCache::stats() const {
+  std::lock_guard lock(state_->mutex);
+  Stats out = state_->stats;
+  out.entries = state_->lru.size();
+  return out;
+}
+
+PagedModel::PagedModel(const std::string& path, std::shared_ptr<PageCache> cache, std::shared_ptr<GeometryCache> geometry)
+    : path_(path),
+      container_(Container::open(path, std::move(cache))),
+      params_(codec::container_params(*container_)),
+      geometry_(std::move(geometry)),
+      id_(next_model_id++) {}
 
 Image PagedModel::render_frame(OffscreenRenderer& renderer, const kernels::OpenClBatchDecoder* decoder, const Camera& camera,
                                const FrameOptions& options, FrameStats* stats) const {
@@ -32,19 +94,56 @@ Image PagedModel::render_frame(OffscreenRenderer& renderer, const kernels::OpenC
   std::vector<std::pair<uint32_t, int>> tiles;
   tiles.reserve(chosen.tiles.size());
   for (const auto& t : chosen.tiles) tiles.push_back({t.tile, t.level});
-  const std::vector<kernels::TileRequest> requests = kernels::read_requests(*container_, tiles);
+  // The key of a tile: the model, the tile, its level, and its neighbours' levels as read_requests
+  // gives them to the decoder (clamped; -1 when not shown).
+  const auto& entries = index().tiles;
+  std::unordered_map<uint32_t, int> level_of_tile;
+  for (const auto& [tile, level] : tiles) level_of_tile[tile] = std::clamp(level, 0, entries[tile].levels());
+  std::vector<std::shared_ptr<const kernels::TileGeometry>> shown(tiles.size());
+  std::vector<std::string> keys(tiles.size());
+  std::vector<std::pair<uint32_t, int>> missing;
+  std::vector<size_t> missing_slot;
+  for (size_t i = 0; i < tiles.size(); ++i) {
+    if (geometry_) {
+      std::string& key = keys[i];
+      auto put = [&key](int64_t v) { key.append(reinterpret_cast<const char*>(&v), sizeof v); };
+      put(static_cast<int64_t>(id_));
+      put(tiles[i].first);
+      put(level_of_tile[tiles[i].first]);
+      for (uint32_t n : entries[tiles[i].first].neighbours) {
+        const auto it = n == kNoTile ? level_of_tile.end() : level_of_tile.find(n);
+        put(it == level_of_tile.end() ? -1 : it->second);
+      }
+      shown[i] = geometry_->find(key);
+    }
+    if (!shown[i]) {
+      missing.push_back(tiles[i]);
+      missing_slot.push_back(i);
+    }
+  }
+  const std::vector<kernels::TileRequest> requests = kernels::read_requests(*container_, missing, tiles);
   st.read_seconds = seconds_since(start);
 
   start = std::chrono::steady_clock::now();
-  std::vector<kernels::TileGeometry> geometry;
-  {
-    const kernels::BatchPlan plan = kernels::BatchPlan::build(requests, params_, path_);
-    geometry = decoder ? decoder->decode(plan) : kernels::decode_batch_cpu(plan);
+  if (!requests.empty()) {
+    std::vector<kernels::TileGeometry> decoded;
+    {
+      const kernels::BatchPlan plan = kernels::BatchPlan::build(requests, params_, path_);
+      decoded = decoder ? decoder->decode(plan) : kernels::decode_batch_cpu(plan);
+    }
+    for (size_t j = 0; j < decoded.size(); ++j) {
+      auto g = std::make_shared<const kernels::TileGeometry>(std::move(decoded[j]));
+      if (geometry_) geometry_->insert(keys[missing_slot[j]], g);
+      shown[missing_slot[j]] = std::move(g);
+    }
   }
+  st.tiles_decoded = requests.size();
   st.decode_seconds = seconds_since(start);
 
   if (renderer.width() != camera.width || renderer.height() != camera.height) renderer.resize(camera.width, camera.height);
-  const std::vector<DrawMesh> draw = draw_meshes(geometry);
+  std::vector<DrawMesh> draw;
+  draw.reserve(shown.size());
+  for (const auto& g : shown) draw.push_back(draw_mesh(*g));
   RenderStats rs;
   Image image = renderer.render(camera, draw, options.render, &rs);
   st.tiles_drawn = draw.size();
@@ -54,12 +153,15 @@ Image PagedModel::render_frame(OffscreenRenderer& renderer, const kernels::OpenC
   return image;
 }
 
+DrawMesh draw_mesh(const kernels::TileGeometry& g) {
+  return {g.positions.data(), g.normals.data(), static_cast<uint32_t>(g.positions.size() / 3), g.triangles.data(),
+          static_cast<uint32_t>(g.triangles.size() / 3), g.tile, g.shown_level};
+}
+
 std::vector<DrawMesh> draw_meshes(const std::vector<kernels::TileGeometry>& geometry) {
   std::vector<DrawMesh> draw;
   draw.reserve(geometry.size());
-  for (const auto& g : geometry)
-    draw.push_back({g.positions.data(), g.normals.data(), static_cast<uint32_t>(g.positions.size() / 3), g.triangles.data(),
-                    static_cast<uint32_t>(g.triangles.size() / 3), g.tile, g.shown_level});
+  for (const auto& g : geometry) draw.push_back(draw_mesh(g));
   return draw;
 }
 

@@ -5,8 +5,9 @@
 //
 // Contracts: PagedModel opens a container (header and index only) and throws ooc::Error naming the
 // file. render_frame() is thread-safe for distinct renderers and decoders (one of each per thread);
-// the model and its page cache are shared. Errors of the container (a corrupt page) and of the camera
-// or options (invalid_argument) come out as ooc::Error and leave the model usable.
+// the model, its page cache and its geometry cache are shared. Errors of the container (a corrupt
+// page) and of the camera or options (invalid_argument) come out as ooc::Error and leave the model
+// usable. A frame drawn from cached tiles is pixel for pixel the frame decoded afresh.
 #pragma once
 
 #include <memory>
@@ -30,13 +31,36 @@ struct FrameOptions {
 
 struct FrameStats {
   uint64_t tiles_total = 0, tiles_visible = 0, tiles_drawn = 0, triangles = 0;
+  uint64_t tiles_decoded = 0;  // not found in the geometry cache
+
   bool budget_limited = false;
   double select_seconds = 0, read_seconds = 0, decode_seconds = 0, upload_seconds = 0, render_seconds = 0;
 };
 
+// Decoded tiles kept between frames under a byte budget (least recently used first out), shared by
+// threads and models. A tile's decoded positions depend on its level and on the levels its
+// neighbours are shown at (the seam rule), so those make the key. Entries in use by a frame stay
+// alive after eviction until that frame is done.
+class GeometryCache {
+ public:
+  explicit GeometryCache(uint64_t budget_bytes);
+  ~GeometryCache();
+  std::shared_ptr<const kernels::TileGeometry> find(const std::string& key);
+  void insert(const std::string& key, std::shared_ptr<const kernels::TileGeometry> geometry);
+  struct Stats {
+    uint64_t hits = 0, misses = 0, evictions = 0, entries = 0, bytes = 0, budget_bytes = 0;
+  };
+  Stats stats() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
 class PagedModel {
  public:
-  PagedModel(const std::string& path, std::shared_ptr<PageCache> cache);
+  // `geometry` may be null: every frame then decodes all it shows.
+  PagedModel(const std::string& path, std::shared_ptr<PageCache> cache, std::shared_ptr<GeometryCache> geometry = nullptr);
   const std::string& path() const { return path_; }
   const Container& container() const { return *container_; }
   const ContainerIndex& index() const { return container_->index(); }
@@ -50,9 +74,12 @@ class PagedModel {
   std::string path_;
   std::unique_ptr<Container> container_;
   codec::CodingParams params_;
+  std::shared_ptr<GeometryCache> geometry_;
+  uint64_t id_ = 0;  // distinguishes models in a shared geometry cache
 };
 
 // Decoded tiles as the renderer draws them (pointers into `geometry`, which must outlive the result).
+DrawMesh draw_mesh(const kernels::TileGeometry& geometry);
 std::vector<DrawMesh> draw_meshes(const std::vector<kernels::TileGeometry>& geometry);
 
 }  // namespace ooc::renderer

@@ -72,6 +72,7 @@ ooc_test(renderer_tests
   renderer/lod_test.cpp
   renderer/render_test.cpp
   renderer/view_tool_test.cpp
+  renderer/frame_test.cpp
 )
 target_link_libraries(renderer_tests PRIVATE ooc::renderer nlohmann_json::nlohmann_json)
 add_dependencies(renderer_tests ooc-view ooc-build)

@@ -92,8 +92,9 @@ int main(int argc, char** argv) {
     ooc::kernels::Selection selection;
     std::unique_ptr<ooc::kernels::OpenClBatchDecoder> opencl;
     if (is_container) {
+      // Half the budget for pages, a quarter for decoded tiles kept between frames, a quarter for a frame's.
       cache = std::make_shared<ooc::PageCache>(memory / 2);
-      model = std::make_unique<ooc::renderer::PagedModel>(input, cache);
+      model = std::make_unique<ooc::renderer::PagedModel>(input, cache, std::make_shared<ooc::renderer::GeometryCache>(memory / 4));
       box = model->box();
       selection = ooc::kernels::select_device(ooc::kernels::parse_device_choice(device));
       if (selection.context) opencl = std::make_unique<ooc::kernels::OpenClBatchDecoder>(*selection.context);
@@ -129,7 +130,7 @@ int main(int argc, char** argv) {
       if (model) {
         ooc::renderer::FrameOptions options;
         options.lod.pixel_error = pixel_error;
-        options.lod.memory_budget = memory / 2;
+        options.lod.memory_budget = memory / 4;
         options.render = render_options;
         const uint64_t read_before = model->container().bytes_read();
         const auto cache_before = cache->stats();
@@ -146,6 +147,7 @@ int main(int argc, char** argv) {
         stats["read_s"] = fs.read_seconds;
         stats["decode_s"] = fs.decode_seconds;
         stats["tiles_drawn"] = fs.tiles_drawn;
+        stats["tiles_decoded"] = fs.tiles_decoded;
         stats["triangles_drawn"] = fs.triangles;
         stats["upload_s"] = fs.upload_seconds;
         stats["render_s"] = fs.render_seconds;

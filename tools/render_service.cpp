@@ -242,6 +242,7 @@ std::pair<std::string, std::string> parse_model_argument(const std::string& text
 struct RenderService::Impl {
   ServiceOptions options;
   std::shared_ptr<PageCache> cache;
+  std::shared_ptr<renderer::GeometryCache> geometry;
   std::map<std::string, std::unique_ptr<PagedModel>> models;
   std::unique_ptr<RenderPool> pool;
   httplib::Server server;
@@ -299,7 +300,7 @@ struct RenderService::Impl {
     job.options.lod.pixel_error = get("pixel_error") ? parse_number(*get("pixel_error"), "pixel_error") : 1.0;
     if (!(job.options.lod.pixel_error > 0 && job.options.lod.pixel_error <= 1e6))
       throw HttpError{400, "parameter pixel_error: " + *get("pixel_error") + " is outside (0, 1e6]"};
-    job.options.lod.memory_budget = std::max<uint64_t>(1, options.memory / 2 / static_cast<uint64_t>(options.workers));
+    job.options.lod.memory_budget = std::max<uint64_t>(1, options.memory / 4 / static_cast<uint64_t>(options.workers));
     if (const std::string* color = get("color_by")) {
       try {
         job.options.render.color_by = renderer::parse_color_by(*color);
@@ -335,6 +336,7 @@ struct RenderService::Impl {
     res.set_header("Cache-Control", "no-store");
     res.set_header("X-Ooc-Tiles", std::to_string(out.stats.tiles_drawn));
     res.set_header("X-Ooc-Triangles", std::to_string(out.stats.triangles));
+    res.set_header("X-Ooc-Tiles-Decoded", std::to_string(out.stats.tiles_decoded));
     res.set_header("X-Ooc-Render-Seconds", std::to_string(out.seconds));
     res.set_content(std::move(out.body), "image/png");
   }
@@ -364,6 +366,7 @@ struct RenderService::Impl {
 
   void handle_health(httplib::Response& res) const {
     const PageCache::Stats c = cache->stats();
+    const renderer::GeometryCache::Stats g = geometry->stats();
     res.set_content(nlohmann::json{{"status", "ok"},
                                    {"workers", pool->workers()},
                                    {"queued", pool->queued()},
@@ -372,7 +375,10 @@ struct RenderService::Impl {
                                    {"refused_busy", refused.load()},
                                    {"cache_bytes", c.resident_bytes},
                                    {"cache_hits", c.hits},
-                                   {"cache_misses", c.misses}}
+                                   {"cache_misses", c.misses},
+                                   {"geometry_bytes", g.bytes},
+                                   {"geometry_hits", g.hits},
+                                   {"geometry_misses", g.misses}}
                             .dump() + "\n",
                     "application/json");
   }
@@ -424,10 +430,13 @@ RenderService::RenderService(ServiceOptions options) : impl_(std::make_unique<Im
   for (double t : {options.read_timeout_seconds, options.write_timeout_seconds, options.keep_alive_seconds})
     if (!(t > 0 && t <= 3600)) fail(ErrorKind::invalid_argument, "timeouts must be in (0, 3600] seconds");
   s.options = std::move(options);
+  // Half of the budget for pages, a quarter for decoded tiles kept between frames, a quarter for the
+  // frames being rendered (split between the workers).
   s.cache = std::make_shared<PageCache>(s.options.memory / 2);
+  s.geometry = std::make_shared<renderer::GeometryCache>(s.options.memory / 4);
   for (const auto& [name, file] : s.options.models) {
     if (s.models.count(name)) fail(ErrorKind::invalid_argument, "--model: the name \"" + name + "\" is given twice");
-    s.models.emplace(name, std::make_unique<PagedModel>(file, s.cache));
+    s.models.emplace(name, std::make_unique<PagedModel>(file, s.cache, s.geometry));
   }
   // Any model that renders will do (a corrupt one is answered 500 later, not refused at start).
   auto warm_up = [&s](renderer::OffscreenRenderer& r, const kernels::OpenClBatchDecoder* decoder) {

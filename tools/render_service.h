@@ -30,7 +30,7 @@ struct ServiceOptions {
   int workers = 2;                    // render workers, each with an OSMesa context and a decoder
   int queue = 64;                     // render jobs that may wait for a worker; beyond: 503
   int http_threads = 64;              // connections served at once (keep-alive holds one each)
-  uint64_t memory = uint64_t{2} << 30;  // half for the shared page cache, half for decoded geometry
+  uint64_t memory = uint64_t{2} << 30;  // half for the page cache, a quarter for decoded tiles kept, a quarter for frames
   std::string device = "auto";        // auto | opencl | cpu
   int png_compression = 1;            // zlib level of the answers
   double read_timeout_seconds = 5, write_timeout_seconds = 5, keep_alive_seconds = 5;

@@ -1,0 +1,116 @@
+// The paging frame (renderer/frame.h): frames drawn from the geometry cache are the frames decoded
+// afresh, pixel for pixel, whatever the cache held before (tiles at other levels, next to neighbours
+// at other levels); the cache keeps to its budget; a corrupt page is an error that leaves the model
+// usable.
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include "ooc/error.h"
+#include "ooc/synth.h"
+#include "renderer/frame.h"
+#include "tests/test_support.h"
+
+namespace ooc::test {
+namespace {
+
+std::string build_sphere(const ScratchDir& dir) {
+  SynthOptions so;
+  so.faces = 20000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  const auto build = run_command(tool_path("ooc-build") + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 2500 --quiet");
+  EXPECT_EQ(build.exit_code, 0) << build.output;
+  return dir.file("m.ooc");
+}
+
+TEST(Frame, CachedTilesDrawTheFrameDecodedAfresh) {
+  ScratchDir dir;
+  const std::string path = build_sphere(dir);
+  auto pages = std::make_shared<PageCache>(64 << 20);
+  auto geometry = std::make_shared<renderer::GeometryCache>(64 << 20);
+  const renderer::PagedModel cached(path, pages, geometry);
+  const renderer::PagedModel fresh(path, std::make_shared<PageCache>(64 << 20));
+  renderer::OffscreenRenderer r(240, 180);
+  const Box3 box = cached.box();
+  const Vec3d c = box.center();
+  // Far, near and in between: the levels of the tiles and of their neighbours change from view to view.
+  std::vector<renderer::Camera> cameras;
+  for (double distance : {8.0, 1.2, 3.0, 8.0, 0.7, 20.0}) {
+    renderer::Camera camera;
+    camera.eye = c + Vec3d{0.3, 0.2, 1.0} * (distance * box.diagonal());
+    camera.target = c;
+    camera.width = 240;
+    camera.height = 180;
+    cameras.push_back(camera);
+  }
+  renderer::FrameOptions options;
+  options.lod.pixel_error = 0.5;
+  uint64_t decoded = 0, drawn = 0;
+  std::set<uint64_t> triangle_counts;
+  for (size_t k = 0; k < cameras.size(); ++k) {
+    renderer::FrameStats a, b;
+    const renderer::Image from_cache = cached.render_frame(r, nullptr, cameras[k], options, &a);
+    const renderer::Image afresh = fresh.render_frame(r, nullptr, cameras[k], options, &b);
+    EXPECT_EQ(from_cache.rgba, afresh.rgba) << "view " << k;
+    EXPECT_EQ(b.tiles_decoded, b.tiles_visible);
+    EXPECT_EQ(a.tiles_drawn, b.tiles_drawn);
+    EXPECT_EQ(a.triangles, b.triangles);
+    decoded += a.tiles_decoded;
+    triangle_counts.insert(a.triangles);
+    drawn += a.tiles_drawn;
+    if (k == 3) {
+      EXPECT_EQ(a.tiles_decoded, 0u) << "the first view again: every tile is cached";
+    }
+  }
+  EXPECT_LT(decoded, drawn);
+  EXPECT_GE(triangle_counts.size(), 3u) << "the views show different levels";
+  const auto stats = geometry->stats();
+  EXPECT_GT(stats.hits, 0u);
+  EXPECT_LE(stats.bytes, stats.budget_bytes);
+}
+
+TEST(Frame, TheGeometryCacheKeepsToItsBudget) {
+  ScratchDir dir;
+  const std::string path = build_sphere(dir);
+  auto geometry = std::make_shared<renderer::GeometryCache>(200 << 10);  // a few tiles' worth
+  const renderer::PagedModel model(path, std::make_shared<PageCache>(64 << 20), geometry);
+  renderer::OffscreenRenderer r(160, 120);
+  for (int k = 0; k < 6; ++k) {
+    const renderer::Camera camera = renderer::Camera::orbit(model.box(), k, 6, {0, 1, 0}, 45, 160, 120);
+    model.render_frame(r, nullptr, camera, {});
+    const auto stats = geometry->stats();
+    EXPECT_LE(stats.bytes, stats.budget_bytes);
+  }
+  EXPECT_GT(geometry->stats().evictions, 0u);
+}
+
+TEST(Frame, ACorruptPageIsAnErrorAndTheModelStaysUsable) {
+  ScratchDir dir;
+  const std::string good = build_sphere(dir);
+  const std::string bad = dir.file("bad.ooc");
+  std::filesystem::copy_file(good, bad);
+  {
+    std::fstream f(bad, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(200);
+    f.put('\x7f');
+  }
+  const renderer::PagedModel model(bad, std::make_shared<PageCache>(64 << 20), std::make_shared<renderer::GeometryCache>(64 << 20));
+  renderer::OffscreenRenderer r(64, 48);
+  const renderer::Camera camera = renderer::Camera::fit(model.box(), {0, 0, -1}, {0, 1, 0}, 45, 64, 48);
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    try {
+      model.render_frame(r, nullptr, camera, {});
+      ADD_FAILURE() << "a corrupt page rendered";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::corrupt) << e.what();
+      EXPECT_NE(std::string(e.what()).find("bad.ooc"), std::string::npos) << e.what();
+    }
+  }
+  // A camera that needs no page of the damaged range still renders (here: looking away from the model).
+  renderer::Camera away = camera;
+  away.target = camera.eye + (camera.eye - camera.target);
+  EXPECT_NO_THROW(model.render_frame(r, nullptr, away, {}));
+}
+
+}  // namespace
+}  // namespace ooc::test
