@@ -52,7 +52,7 @@ for k in range(16):
     ((clients == 1)) && duration=20
     (while kill -0 "$pid" 2>/dev/null; do rss; sleep 1; done) > "$serve/$name-rss-$clients.txt" &
     sampler=$!
-    OOC_PATHS="$serve/$name-paths.txt" wrk -t 4 -c "$clients" -d "${duration}s" --timeout 300s -s "$root/bench/serve_load.lua" \
+    OOC_PATHS="$serve/$name-paths.txt" wrk -t "$((clients < 4 ? clients : 4))" -c "$clients" -d "${duration}s" --timeout 300s -s "$root/bench/serve_load.lua" \
       "http://127.0.0.1:$port" > "$serve/$name-wrk-$clients.txt"
     kill "$sampler"; wait "$sampler" 2>/dev/null || true
     line=$(grep '^RESULT' "$serve/$name-wrk-$clients.txt")

@@ -3,7 +3,8 @@
 # time to first frame (process start to PNG written, the process's wall time), peak resident memory,
 # and the steady frames of an 8-frame orbit around the container (the page cache already warm).
 # Usage: bench/bench_view.sh [MESH.ply...]  (default: igea.ply, the largest public mesh, and a 2M-face
-# synthetic sphere). The container is built with ooc-build's defaults.
+# synthetic sphere). The container is built with ooc-build's defaults (and reused while newer than
+# the mesh).
 source "$(dirname "$0")/common.sh"
 view="$work/view"
 mkdir -p "$view"
@@ -18,7 +19,7 @@ printf "| mesh | input tri | container first frame | its peak RSS | tiles drawn 
 printf "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
 for mesh in "${inputs[@]}"; do
   name=$(basename "$mesh" .ply)
-  "$build/tools/ooc-build" "$mesh" -o "$view/$name.ooc" -q
+  [[ -f "$view/$name.ooc" && "$view/$name.ooc" -nt "$mesh" ]] || "$build/tools/ooc-build" "$mesh" -o "$view/$name.ooc" -q
   "$build/tools/ooc-view" "$view/$name.ooc" -o "$view/$name-warm.png" -q  # warms PoCL's and llvmpipe's caches
   timed "view-$name-ooc" "$build/tools/ooc-view" "$view/$name.ooc" -o "$view/$name-ooc.png" --stats "$view/$name-ooc.json" -q
   ooc_wall=$WALL ooc_peak=$PEAK_KB
