@@ -20,7 +20,6 @@
 #include <filesystem>
 #include <fstream>
 #include <future>
-#include <regex>
 #include <thread>
 
 #include "ooc/synth.h"
@@ -38,17 +37,19 @@ using namespace std::chrono_literals;
 class ServiceProcess {
  public:
   ServiceProcess(const std::string& arguments, const ScratchDir& dir, bool opencl = false) : log_(dir.file("serve.log")) {
-    const std::string command = "exec " + (opencl ? opencl_env() : std::string()) + tool_path("ooc-serve") + " --port 0 " +
+    // `env` runs the service in this process (exec keeps the pid) with opencl_env()'s settings.
+    const std::string command = "exec env " + (opencl ? opencl_env() : std::string()) + tool_path("ooc-serve") + " --port 0 " +
                                 arguments + " >" + log_ + " 2>&1";
     const char* argv[] = {"/bin/sh", "-c", command.c_str(), nullptr};
     if (posix_spawn(&pid_, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) pid_ = -1;
-    const std::regex listening("listening on http://127\\.0\\.0\\.1:([0-9]+)/");
+    const std::string listening = "listening on http://127.0.0.1:";
     const auto deadline = std::chrono::steady_clock::now() + 120s;  // sanitizer builds start slowly
     while (pid_ > 0 && std::chrono::steady_clock::now() < deadline) {
-      std::smatch m;
       const std::string text = output();
-      if (std::regex_search(text, m, listening)) {
-        port_ = std::stoi(m[1]);
+      const size_t at = text.find(listening);
+      const size_t end = at == std::string::npos ? at : text.find('/', at + listening.size());
+      if (end != std::string::npos) {
+        port_ = std::stoi(text.substr(at + listening.size(), end - at - listening.size()));
         return;
       }
       int status = 0;
