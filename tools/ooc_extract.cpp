@@ -14,6 +14,7 @@
 #include "tools/tool_support.h"
 
 int main(int argc, char** argv) {
+  ooc::tools::prefer_huge_pages(argv);
   CLI::App app("Decode an ooc container into one PLY mesh, at a level or from a prefix of every tile.", "ooc-extract");
   std::string input, output;
   int level = ooc::codec::kMaxLevels;

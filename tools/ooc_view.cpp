@@ -46,6 +46,7 @@ std::vector<float> vertex_normals(const ooc::TriangleMesh& m) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  ooc::tools::prefer_huge_pages(argv);
   CLI::App app("Render an ooc container (only the tiles and levels the view needs) or a PLY mesh offscreen to PNG.", "ooc-view");
   std::string input, output = "frame.png", eye_text, target_text, up_text = "0,1,0", fit_text = "0,0,-1", device = "auto", color_by = "none",
                      stats_path, out_dir, memory_text = "1G";

@@ -54,9 +54,12 @@ CLI::Validator byte_size_validator() {
 
 }  // namespace ooc::tools
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 namespace ooc::tools {
 
@@ -85,6 +88,19 @@ uint64_t parse_count(const std::string& text, const std::string& what) {
   v *= scale;
   if (!std::isfinite(v) || v < 0 || v > 1.8e19 || v != std::floor(v)) return bad();
   return static_cast<uint64_t>(v);
+}
+
+void prefer_huge_pages(char** argv) {
+  const char* choice = std::getenv("OOC_HUGE_PAGES");
+  if (choice && std::string(choice) == "0") return;
+  const char* tunables = std::getenv("GLIBC_TUNABLES");
+  const std::string current = tunables ? tunables : "";
+  if (current.find("glibc.malloc.hugetlb") != std::string::npos) return;  // already chosen (or restarted)
+  const std::string wanted = current.empty() ? "glibc.malloc.hugetlb=1" : current + ":glibc.malloc.hugetlb=1";
+  if (setenv("GLIBC_TUNABLES", wanted.c_str(), 1) != 0) return;
+  execv("/proc/self/exe", argv);
+  unsetenv("GLIBC_TUNABLES");  // the restart failed: go on as we are
+  if (tunables) setenv("GLIBC_TUNABLES", tunables, 1);
 }
 
 Vec3d parse_vec3(const std::string& text, const std::string& what) {
