@@ -99,7 +99,8 @@ void fill_small_holes(const PatchSurface& surface, const std::vector<Vec3d>& cen
 }  // namespace
 
 DualMesh build_dual(const PatchSurface& surface, const std::vector<uint32_t>& label, uint32_t seeds,
-                    const std::vector<std::pair<uint32_t, uint32_t>>& boundary_edges, int64_t euler) {
+                    const std::vector<std::pair<uint32_t, uint32_t>>& boundary_edges, const std::vector<int>& boundary_curves,
+                    int64_t euler, bool forbid_ears) {
   DualMesh out;
   // Region centres (for choosing diagonals when filling holes): mean of the region's vertices.
   std::vector<Vec3d> centre(seeds);
@@ -112,12 +113,15 @@ DualMesh build_dual(const PatchSurface& surface, const std::vector<uint32_t>& la
   for (uint32_t s = 0; s < seeds; ++s)
     if (count[s] > 0) centre[s] = centre[s] / count[s];
 
-  // A triangle wherever three regions meet.
+  // A triangle wherever three regions meet (with the first input triangle where they do).
   std::set<Triangle> seen;
-  for (const Triangle& t : surface.triangles()) {
+  std::map<Triangle, uint32_t> witness;
+  const auto& input = surface.triangles();
+  for (uint32_t i = 0; i < input.size(); ++i) {
+    const Triangle& t = input[i];
     const uint32_t a = label[t[0]], b = label[t[1]], c = label[t[2]];
     if (a == b || b == c || a == c || a >= seeds || b >= seeds || c >= seeds) continue;
-    seen.insert(canonical({a, b, c}));
+    if (seen.insert(canonical({a, b, c})).second) witness.emplace(canonical({a, b, c}), i);
   }
   Checker c{out.triangles, seeds, {}, {}};
   out.triangles.assign(seen.begin(), seen.end());
@@ -141,6 +145,30 @@ DualMesh build_dual(const PatchSurface& surface, const std::vector<uint32_t>& la
     auto it = uses.find(e);
     if (it == uses.end() || it->second.first + it->second.second != 1) c.blame("a boundary edge missing", {e.first, e.second});
   }
+  // Ears: two edges of one triangle on the same curve. The new seed goes where the three regions
+  // meet (an interior vertex of the input triangle that made it), so that it takes the ear's place.
+  std::map<Edge, int> curve_of;
+  for (size_t i = 0; forbid_ears && i < boundary_edges.size() && i < boundary_curves.size(); ++i)
+    curve_of[undirected(boundary_edges[i].first, boundary_edges[i].second)] = boundary_curves[i];
+  std::set<uint32_t> repair;
+  for (const Triangle& t : out.triangles) {
+    std::vector<int> curves;
+    for (int k = 0; k < 3; ++k) {
+      const auto it = curve_of.find(undirected(t[k], t[(k + 1) % 3]));
+      if (it != curve_of.end()) curves.push_back(it->second);
+    }
+    std::sort(curves.begin(), curves.end());
+    if (std::adjacent_find(curves.begin(), curves.end()) == curves.end()) continue;
+    c.blame("a triangle with two edges on one boundary curve", {t[0], t[1], t[2]});
+    const auto w = witness.find(t);
+    if (w == witness.end()) continue;  // made by filling a hole: the regions' seeds repair it
+    for (uint32_t v : input[w->second])
+      if (!surface.on_boundary(v)) {
+        repair.insert(v);
+        break;
+      }
+  }
+  out.repair_vertices.assign(repair.begin(), repair.end());
   // Every seed: used, and its triangles one fan.
   std::vector<std::vector<uint32_t>> around(seeds);
   for (uint32_t t = 0; t < out.triangles.size(); ++t)

@@ -101,11 +101,18 @@ class Remesher {
  private:
   // --- base level
 
+  // Rounds in which ears on boundary curves (base_mesh.h) are repaired; after them an ear is kept.
+  // Off for now: repairing them removes the pillows found at seams (2M synthetic seed 5: 1 -> 0; 2M
+  // build 24.5 -> 19-28 s, 0 -> 19 repair rounds), but the 20M-face synthetic's build went from 2.5 to
+  // more than 8 minutes, even with two rounds at most, for reasons not yet understood.
+  static constexpr int kEarRepairRounds = 0;
+
   bool build_base(RemeshResult& r) {
     const double h = opt_.base_edge > 0 ? opt_.base_edge : std::sqrt(surface_.area() / 100.0);
     // Boundary samples: one seed each; curve ends at the same patch vertex are one seed (a corner).
     std::map<uint32_t, uint32_t> seed_at_vertex;
     std::vector<std::pair<uint32_t, uint32_t>> expected;
+    std::vector<int> expected_curve;
     for (size_t c = 0; c < in_.curves.size(); ++c) {
       const BoundaryCurve& curve = in_.curves[c];
       std::vector<double> params = curve.base_params(h);
@@ -137,8 +144,8 @@ class Remesher {
         }
       }
       const size_t n = ids.size();
-      for (size_t i = 0; i + 1 < n; ++i) add_curve_edge(static_cast<int>(c), ids[i], ids[i + 1], params[i], params[i + 1], expected);
-      if (curve.closed && n >= 2) add_curve_edge(static_cast<int>(c), ids[n - 1], ids[0], params[n - 1], params[0], expected);
+      for (size_t i = 0; i + 1 < n; ++i) add_curve_edge(static_cast<int>(c), ids[i], ids[i + 1], params[i], params[i + 1], expected, expected_curve);
+      if (curve.closed && n >= 2) add_curve_edge(static_cast<int>(c), ids[n - 1], ids[0], params[n - 1], params[0], expected, expected_curve);
     }
     bindings_ = bindings_for(in_.curves, base_edges_);
     boundary_seeds_ = static_cast<uint32_t>(seeds_.size());
@@ -153,7 +160,8 @@ class Remesher {
       const auto [its, move] = lloyd(surface_, voronoi_, seeds_, bindings_, round == 0 ? opt_.lloyd_iterations : opt_.lloyd_iterations / 2, opt_.lloyd_tolerance * h);
       r.lloyd_iterations += its;
       r.max_move = move / h;
-      DualMesh dual = build_dual(surface_, voronoi_.label(), static_cast<uint32_t>(seeds_.size()), expected, chi);
+      DualMesh dual = build_dual(surface_, voronoi_.label(), static_cast<uint32_t>(seeds_.size()), expected, expected_curve, chi,
+                                 /*forbid_ears=*/round < std::min(kEarRepairRounds, opt_.repair_rounds));
       if (dual.ok()) {
         r.repair_rounds = round;
         set_base(r.mesh, dual.triangles);
@@ -169,11 +177,13 @@ class Remesher {
     return false;
   }
 
-  void add_curve_edge(int curve, uint32_t a, uint32_t b, double pa, double pb, std::vector<std::pair<uint32_t, uint32_t>>& expected) {
+  void add_curve_edge(int curve, uint32_t a, uint32_t b, double pa, double pb, std::vector<std::pair<uint32_t, uint32_t>>& expected,
+                      std::vector<int>& expected_curve) {
     if (a == b) return;
     const Edge e = undirected(a, b);
     base_edges_[e] = a < b ? CurveEdge{curve, pa, pb} : CurveEdge{curve, pb, pa};
     expected.push_back(e);
+    expected_curve.push_back(curve);
   }
 
   // One new seed in each offending region, at its vertex farthest from its seed (or in the largest
@@ -199,6 +209,8 @@ class Remesher {
     for (uint32_t r : regions)
       if (r < farthest.size() && farthest[r] != UINT32_MAX)
         seeds_.push_back({surface_.position(farthest[r]), surface_.some_triangle(farthest[r]), false, false});
+    for (uint32_t v : dual.repair_vertices)
+      seeds_.push_back({surface_.position(v), surface_.some_triangle(v), false, false});
   }
 
   void set_base(SemiRegularMesh& m, const std::vector<Triangle>& tris) {
@@ -507,11 +519,12 @@ class Remesher {
         corner_seeds_.push_back(curve.local_vertices.back());
       }
       std::vector<std::pair<uint32_t, uint32_t>> unused;
+      std::vector<int> unused_curves;
       const size_t edges = curve.closed ? k : k - 1;
       for (size_t i = 0; i < edges; ++i) {
         const uint32_t a = curve.local_vertices[i], b = curve.local_vertices[(i + 1) % k];
         // The arc length at the end of an open curve is the total, not the first vertex's 0.
-        add_curve_edge(static_cast<int>(c), a, b, param(i), i + 1 == k ? curve.total() : param(i + 1), unused);
+        add_curve_edge(static_cast<int>(c), a, b, param(i), i + 1 == k ? curve.total() : param(i + 1), unused, unused_curves);
       }
     }
     set_base(m, in_.triangles);

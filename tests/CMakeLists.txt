@@ -58,6 +58,7 @@ ooc_test(codec_tests
   codec/model_coder_test.cpp
   codec/remesh_test.cpp
   codec/wavelet_test.cpp
+  codec/base_mesh_test.cpp
 )
 target_link_libraries(codec_tests PRIVATE ooc::codec)
 
