@@ -29,6 +29,7 @@ for mesh in "${inputs[@]}"; do
   log="$serve/$name-serve.log"
   "$build/tools/ooc-serve" --model "$name=$serve/$name.ooc" --port 0 > "$log" 2>&1 &
   pid=$!
+  trap 'kill "$pid" 2>/dev/null || true' EXIT  # no service left behind when a step fails
   for _ in $(seq 600); do grep -q 'listening on' "$log" && break; sleep 0.1; done
   port=$(sed -n 's|.*listening on http://127.0.0.1:\([0-9]*\)/.*|\1|p' "$log")
   [[ -n "$port" ]] || { cat "$log" >&2; kill "$pid"; exit 1; }
