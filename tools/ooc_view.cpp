@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   std::string input, output = "frame.png", eye_text, target_text, up_text = "0,1,0", fit_text = "0,0,-1", device = "auto", color_by = "none",
                      stats_path, out_dir, memory_text = "1G";
   double fov = 45, pixel_error = 1;
-  int width = 1920, height = 1080, orbit = 0, supersample = 1, compression = 6;
+  int width = 1920, height = 1080, orbit = 0, supersample = 1, compression = 1;
   bool quiet = false;
   app.add_option("input", input, "Container (.ooc) or mesh (.ply)")->required();
   app.add_option("-o,--output", output, "PNG to write (one frame)");
@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "opencl", "cpu"}));
   app.add_option("--color-by", color_by, "Colour by none, tile or level")->check(CLI::IsMember({"none", "tile", "level"}));
   app.add_option("--supersample", supersample, "Render at 2x and average (1 or 2)")->check(CLI::IsMember({1, 2}));
-  app.add_option("--png-compression", compression, "zlib level of the PNG (0-9)")->check(CLI::Range(0, 9));
+  app.add_option("--png-compression", compression, "zlib level of the PNG (0-9; 1, the default, is the fastest and on renders about as small as 6)")->check(CLI::Range(0, 9));
   app.add_option("--orbit", orbit, "Render N frames around the model into --out-dir")->check(CLI::Range(1, 3600));
   app.add_option("--out-dir", out_dir, "Folder for the --orbit frames (frame-0000.png, ...)");
   app.add_option("--stats", stats_path, "Write per-frame statistics as JSON");
