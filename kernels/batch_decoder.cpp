@@ -245,23 +245,34 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   return p;
 }
 
+ShownLevels shown_levels(const ContainerIndex& index, const std::vector<std::pair<uint32_t, int>>& shown) {
+  ShownLevels out;
+  for (const auto& [tile, level] : shown)
+    if (tile < index.tiles.size()) out[tile] = std::clamp(level, 0, index.tiles[tile].levels());
+  return out;
+}
+
+std::vector<int> neighbour_levels(const ContainerIndex& index, uint32_t tile, const ShownLevels& shown) {
+  std::vector<int> out;
+  for (uint32_t n : index.tiles[tile].neighbours) {
+    const auto it = n == kNoTile ? shown.end() : shown.find(n);
+    out.push_back(it == shown.end() ? -1 : it->second);
+  }
+  return out;
+}
+
 std::vector<TileRequest> read_requests(const Container& container, const std::vector<std::pair<uint32_t, int>>& tiles,
                                        const std::vector<std::pair<uint32_t, int>>& shown) {
-  const auto& entries = container.index().tiles;
-  std::unordered_map<uint32_t, int> level_of_tile;
-  for (const auto& [tile, level] : shown.empty() ? tiles : shown)
-    if (tile < entries.size()) level_of_tile[tile] = std::clamp(level, 0, entries[tile].levels());
+  const ContainerIndex& index = container.index();
+  const ShownLevels levels = shown_levels(index, shown.empty() ? tiles : shown);
   std::vector<TileRequest> out(tiles.size());
   tbb::parallel_for(size_t{0}, tiles.size(), [&](size_t i) {
     const auto [tile, level] = tiles[i];
     out[i].tile = tile;
     out[i].max_level = level;
     out[i].bytes = container.read_levels(tile, level);
-    out[i].neighbours = entries[tile].neighbours;
-    for (uint32_t n : out[i].neighbours) {
-      const auto it = n == kNoTile ? level_of_tile.end() : level_of_tile.find(n);
-      out[i].neighbour_levels.push_back(it == level_of_tile.end() ? -1 : it->second);
-    }
+    out[i].neighbours = index.tiles[tile].neighbours;
+    out[i].neighbour_levels = neighbour_levels(index, tile, levels);
   });
   return out;
 }

@@ -26,6 +26,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "codec/tile_codec.h"
@@ -99,6 +100,13 @@ struct BatchPlan {
   // Parses every tile (in the pool) and builds the tables. `where` names the container in errors.
   static BatchPlan build(const std::vector<TileRequest>& tiles, const codec::CodingParams& params, const std::string& where);
 };
+
+// The levels tiles are shown at, as the seam rule reads them: tile -> level clamped to the tile's
+// levels (ids outside the index are left out).
+using ShownLevels = std::unordered_map<uint32_t, int>;
+ShownLevels shown_levels(const ContainerIndex& index, const std::vector<std::pair<uint32_t, int>>& shown);
+// Per curve slot of `tile` (a valid id): the level the tile across is shown at, -1 when it is not.
+std::vector<int> neighbour_levels(const ContainerIndex& index, uint32_t tile, const ShownLevels& shown);
 
 // The requests for (tile, level) pairs of a container: levels 0..level of each tile (pages verified),
 // read in the pool, and the tile's neighbours with the levels `shown` gives them (all of `tiles` when

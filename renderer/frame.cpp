@@ -60,7 +60,6 @@ void GeometryCache::insert(const std::string& key, std::shared_ptr<const kernels
     s.lru.pop_back();
     ++s.stats.evictions;
   }
-  s.stats.entries = s.lru.size();
 }
 
 GeometryCache::Stats GeometryCache::stats() const {
@@ -95,10 +94,8 @@ Image PagedModel::render_frame(OffscreenRenderer& renderer, const kernels::OpenC
   tiles.reserve(chosen.tiles.size());
   for (const auto& t : chosen.tiles) tiles.push_back({t.tile, t.level});
   // The key of a tile: the model, the tile, its level, and its neighbours' levels as read_requests
-  // gives them to the decoder (clamped; -1 when not shown).
-  const auto& entries = index().tiles;
-  std::unordered_map<uint32_t, int> level_of_tile;
-  for (const auto& [tile, level] : tiles) level_of_tile[tile] = std::clamp(level, 0, entries[tile].levels());
+  // gives them to the decoder.
+  const kernels::ShownLevels levels = kernels::shown_levels(index(), tiles);
   std::vector<std::shared_ptr<const kernels::TileGeometry>> shown(tiles.size());
   std::vector<std::string> keys(tiles.size());
   std::vector<std::pair<uint32_t, int>> missing;
@@ -107,13 +104,11 @@ Image PagedModel::render_frame(OffscreenRenderer& renderer, const kernels::OpenC
     if (geometry_) {
       std::string& key = keys[i];
       auto put = [&key](int64_t v) { key.append(reinterpret_cast<const char*>(&v), sizeof v); };
+      const uint32_t tile = tiles[i].first;
       put(static_cast<int64_t>(id_));
-      put(tiles[i].first);
-      put(level_of_tile[tiles[i].first]);
-      for (uint32_t n : entries[tiles[i].first].neighbours) {
-        const auto it = n == kNoTile ? level_of_tile.end() : level_of_tile.find(n);
-        put(it == level_of_tile.end() ? -1 : it->second);
-      }
+      put(tile);
+      put(levels.at(tile));
+      for (int level : kernels::neighbour_levels(index(), tile, levels)) put(level);
       shown[i] = geometry_->find(key);
     }
     if (!shown[i]) {
