@@ -96,12 +96,80 @@ void fill_small_holes(const PatchSurface& surface, const std::vector<Vec3d>& cen
   (void)surface;
 }
 
+
+// The vertex between the two edges of `t` that lie on one boundary curve, or -1 (not an ear).
+int64_t ear_tip(const Triangle& t, const std::map<Edge, int>& curve_of) {
+  int curve[3];
+  for (int k = 0; k < 3; ++k) {
+    const auto it = curve_of.find(undirected(t[k], t[(k + 1) % 3]));
+    curve[k] = it == curve_of.end() ? -1 : it->second;
+  }
+  for (int k = 0; k < 3; ++k)  // edges k and k+1 meet at t[k+1]
+    if (curve[k] >= 0 && curve[k] == curve[(k + 1) % 3]) return t[(k + 1) % 3];
+  return -1;
+}
+
+// Flips the inner edge of every ear (a, b, c) with tip b and inner edge c-a into b-d, d the far vertex
+// of the triangle (a, c, d) across it, where both new triangles keep the orientation of the quad
+// (a, b, c, d) at the seed positions. b then reaches into the patch; the dual's own diagonal is kept
+// where the flip would fold. Returns the number of flips.
+uint32_t flip_ears(const std::vector<Vec3d>& p, const std::map<Edge, int>& curve_of, std::vector<Triangle>& tris) {
+  std::map<Edge, std::vector<uint32_t>> by_directed_edge;  // (from, to) -> triangles
+  auto index = [&](uint32_t t, bool add) {
+    for (int k = 0; k < 3; ++k) {
+      auto& list = by_directed_edge[{tris[t][k], tris[t][(k + 1) % 3]}];
+      if (add) list.push_back(t);
+      else list.erase(std::remove(list.begin(), list.end(), t), list.end());
+    }
+  };
+  for (uint32_t t = 0; t < tris.size(); ++t) index(t, true);
+  auto has_edge = [&](uint32_t a, uint32_t b) {
+    const auto ab = by_directed_edge.find({a, b}), ba = by_directed_edge.find({b, a});
+    return (ab != by_directed_edge.end() && !ab->second.empty()) || (ba != by_directed_edge.end() && !ba->second.empty());
+  };
+  uint32_t flips = 0;
+  // Every flip removes an ear, so this ends; a pass can enable flips an earlier one skipped.
+  for (int pass = 0; pass < 4; ++pass) {
+    bool changed = false;
+    for (uint32_t t = 0; t < tris.size(); ++t) {
+      const int64_t tip = ear_tip(tris[t], curve_of);
+      if (tip < 0) continue;
+      Triangle e = tris[t];
+      while (e[1] != tip) e = {e[1], e[2], e[0]};
+      const uint32_t a = e[0], b = e[1], c = e[2];
+      const auto across = by_directed_edge.find({a, c});
+      if (across == by_directed_edge.end() || across->second.size() != 1) continue;
+      const uint32_t u = across->second[0];
+      Triangle f = tris[u];
+      while (f[0] != a) f = {f[1], f[2], f[0]};
+      const uint32_t d = f[2];
+      if (d == b || has_edge(b, d)) continue;
+      const Vec3d quad = cross(p[b] - p[a], p[c] - p[a]) + cross(p[c] - p[a], p[d] - p[a]);
+      if (dot(cross(p[b] - p[a], p[d] - p[a]), quad) <= 0 || dot(cross(p[c] - p[b], p[d] - p[b]), quad) <= 0) continue;
+      // Only flips that leave fewer ears (a loop of four samples has two ears whichever its diagonal).
+      const Triangle abd{a, b, d}, bcd{b, c, d};
+      if ((ear_tip(abd, curve_of) >= 0) + (ear_tip(bcd, curve_of) >= 0) >= 1 + (ear_tip(f, curve_of) >= 0)) continue;
+      index(t, false);
+      index(u, false);
+      tris[t] = canonical({a, b, d});
+      tris[u] = canonical({b, c, d});
+      index(t, true);
+      index(u, true);
+      ++flips;
+      changed = true;
+    }
+    if (!changed) break;
+  }
+  return flips;
+}
+
 }  // namespace
 
-DualMesh build_dual(const PatchSurface& surface, const std::vector<uint32_t>& label, uint32_t seeds,
+DualMesh build_dual(const PatchSurface& surface, const std::vector<uint32_t>& label, const std::vector<Vec3d>& seed_positions,
                     const std::vector<std::pair<uint32_t, uint32_t>>& boundary_edges, const std::vector<int>& boundary_curves,
-                    int64_t euler, bool forbid_ears) {
+                    int64_t euler) {
   DualMesh out;
+  const auto seeds = static_cast<uint32_t>(seed_positions.size());
   // Region centres (for choosing diagonals when filling holes): mean of the region's vertices.
   std::vector<Vec3d> centre(seeds);
   std::vector<double> count(seeds, 0);
@@ -132,6 +200,12 @@ DualMesh build_dual(const PatchSurface& surface, const std::vector<uint32_t>& la
   std::set<Edge> expected;
   for (const auto& [a, b] : boundary_edges) expected.insert(undirected(a, b));
   if (c.problem.empty()) fill_small_holes(surface, centre, c, expected);
+  // Ears (base_mesh.h): flipped where the quad allows it, counted where they stay.
+  std::map<Edge, int> curve_of;
+  for (size_t i = 0; i < boundary_edges.size() && i < boundary_curves.size(); ++i)
+    curve_of[undirected(boundary_edges[i].first, boundary_edges[i].second)] = boundary_curves[i];
+  if (c.problem.empty()) out.ears_flipped = flip_ears(seed_positions, curve_of, out.triangles);
+  for (const Triangle& t : out.triangles) out.ears += ear_tip(t, curve_of) >= 0;
 
   // Edges: at most two triangles, in opposite directions; the expected boundary exactly once.
   const auto uses = c.edge_uses();
@@ -145,30 +219,6 @@ DualMesh build_dual(const PatchSurface& surface, const std::vector<uint32_t>& la
     auto it = uses.find(e);
     if (it == uses.end() || it->second.first + it->second.second != 1) c.blame("a boundary edge missing", {e.first, e.second});
   }
-  // Ears: two edges of one triangle on the same curve. The new seed goes where the three regions
-  // meet (an interior vertex of the input triangle that made it), so that it takes the ear's place.
-  std::map<Edge, int> curve_of;
-  for (size_t i = 0; forbid_ears && i < boundary_edges.size() && i < boundary_curves.size(); ++i)
-    curve_of[undirected(boundary_edges[i].first, boundary_edges[i].second)] = boundary_curves[i];
-  std::set<uint32_t> repair;
-  for (const Triangle& t : out.triangles) {
-    std::vector<int> curves;
-    for (int k = 0; k < 3; ++k) {
-      const auto it = curve_of.find(undirected(t[k], t[(k + 1) % 3]));
-      if (it != curve_of.end()) curves.push_back(it->second);
-    }
-    std::sort(curves.begin(), curves.end());
-    if (std::adjacent_find(curves.begin(), curves.end()) == curves.end()) continue;
-    c.blame("a triangle with two edges on one boundary curve", {t[0], t[1], t[2]});
-    const auto w = witness.find(t);
-    if (w == witness.end()) continue;  // made by filling a hole: the regions' seeds repair it
-    for (uint32_t v : input[w->second])
-      if (!surface.on_boundary(v)) {
-        repair.insert(v);
-        break;
-      }
-  }
-  out.repair_vertices.assign(repair.begin(), repair.end());
   // Every seed: used, and its triangles one fan.
   std::vector<std::vector<uint32_t>> around(seeds);
   for (uint32_t t = 0; t < out.triangles.size(); ++t)

@@ -146,8 +146,9 @@ std::vector<Vec3f> positions_next_to(const PatchRemesh& patch, int level, const 
   return out;
 }
 
-TriangleMesh weld_meshes(const std::vector<const SemiRegularMesh*>& meshes, const std::vector<int>& levels) {
+TriangleMesh weld_meshes(const std::vector<const SemiRegularMesh*>& meshes, const std::vector<int>& levels, uint64_t* dropped) {
   TriangleMesh out;
+  uint64_t degenerate = 0;
   // Boundary vertices are welded by their exact float position; interior ones are kept as they are.
   std::unordered_map<uint64_t, std::vector<uint32_t>> by_position;
   auto hash = [](const Vec3f& p) {
@@ -179,8 +180,13 @@ TriangleMesh weld_meshes(const std::vector<const SemiRegularMesh*>& meshes, cons
       }
       index[v] = found;
     }
-    for (const Triangle& t : m.faces[static_cast<size_t>(k)]) out.triangles.push_back({index[t[0]], index[t[1]], index[t[2]]});
+    for (const Triangle& t : m.faces[static_cast<size_t>(k)]) {
+      const Triangle w{index[t[0]], index[t[1]], index[t[2]]};
+      if (w[0] == w[1] || w[1] == w[2] || w[0] == w[2]) ++degenerate;
+      else out.triangles.push_back(w);
+    }
   }
+  if (dropped) *dropped = degenerate;
   return out;
 }
 

@@ -57,10 +57,13 @@ ModelRemesh remesh_model(const partition::Partition& part, const ModelRemeshOpti
                          const std::function<void(uint32_t)>& on_patch = {});
 
 // The patches at `level` (clamped to each patch's levels) welded into one mesh: seam vertices, which
-// both sides compute bit for bit, become one vertex.
+// both sides compute bit for bit, become one vertex. So do two seam vertices of one patch at the same
+// position: a seam piece shorter than the coder's lattice step decodes to one point on both sides, and
+// the triangles it leaves with a repeated vertex are dropped (`dropped`, when given, counts them).
 TriangleMesh weld_level(const ModelRemesh& model, int level);
 // The same for any meshes, each at its level.
-TriangleMesh weld_meshes(const std::vector<const SemiRegularMesh*>& meshes, const std::vector<int>& levels);
+TriangleMesh weld_meshes(const std::vector<const SemiRegularMesh*>& meshes, const std::vector<int>& levels,
+                         uint64_t* dropped = nullptr);
 
 // The base edge length remesh_patches() targets: equilateral triangles with the base vertex count of
 // the options over the model's area.

@@ -101,12 +101,6 @@ class Remesher {
  private:
   // --- base level
 
-  // Rounds in which ears on boundary curves (base_mesh.h) are repaired; after them an ear is kept.
-  // Off for now: repairing them removes the pillows found at seams (2M synthetic seed 5: 1 -> 0; 2M
-  // build 24.5 -> 19-28 s, 0 -> 19 repair rounds), but the 20M-face synthetic's build went from 2.5 to
-  // more than 8 minutes, even with two rounds at most, for reasons not yet understood.
-  static constexpr int kEarRepairRounds = 0;
-
   bool build_base(RemeshResult& r) {
     const double h = opt_.base_edge > 0 ? opt_.base_edge : std::sqrt(surface_.area() / 100.0);
     // Boundary samples: one seed each; curve ends at the same patch vertex are one seed (a corner).
@@ -160,10 +154,13 @@ class Remesher {
       const auto [its, move] = lloyd(surface_, voronoi_, seeds_, bindings_, round == 0 ? opt_.lloyd_iterations : opt_.lloyd_iterations / 2, opt_.lloyd_tolerance * h);
       r.lloyd_iterations += its;
       r.max_move = move / h;
-      DualMesh dual = build_dual(surface_, voronoi_.label(), static_cast<uint32_t>(seeds_.size()), expected, expected_curve, chi,
-                                 /*forbid_ears=*/round < std::min(kEarRepairRounds, opt_.repair_rounds));
+      std::vector<Vec3d> positions(seeds_.size());
+      for (size_t s = 0; s < seeds_.size(); ++s) positions[s] = seeds_[s].position;
+      DualMesh dual = build_dual(surface_, voronoi_.label(), positions, expected, expected_curve, chi);
       if (dual.ok()) {
         r.repair_rounds = round;
+        r.ears_flipped = dual.ears_flipped;
+        r.ears_left = dual.ears;
         set_base(r.mesh, dual.triangles);
         return true;
       }
@@ -209,8 +206,6 @@ class Remesher {
     for (uint32_t r : regions)
       if (r < farthest.size() && farthest[r] != UINT32_MAX)
         seeds_.push_back({surface_.position(farthest[r]), surface_.some_triangle(farthest[r]), false, false});
-    for (uint32_t v : dual.repair_vertices)
-      seeds_.push_back({surface_.position(v), surface_.some_triangle(v), false, false});
   }
 
   void set_base(SemiRegularMesh& m, const std::vector<Triangle>& tris) {

@@ -81,6 +81,8 @@ struct RemeshResult {
   bool fallback = false;
   std::string fallback_reason;
   int repair_rounds = 0;
+  uint32_t ears_flipped = 0;            // base triangles over three samples of one curve, flipped (base_mesh.h)
+  uint32_t ears_left = 0;               // and those kept because flipping would fold
   int lloyd_iterations = 0;
   double max_move = 0;                  // of the last Lloyd iteration, relative to base_edge
 };

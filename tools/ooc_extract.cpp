@@ -100,7 +100,8 @@ int main(int argc, char** argv) {
     std::vector<const ooc::codec::SemiRegularMesh*> pointers;
     for (const auto& m : meshes) pointers.push_back(&m);
     const double t_welding = ooc::tools::now_seconds();
-    model.mesh = ooc::codec::weld_meshes(pointers, model.tile_levels);
+    uint64_t collapsed = 0;
+    model.mesh = ooc::codec::weld_meshes(pointers, model.tile_levels, &collapsed);
     model.bytes_read = bytes_read;
     const double t_weld = ooc::tools::now_seconds();
     meshes = {};
@@ -117,9 +118,11 @@ int main(int argc, char** argv) {
                 t_weld - t_welding);
     const double seconds = t_weld - t_device;
     const ooc::MeshStatistics st = ooc::compute_mesh_statistics(model.mesh);
-    std::printf("output: %s, %zu vertices, %zu triangles; boundary edges %llu, non-manifold edges %llu, components %llu\n", output.c_str(),
-                model.mesh.positions.size(), model.mesh.triangles.size(), static_cast<unsigned long long>(st.boundary_edges),
-                static_cast<unsigned long long>(st.non_manifold_edges), static_cast<unsigned long long>(st.components));
+    std::printf("output: %s, %zu vertices, %zu triangles; boundary edges %llu, non-manifold edges %llu, components %llu; "
+                "%llu triangles dropped by the weld (seam pieces shorter than the lattice step)\n",
+                output.c_str(), model.mesh.positions.size(), model.mesh.triangles.size(), static_cast<unsigned long long>(st.boundary_edges),
+                static_cast<unsigned long long>(st.non_manifold_edges), static_cast<unsigned long long>(st.components),
+                static_cast<unsigned long long>(collapsed));
     std::printf("time: %.2f s to decode; memory: peak %s\n", seconds, ooc::format_bytes(ooc::peak_rss_bytes()).c_str());
     return 0;
   });

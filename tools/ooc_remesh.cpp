@@ -98,12 +98,16 @@ int main(int argc, char** argv) {
     std::printf("patches: %zu (%u kept as input triangles, %u raw seams), base edge %.6g\n", model.patches.size(),
                 model.fallbacks, model.raw_seams, model.base_edge);
     int lloyd = 0, repairs = 0;
+    uint64_t ears_flipped = 0, ears_left = 0;
     for (const auto& p : model.patches) {
       lloyd += p.result.lloyd_iterations;
       repairs += p.result.repair_rounds;
+      ears_flipped += p.result.ears_flipped;
+      ears_left += p.result.ears_left;
       if (p.result.fallback) std::printf("  patch kept as input: %s\n", p.result.fallback_reason.c_str());
     }
-    std::printf("base meshes: %d Lloyd iterations and %d repair rounds over all patches\n", lloyd, repairs);
+    std::printf("base meshes: %d Lloyd iterations and %d repair rounds over all patches; %llu ears on seams flipped, %llu kept\n",
+                lloyd, repairs, static_cast<unsigned long long>(ears_flipped), static_cast<unsigned long long>(ears_left));
     // The remeshing error against the input, measured after the timing above (it is not part of the
     // remesher's cost). The input is read again in memory: the partition has welded and dropped faces.
     const double t1 = ooc::tools::now_seconds();

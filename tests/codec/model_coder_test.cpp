@@ -138,9 +138,10 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   two = file_bytes(code(input, dir, "two.ooc", 3000, 3, [](codec::ModelCodeOptions&) {}).path);
   EXPECT_GT(one.size(), 1000u);
   EXPECT_TRUE(one == two);
-  // Golden: the whole container (remesher, coder, index). Update only with a format change.
+  // Golden: the whole container (remesher, coder, index). Update only with a format change or an
+  // intended change of the remesher's output (last: ears on seams flipped, 2026-12-17).
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 3063934120109045544ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 155597108672285751ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {

@@ -1,5 +1,6 @@
 // The semi-regular remesher: structure, topology, seams that agree at every level, determinism.
 #include <algorithm>
+#include <array>
 #include <cstring>
 #include <map>
 #include <set>
@@ -333,6 +334,55 @@ TEST(Remesh, FidelityRoundsReachThinExtremities) {
   const double without = psnr(0), with = psnr(2);
   EXPECT_LT(without, 72.0);
   EXPECT_GT(with, 74.5);
+}
+
+// Three consecutive samples of a seam made a base triangle (an "ear") in both patches of the seam, and
+// the welded model had a pillow: two triangles over the same three vertices and an edge with four
+// triangles. This sphere (50k faces, seed 10, patches of 2048 faces) had one before ears were flipped.
+TEST(Remesh, EarsOnBothSidesOfASeamDoNotWeldIntoAPillow) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 50000;
+  so.seed = 10;
+  const std::string path = dir.file("sphere-10.ply");
+  write_synthetic_ply(path, so, false);
+  const auto part = partition_of(path, dir, 2048);
+  const ModelRemesh model = codec::remesh_model(*part, codec::ModelRemeshOptions{});
+  uint64_t flipped = 0;
+  for (const auto& p : model.patches) flipped += p.result.ears_flipped;
+  EXPECT_GT(flipped, 0u);
+  for (int k : {0, 4}) {
+    const TriangleMesh welded = codec::weld_level(model, k);
+    const MeshStatistics s = compute_mesh_statistics(welded);
+    EXPECT_EQ(s.non_manifold_edges, 0u) << "level " << k;
+    EXPECT_EQ(s.boundary_edges, 0u) << "level " << k;
+    std::set<std::array<uint32_t, 3>> sorted;
+    for (Triangle t : welded.triangles) {
+      std::sort(t.begin(), t.end());
+      EXPECT_TRUE(sorted.insert(t).second) << "two triangles over the same vertices at level " << k;
+    }
+  }
+}
+
+// Two seam vertices of one patch at one position (a seam piece shorter than the lattice step, decoded)
+// weld into one vertex; the triangle between them and an inner vertex has a repeated vertex and goes.
+TEST(Remesh, TheWeldDropsTrianglesThatItsSeamVerticesCollapse) {
+  codec::SemiRegularMesh a;
+  a.positions = {{0, 0, 0}, {1, 0, 0}, {1, 0, 0}, {2, 0, 0}, {1, 1, 0}};  // 1 and 2: one point
+  a.curve = {0, 0, 0, 0, -1};
+  a.level_end = {5};
+  a.faces = {{{0, 1, 4}, {1, 2, 4}, {2, 3, 4}}};
+  codec::SemiRegularMesh b = a;  // the patch across the seam, its inner vertex mirrored
+  b.positions[4].y = -1;
+  b.faces = {{{0, 4, 1}, {1, 4, 2}, {2, 4, 3}}};
+  uint64_t dropped = 0;
+  const TriangleMesh welded = codec::weld_meshes({&a, &b}, {0, 0}, &dropped);
+  EXPECT_EQ(dropped, 2u);
+  EXPECT_EQ(welded.positions.size(), 5u);  // three seam vertices, two inner ones
+  ASSERT_EQ(welded.triangles.size(), 4u);
+  const MeshStatistics s = compute_mesh_statistics(welded);
+  EXPECT_EQ(s.non_manifold_edges, 0u);
+  EXPECT_EQ(s.boundary_edges, 4u);
 }
 
 }  // namespace
