@@ -10,12 +10,13 @@
 # Env: OOC_RD_QUALITIES (ooc --quality values), OOC_RD_QP (Draco -qp values), OOC_RD_TIME_QUALITY, OOC_RD_TIME_QP
 #      (the settings timed), OOC_RD_SAMPLES (ooc-compare --samples), OOC_RD_REPORT_ONLY=1 (print the tables again
 #      from the last run's CSVs). Results: bench/results/rd.csv (interpolated), bench/results/rd_points.csv (every
-#      measured point); tables on stdout.
+#      measured point); tables on stdout; the plot docs/rd.png (every mesh: both codecs' points and Pareto fronts,
+#      the remeshing ceiling, the 60-75 dB band of the target; matplotlib, Debian's python3-matplotlib).
 source "$(dirname "$0")/common.sh"
 meshes="$root/../shared/meshes"
 results="$root/bench/results"
 rd="$work/rd"
-mkdir -p "$rd"
+mkdir -p "$rd" "$results"
 qualities="${OOC_RD_QUALITIES:-36 42 48 54 60 66 72 78 84 90 96 102 108 114 120 132 144}"
 qps="${OOC_RD_QP:-5 6 7 8 9 10 11 12 13 14 15 16}"
 time_quality="${OOC_RD_TIME_QUALITY:-84}"
@@ -25,6 +26,10 @@ samples="${OOC_RD_SAMPLES:-1000000}"
 need=()
 command -v draco_encoder > /dev/null || need+=(draco)
 [[ -x /usr/bin/time ]] || need+=(time)
+# Debian's python3 (a pyenv or venv python3 earlier on PATH does not see Debian's modules).
+plot_python=/usr/bin/python3
+[[ -x "$plot_python" ]] || plot_python=python3
+"$plot_python" -c "import matplotlib" 2> /dev/null || need+=(python3-matplotlib)
 install_missing bench_rd "$rd/apt.log" ${need[@]+"${need[@]}"}
 for program in ooc-build ooc-extract ooc-compare; do
   [[ -x "$build/tools/$program" ]] || { echo "bench_rd: build $build/tools/$program first (OOC_BUILD names the build folder)" >&2; exit 1; }
@@ -215,6 +220,52 @@ if dropped:
         print(f"- {d}")
 if failed:
     print("\nFailed runs: " + ", ".join(failed))
+EOF
+"$plot_python" - "$points" "$ceiling" "$root/docs/rd.png" <<'EOF'
+import csv, math, os, sys
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import matplotlib.ticker
+points_csv, ceiling_csv, out_png = sys.argv[1:]
+with open(points_csv) as f:
+    rows = [r for r in csv.DictReader(f) if r["psnr_db"] not in ("", "failed")]
+with open(ceiling_csv) as f:
+    ceiling = {r["mesh"]: float(r["remesh_psnr_db"]) for r in csv.DictReader(f) if r["remesh_psnr_db"]}
+meshes = list(dict.fromkeys(r["mesh"] for r in rows))
+if meshes:
+    cols = min(3, len(meshes))
+    nrows = math.ceil(len(meshes) / cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.6 * cols, 3.8 * nrows), squeeze=False)
+    style = {"ooc": ("tab:blue", "o", "ooc"), "draco": ("tab:orange", "s", "Draco -cl 10")}
+    for ax, mesh in zip(axes.flat, meshes):
+        for codec, (colour, marker, label) in style.items():
+            pts = sorted((float(r["bpv"]), float(r["psnr_db"])) for r in rows if r["mesh"] == mesh and r["codec"] == codec)
+            front, best = [], -math.inf
+            for p in pts:
+                if p[1] > best:
+                    front.append(p)
+                    best = p[1]
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker, color=colour, alpha=0.35, markersize=4)
+            ax.plot([p[0] for p in front], [p[1] for p in front], "-" + marker, color=colour, markersize=4, label=label)
+        if mesh in ceiling:
+            ax.axhline(ceiling[mesh], color="gray", linestyle="--", linewidth=1, label="remeshing ceiling")
+        ax.axhspan(60, 75, color="green", alpha=0.06, label="target band 60-75 dB")
+        ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xticks([0.25, 0.5, 1, 2, 4, 8, 16])
+        ax.set_title(mesh)
+        ax.set_xlabel("bits per input vertex (whole file)")
+        ax.set_ylabel("PSNR (dB, symmetric RMS)")
+        ax.grid(True, which="both", alpha=0.3)
+    for ax in list(axes.flat)[len(meshes):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out_png + ".tmp.png", dpi=110)
+    os.replace(out_png + ".tmp.png", out_png)
+    print(f"plot: {out_png}")
 EOF
 echo
 echo "Every point: $points; interpolated values: $results/rd.csv. '—': the value is outside the sweep (no extrapolation)."

@@ -14,7 +14,7 @@ packages=(
 )
 # Reference tools for side-by-side benchmarks (not needed to build or test).
 if [[ "${OOC_BENCH_DEPS:-0}" == 1 ]]; then
-  packages+=(draco libdraco-dev libmeshoptimizer-dev wrk hyperfine time meshlab xvfb)
+  packages+=(draco libdraco-dev libmeshoptimizer-dev wrk hyperfine time meshlab xvfb python3-matplotlib)
 fi
 
 missing=()
