@@ -60,6 +60,10 @@ class PatchSurface {
   std::vector<double> vv_length_;
   std::vector<uint32_t> vt_first_, vt_;
   std::vector<uint8_t> boundary_;
+  // Per triangle a bounding sphere (centroid, radius): project() skips triangles it proves farther
+  // than the best so far without computing their closest point.
+  std::vector<Vec3d> centre_;
+  std::vector<double> radius_;
   double area_ = 0;
 };
 
