@@ -202,7 +202,7 @@ double base_edge_for(const partition::Partition& part, const ModelRemeshOptions&
   for (const auto& p : infos) area += p.area;
   const double levels_factor = std::pow(4.0, options.levels);
   const double base_vertices = options.base_vertices > 0 ? double(options.base_vertices)
-                                                         : std::max(4.0 * infos.size(), 2.5 * double(part.stats().input_vertices) / levels_factor);
+                                                         : std::max(4.0 * infos.size(), options.vertex_ratio * double(part.stats().input_vertices) / levels_factor);
   // Equilateral triangles with V vertices over the area A have edges sqrt(2 A / (sqrt(3) V)).
   return std::sqrt(2.0 * area / (std::sqrt(3.0) * std::max(1.0, base_vertices)));
 }

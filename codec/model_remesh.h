@@ -18,7 +18,8 @@ namespace ooc::codec {
 
 struct ModelRemeshOptions {
   int levels = 4;
-  uint64_t base_vertices = 0;  // for the whole model; 0: 2.5 x input vertices / 4^levels
+  uint64_t base_vertices = 0;  // for the whole model; 0: vertex_ratio x input vertices / 4^levels
+  double vertex_ratio = 2.5;   // the finest level's vertices over the input's, roughly (fidelity seeds add some)
   double adaptive = 0;
   double curvature_weight = 1.0;
   int fidelity_rounds = 2;     // RemeshOptions::fidelity_rounds

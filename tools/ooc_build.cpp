@@ -153,9 +153,12 @@ int main(int argc, char** argv) {
   app.add_option("--weld-tolerance", weld, "Weld vertices closer than this grid spacing (0: equal positions only)");
   int levels = 4;
   uint64_t base_vertices = 0;
+  double vertex_ratio = 2.5;
   double adaptive = 0;
   app.add_option("--levels", levels, "Semi-regular 1:4 levels")->check(CLI::Range(0, 8))->capture_default_str();
-  app.add_option("--base-vertices", base_vertices, "Base mesh vertices for the whole model (default: 2.5 x input / 4^levels)");
+  app.add_option("--base-vertices", base_vertices, "Base mesh vertices for the whole model (default: --vertex-ratio x input / 4^levels)");
+  app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
+      ->capture_default_str()->check(CLI::Range(0.01, 16.0))->excludes("--base-vertices");
   app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(CLI::NonNegativeNumber);
   double psnr = 0, rate = 0;
   int quality = -1;
@@ -199,6 +202,7 @@ int main(int argc, char** argv) {
     ooc::codec::ModelRemeshOptions mo;
     mo.levels = levels;
     mo.base_vertices = base_vertices;
+    mo.vertex_ratio = vertex_ratio;
     mo.adaptive = adaptive;
     if (stop_after.empty()) {
       // Stages 2 and 3: remeshing and coding in the pool, then the container.

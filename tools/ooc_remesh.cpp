@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
   std::string input, output, base_out, memory = "2G", tmp;
   int levels = 4, threads = 0;
   uint64_t base_vertices = 0;
+  double vertex_ratio = 2.5;
   double adaptive = 0;
   uint32_t patch_faces = 65536;
   bool quiet = false, no_error = false;
@@ -54,7 +55,9 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", output, "Semi-regular mesh (finest level), PLY")->required();
   app.add_option("--base", base_out, "Also write the base meshes (level 0), welded, as PLY");
   app.add_option("--levels", levels, "1:4 subdivision levels")->check(CLI::Range(0, 8))->capture_default_str();
-  app.add_option("--base-vertices", base_vertices, "Base vertices for the whole model (default: 2.5 x input / 4^levels)");
+  app.add_option("--base-vertices", base_vertices, "Base vertices for the whole model (default: --vertex-ratio x input / 4^levels)");
+  app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
+      ->capture_default_str()->check(CLI::Range(0.01, 16.0))->excludes("--base-vertices");
   app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(CLI::NonNegativeNumber);
   app.add_option("--patch-faces", patch_faces, "Most faces per patch")->capture_default_str();
   app.add_option("--memory", memory, "Memory budget of the partition")->check(ooc::tools::byte_size_validator())->capture_default_str();
@@ -85,6 +88,7 @@ int main(int argc, char** argv) {
     ooc::codec::ModelRemeshOptions mo;
     mo.levels = levels;
     mo.base_vertices = base_vertices;
+    mo.vertex_ratio = vertex_ratio;
     mo.adaptive = adaptive;
     progress.stage("remesh", part->patches().size(), "patches");
     const auto model = ooc::codec::remesh_model(*part, mo, [&](uint32_t) { progress.advance(1); });

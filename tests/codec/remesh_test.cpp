@@ -385,5 +385,22 @@ TEST(Remesh, TheWeldDropsTrianglesThatItsSeamVerticesCollapse) {
   EXPECT_EQ(s.boundary_edges, 4u);
 }
 
+// --vertex-ratio: the finest level has about that many times the input's vertices.
+TEST(Remesh, TheVertexRatioSetsTheFinestLevelsSize) {
+  ScratchDir dir;
+  const std::string path = synthetic_sphere(dir, 30000);
+  const auto part = partition_of(path, dir, 8192);
+  const double input = static_cast<double>(part->stats().input_vertices);
+  for (double ratio : {1.0, 3.5}) {
+    codec::ModelRemeshOptions o;
+    o.levels = 3;
+    o.vertex_ratio = ratio;
+    const ModelRemesh model = codec::remesh_model(*part, o);
+    const double got = static_cast<double>(codec::weld_level(model, 3).positions.size()) / input;
+    EXPECT_GT(got, 0.8 * ratio) << ratio;
+    EXPECT_LT(got, 1.25 * ratio) << ratio;
+  }
+}
+
 }  // namespace
 }  // namespace ooc::test

@@ -77,6 +77,8 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --adaptive 0.5", "cannot be coded yet", 1},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --psnr 70 --rate 2", "excludes", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --psnr 1000", "--psnr", 2},
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio 1000", "--vertex-ratio", 2},
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio 3 --base-vertices 100", "excludes", 2},
       {dir.file("ok.ply") + " --stop-after partition --memory 8M", "too small", 1},
       {dir.file("ok.ply") + " --stop-after partition --memory lots", "--memory", 2},
       {dir.file("ok.ply") + " --stop-after partition --patch-faces 2", "--patch-faces", 2},
@@ -147,6 +149,7 @@ TEST(BuildTool, ExtractAndRemeshRefuseBadInputAndLeaveNothing) {
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --level 99", "--level", 2},
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --device gpu", "--device", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --error-samples 0", "--error-samples", 2},
+      {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --vertex-ratio 0", "--vertex-ratio", 2},
   };
   for (const Case& c : cases) {
     const auto r = run_command(c.command);
