@@ -30,7 +30,9 @@ uint64_t parse_count(const std::string& text, const std::string& what);
 // OOC_HUGE_PAGES=0. First touches of memory cost a page fault per 4 KiB page, and on this machine's
 // virtualised kernel faults dominate a fresh process's first frame (decode tables, llvmpipe's
 // buffers): 2 MiB pages take 512 times fewer. For the viewing programs, whose memory is the caches'
-// budgets plus a frame; call it first in main(). Returns when no restart is needed or possible.
+// budgets plus a frame; call it first in main(). Returns when no restart is needed or possible. The
+// installed programs start through tools/launcher.cpp, which sets the tunable first, so that this
+// restart (a second load of the large libraries, ~0.1 s) only happens when libexec/ is run directly.
 void prefer_huge_pages(char** argv);
 
 // Parses "x,y,z" (three finite numbers); throws invalid_argument naming `what`.
