@@ -7,7 +7,8 @@
 # Also: the remeshing ceiling (ooc-remesh output against the input, which bounds ooc's PSNR at high rate), and
 # ooc-build / draco_encoder wall times at one setting each.
 # Usage: OOC_BUILD=build-rd bench/bench_rd.sh [MESH...]   (names or paths; default: all of ../shared/meshes)
-# Env: OOC_RD_QUALITIES (ooc --quality values), OOC_RD_QP (Draco -qp values), OOC_RD_TIME_QUALITY, OOC_RD_TIME_QP
+# Env: OOC_RD_BUILD_ARGS (more ooc-build options, e.g. "--vertex-ratio 3.5"; with OOC_RD_TAG, a suffix for the
+#      result files and the plot, so that such a run keeps the default run's), OOC_RD_QUALITIES (ooc --quality values), OOC_RD_QP (Draco -qp values), OOC_RD_TIME_QUALITY, OOC_RD_TIME_QP
 #      (the settings timed), OOC_RD_SAMPLES (ooc-compare --samples), OOC_RD_REPORT_ONLY=1 (print the tables again
 #      from the last run's CSVs). Results: bench/results/rd.csv (interpolated), bench/results/rd_points.csv (every
 #      measured point); tables on stdout; the plot docs/rd.png (every mesh: both codecs' points and Pareto fronts,
@@ -22,6 +23,8 @@ qps="${OOC_RD_QP:-5 6 7 8 9 10 11 12 13 14 15 16}"
 time_quality="${OOC_RD_TIME_QUALITY:-84}"
 time_qp="${OOC_RD_TIME_QP:-11}"
 samples="${OOC_RD_SAMPLES:-1000000}"
+build_args=(${OOC_RD_BUILD_ARGS:-})
+tag="${OOC_RD_TAG:+_$OOC_RD_TAG}"
 
 need=()
 command -v draco_encoder > /dev/null || need+=(draco)
@@ -52,9 +55,9 @@ header_count() { LC_ALL=C sed -n '/^end_header/q; p' "$1" | awk -v e="$2" '$1 ==
 psnr() { "$build/tools/ooc-compare" "$1" "$2" --samples "$samples" | awk '/^psnr rms:/ {print $3}'; }
 bpv() { awk -v b="$1" -v v="$2" 'BEGIN {printf "%.4f", b * 8 / v}'; }
 
-points="$results/rd_points.csv"
-timing="$rd/timing.csv"
-ceiling="$rd/ceiling.csv"
+points="$results/rd_points$tag.csv"
+timing="$rd/timing$tag.csv"
+ceiling="$rd/ceiling$tag.csv"
 if [[ "${OOC_RD_REPORT_ONLY:-0}" != 1 ]]; then
   echo "mesh,codec,setting,bytes,bpv,psnr_db" > "$points"
   echo "mesh,vertices,faces,ooc_quality,ooc_wall_s,ooc_1t_wall_s,draco_qp,draco_wall_s" > "$timing"
@@ -73,7 +76,7 @@ for mesh in "${inputs[@]}"; do
 
   for q in $qualities; do
     out="$rd/${name}_q$q"
-    if ! "$build/tools/ooc-build" "$mesh" -o "$out.ooc" --quality "$q" > "$out.build.log" 2>&1; then
+    if ! "$build/tools/ooc-build" "$mesh" -o "$out.ooc" --quality "$q" ${build_args[@]+"${build_args[@]}"} > "$out.build.log" 2>&1; then
       echo "bench_rd: ooc-build failed on $name at quality $q (see $out.build.log)" >&2
       echo "$name,ooc,$q,,,failed" >> "$points"; continue
     fi
@@ -96,22 +99,22 @@ for mesh in "${inputs[@]}"; do
   done
 
   if [[ -n "$remesh" ]]; then
-    "$remesh" "$mesh" -o "$rd/${name}_remesh.ply" --no-error > "$rd/${name}_remesh.log" 2>&1
+    "$remesh" "$mesh" -o "$rd/${name}_remesh.ply" --no-error ${build_args[@]+"${build_args[@]}"} > "$rd/${name}_remesh.log" 2>&1
     echo "$name,$(psnr "$mesh" "$rd/${name}_remesh.ply"),$(header_count "$rd/${name}_remesh.ply" vertex)" >> "$ceiling"
     rm -f "$rd/${name}_remesh.ply"
   fi
 
   # Timing, side by side: ooc-build (all cores, then 1 thread) and draco_encoder (1 thread), input in cache.
-  timed rd-ooc-$name "$build/tools/ooc-build" "$mesh" -o "$rd/t.ooc" --quality "$time_quality"
+  timed rd-ooc-$name "$build/tools/ooc-build" "$mesh" -o "$rd/t.ooc" --quality "$time_quality" ${build_args[@]+"${build_args[@]}"}
   ooc_wall=$WALL
-  timed rd-ooc1-$name "$build/tools/ooc-build" "$mesh" -o "$rd/t.ooc" --quality "$time_quality" --threads 1
+  timed rd-ooc1-$name "$build/tools/ooc-build" "$mesh" -o "$rd/t.ooc" --quality "$time_quality" --threads 1 ${build_args[@]+"${build_args[@]}"}
   ooc1_wall=$WALL
   timed rd-draco-$name draco_encoder -i "$mesh" -o "$rd/t.drc" -cl 10 -qp "$time_qp"
   echo "$name,$vertices,$faces,$time_quality,$ooc_wall,$ooc1_wall,$time_qp,$WALL" >> "$timing"
   rm -f "$rd/t.ooc" "$rd/t.drc"
 done
 
-python3 - "$points" "$timing" "$ceiling" "$results/rd.csv" "$(nproc)" <<'EOF'
+python3 - "$points" "$timing" "$ceiling" "$results/rd$tag.csv" "$(nproc)" <<'EOF'
 import csv, math, sys
 points_csv, timing_csv, ceiling_csv, out_csv, cores = sys.argv[1:]
 RATES = [1, 2, 4, 6, 8]
@@ -221,7 +224,7 @@ if dropped:
 if failed:
     print("\nFailed runs: " + ", ".join(failed))
 EOF
-"$plot_python" - "$points" "$ceiling" "$root/docs/rd.png" <<'EOF'
+"$plot_python" - "$points" "$ceiling" "$root/docs/rd$tag.png" <<'EOF'
 import csv, math, os, sys
 import matplotlib
 matplotlib.use("Agg")
@@ -268,4 +271,4 @@ if meshes:
     print(f"plot: {out_png}")
 EOF
 echo
-echo "Every point: $points; interpolated values: $results/rd.csv. '—': the value is outside the sweep (no extrapolation)."
+echo "Every point: $points; interpolated values: $results/rd$tag.csv. '—': the value is outside the sweep (no extrapolation)."
