@@ -210,16 +210,20 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
     // Update: interior coarse vertices from all their new neighbours, curve vertices from their two
     // curve neighbours, curve ends not at all.
     if (update_weight != 0) {
-      // (coarse vertex, odd index) pairs, sorted: each vertex's new neighbours in level order.
-      std::vector<std::pair<uint32_t, uint32_t>> around;
-      around.reserve(2 * L.odd.size());
+      // (coarse vertex, odd index) pairs, sorted: each vertex's new neighbours in level order (a counting
+      // sort by coarse vertex; odd indices come in ascending order).
+      auto updates = [&](const Odd& o, uint32_t e) { return mesh.curve[e] < 0 || (o.curve && mesh.curve[o.vertex] == mesh.curve[e]); };
+      std::vector<uint32_t> first(size_t{coarse_n} + 1, 0);
+      for (const Odd& o : L.odd)
+        for (uint32_t e : {o.a, o.b})
+          if (updates(o, e)) ++first[e + 1];
+      for (uint32_t e = 0; e < coarse_n; ++e) first[e + 1] += first[e];
+      std::vector<std::pair<uint32_t, uint32_t>> around(first[coarse_n]);
       for (uint32_t i = 0; i < L.odd.size(); ++i) {
         const Odd& o = L.odd[i];
-        for (uint32_t e : {o.a, o.b}) {
-          if (mesh.curve[e] < 0 || (o.curve && mesh.curve[o.vertex] == mesh.curve[e])) around.push_back({e, i});
-        }
+        for (uint32_t e : {o.a, o.b})
+          if (updates(o, e)) around[first[e]++] = {e, i};
       }
-      std::sort(around.begin(), around.end());
       for (size_t i = 0; i < around.size();) {
         const uint32_t e = around[i].first;
         size_t j = i;
