@@ -70,17 +70,20 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   for (const TileRequest& t : tiles) p.bytes.insert(p.bytes.end(), t.bytes.begin(), t.bytes.end());
 
   // Per vertex.
-  p.base_xyz.assign(3 * vertices, 0.0);
-  p.context_parents.assign(2 * vertices, -1);
-  p.curve.assign(vertices, 0);
+  p.base_xyz.resize(3 * vertices);
+  p.context_parents.resize(2 * vertices);
+  p.curve.resize(vertices);
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
     const codec::TileLayout& l = parsed[i].layout;
     const uint32_t begin = p.vertex_begin[i], n0 = l.mesh.level_end[0];
-    for (uint32_t v = 0; v < n0; ++v)
-      for (int c = 0; c < 3; ++c) p.base_xyz[3 * (begin + v) + static_cast<uint32_t>(c)] = l.base_positions[v][c];
+    for (uint32_t v = 0; v < l.mesh.parents.size(); ++v)
+      for (int c = 0; c < 3; ++c) p.base_xyz[3 * (begin + v) + static_cast<uint32_t>(c)] = v < n0 ? l.base_positions[v][c] : 0.0;
     for (uint32_t v = 0; v < l.mesh.parents.size(); ++v) {
       p.curve[begin + v] = l.mesh.curve[v] >= 0 ? 1 : 0;
-      if (v < n0) continue;
+      if (v < n0) {
+        p.context_parents[2 * (begin + v)] = p.context_parents[2 * (begin + v) + 1] = -1;
+        continue;
+      }
       for (int j = 0; j < 2; ++j) {
         const uint32_t parent = l.mesh.parents[v][static_cast<size_t>(j)];
         p.context_parents[2 * (begin + v) + static_cast<uint32_t>(j)] = parent >= n0 ? static_cast<int32_t>(begin + parent) : -1;
@@ -329,7 +332,7 @@ std::vector<TileGeometry> split_geometry(const BatchPlan& plan, const std::vecto
 
 std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
   const uint32_t vertices = plan.vertex_count();
-  std::vector<double> x = plan.base_xyz;
+  std::vector<double> x(plan.base_xyz.begin(), plan.base_xyz.end());
   std::vector<codec::QuantizedDetail> q(vertices, codec::QuantizedDetail{0, 0, 0});
   std::vector<double> world(3 * size_t{plan.odd_count()}, 0.0), snap(3 * size_t{plan.snapshot_count()}, 0.0);
   auto snapshot = [&](int m) {
@@ -450,8 +453,8 @@ class DeviceBuffer {
   // A read-only table: the device may use the host's memory in place (PoCL's CPU device does), which
   // saves copying the plan. The vector must outlive the buffer.
   template <class T>
-  static DeviceBuffer of(const Context& ctx, const std::vector<T>& v) {
-    return DeviceBuffer(ctx, CL_MEM_READ_ONLY | CL_MEM_USE_HOST_PTR, v.size() * sizeof(T), v.empty() ? nullptr : v.data());
+  static DeviceBuffer of(const Context& ctx, const T& v) {
+    return DeviceBuffer(ctx, CL_MEM_READ_ONLY | CL_MEM_USE_HOST_PTR, v.size() * sizeof(typename T::value_type), v.empty() ? nullptr : v.data());
   }
   DeviceBuffer(DeviceBuffer&& o) noexcept : mem_(o.mem_) { o.mem_ = nullptr; }
   ~DeviceBuffer() {

@@ -27,6 +27,7 @@
 #include <memory>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "codec/tile_codec.h"
@@ -54,6 +55,21 @@ struct TileGeometry {
   std::vector<uint32_t> triangles;   // 3 per triangle of the shown level, indices into positions
 };
 
+// A vector whose resize() leaves trivial elements uninitialised: the plan's large tables are each
+// written exactly once, in parallel, and zero-filling them first would be a serial pass over fresh
+// memory (page faults), most of the plan's time outside the parsing.
+template <class T>
+struct UninitializedAllocator : std::allocator<T> {
+  using std::allocator<T>::allocator;
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    if constexpr (sizeof...(Args) == 0) ::new (static_cast<void*>(p)) U;
+    else ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+template <class T>
+using Table = std::vector<T, UninitializedAllocator<T>>;
+
 // The flat tables of a batch (global vertex ids: a tile's vertices are contiguous, in its numbering).
 struct BatchPlan {
   std::vector<uint8_t> bytes;             // the tiles' bytes, concatenated
@@ -64,24 +80,24 @@ struct BatchPlan {
   std::vector<codec::SemiRegularMesh> meshes;  // per batch tile: the topology (positions zero)
   int levels = 0;                         // the finest level shown by any tile
 
-  std::vector<double> base_xyz;           // 3 per vertex: the base positions, zero elsewhere
-  std::vector<int32_t> context_parents;   // 2 per vertex: the parents whose coefficients are contexts (-1: a base vertex)
-  std::vector<uint8_t> curve;             // per vertex: on a boundary curve
+  Table<double> base_xyz;           // 3 per vertex: the base positions, zero elsewhere
+  Table<int32_t> context_parents;   // 2 per vertex: the parents whose coefficients are contexts (-1: a base vertex)
+  Table<uint8_t> curve;             // per vertex: on a boundary curve
   // Per chunk: byte begin, byte count, first vertex, vertices | mask << 16 | complete << 24 (mask:
   // interior components in bits 0-2, curve components in bits 3-5).
-  std::vector<uint32_t> chunks;
+  Table<uint32_t> chunks;
   std::vector<uint32_t> chunk_begin;      // per level 1..L + 1: its first chunk (index k - 1)
   // Per new vertex, levels in order: vertex, a, b, c, d (-1: none), curve, first term, term count.
-  std::vector<int32_t> odd;
-  std::vector<double> odd_steps;          // 3 per new vertex: its dequantization steps (0: dropped)
+  Table<int32_t> odd;
+  Table<double> odd_steps;          // 3 per new vertex: its dequantization steps (0: dropped)
   std::vector<uint32_t> odd_begin;        // per level + 1
-  std::vector<uint32_t> term_vertex;
-  std::vector<double> term_weight;
+  Table<uint32_t> term_vertex;
+  Table<double> term_weight;
   // Per updated coarse vertex: vertex, first update term, count; terms name new vertices (batch-wide).
-  std::vector<uint32_t> update_groups;
+  Table<uint32_t> update_groups;
   std::vector<uint32_t> update_begin;     // per level + 1 (groups)
-  std::vector<uint32_t> update_odd;
-  std::vector<double> update_weight;
+  Table<uint32_t> update_odd;
+  Table<double> update_weight;
   // Snapshots taken after level m (m = 0: before level 1): (vertex, slot) pairs.
   std::vector<uint32_t> snapshots;
   std::vector<uint32_t> snapshot_begin;   // per level 0..L + 1
@@ -89,9 +105,9 @@ struct BatchPlan {
   // the midpoint of vertices a and b (already fixed).
   std::vector<uint32_t> seams;
   std::vector<uint32_t> seam_begin;       // per batch tile + 1
-  std::vector<uint32_t> triangles;        // 3 per triangle, global vertex ids
+  Table<uint32_t> triangles;              // 3 per triangle, global vertex ids
   std::vector<uint32_t> vertex_triangles_begin;  // per vertex + 1 (CSR of the triangles around a vertex)
-  std::vector<uint32_t> vertex_triangles;
+  Table<uint32_t> vertex_triangles;
 
   uint32_t vertex_count() const { return vertex_begin.empty() ? 0 : vertex_begin.back(); }
   uint32_t odd_count() const { return odd_begin.empty() ? 0 : odd_begin.back(); }
