@@ -235,13 +235,22 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     for (const Triangle& t : faces)
       for (int c = 0; c < 3; ++c) *out++ = p.vertex_begin[i] + t[static_cast<size_t>(c)];
   });
-  p.vertex_triangles_begin.assign(vertices + 1, 0);
-  for (uint32_t v : p.triangles) ++p.vertex_triangles_begin[v + 1];
-  for (size_t v = 0; v < vertices; ++v) p.vertex_triangles_begin[v + 1] += p.vertex_triangles_begin[v];
+  // A tile's triangles use only its own vertices, so each tile's part of the CSR is its own range
+  // (3 entries per triangle) and the tiles fill theirs in parallel.
+  p.vertex_triangles_begin.resize(vertices + 1);
+  p.vertex_triangles_begin[vertices] = static_cast<uint32_t>(3 * triangles);
   p.vertex_triangles.resize(p.triangles.size());
-  std::vector<uint32_t> fill(p.vertex_triangles_begin.begin(), p.vertex_triangles_begin.end() - 1);
-  for (size_t t = 0; t < triangles; ++t)
-    for (int c = 0; c < 3; ++c) p.vertex_triangles[fill[p.triangles[3 * t + static_cast<size_t>(c)]]++] = static_cast<uint32_t>(t);
+  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
+    const uint32_t v0 = p.vertex_begin[i], v1 = p.vertex_begin[i + 1];
+    const size_t t0 = p.triangle_begin[i], t1 = p.triangle_begin[i + 1];
+    std::vector<uint32_t> start(v1 - v0 + 1, 0);  // local vertex -> its first entry, from 3 t0
+    for (size_t k = 3 * t0; k < 3 * t1; ++k) ++start[p.triangles[k] - v0 + 1];
+    start[0] = static_cast<uint32_t>(3 * t0);
+    for (uint32_t v = 0; v < v1 - v0; ++v) start[v + 1] += start[v];
+    std::copy(start.begin(), start.end() - 1, p.vertex_triangles_begin.begin() + v0);
+    for (size_t t = t0; t < t1; ++t)
+      for (int c = 0; c < 3; ++c) p.vertex_triangles[start[p.triangles[3 * t + static_cast<size_t>(c)] - v0]++] = static_cast<uint32_t>(t);
+  });
 
   p.meshes.reserve(n);
   for (ParsedTile& t : parsed) p.meshes.push_back(std::move(t.layout.mesh));
