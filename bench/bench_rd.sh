@@ -14,7 +14,6 @@
 #      measured point); tables on stdout; the plot docs/rd.png (every mesh: both codecs' points and Pareto fronts,
 #      the remeshing ceiling, the 60-75 dB band of the target; matplotlib, Debian's python3-matplotlib).
 source "$(dirname "$0")/common.sh"
-meshes="$root/../shared/meshes"
 results="$root/bench/results"
 rd="$work/rd"
 mkdir -p "$rd" "$results"
@@ -40,14 +39,7 @@ done
 remesh="$build/tools/ooc-remesh"
 [[ -x "$remesh" ]] || { echo "bench_rd: no $remesh: the remeshing ceiling is skipped" >&2; remesh=""; }
 
-if (($#)); then
-  inputs=()
-  for m in "$@"; do
-    if [[ -f "$m" ]]; then inputs+=("$m"); else inputs+=("$meshes/${m%.ply}.ply"); fi
-  done
-else
-  inputs=("$meshes/bunny.ply" "$meshes/armadillo_86k.ply" "$meshes/horse.ply" "$meshes/igea.ply" "$meshes/laurana_50k.ply")
-fi
+public_meshes "$@"
 
 # header_count FILE ELEMENT: the count of one element in a PLY header.
 header_count() { LC_ALL=C sed -n '/^end_header/q; p' "$1" | awk -v e="$2" '$1 == "element" && $2 == e {print $3; exit}'; }

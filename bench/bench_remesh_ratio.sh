@@ -6,19 +6,11 @@
 # Usage: OOC_BUILD=build bench/bench_remesh_ratio.sh [MESH...]   (names or paths; default: the five public meshes)
 # Env: OOC_REMESH_RATIOS (default "2.5 3 3.5 3.8"), OOC_REMESH_SAMPLES (default 1M).
 source "$(dirname "$0")/common.sh"
-meshes="$root/../shared/meshes"
 ratios="${OOC_REMESH_RATIOS:-2.5 3 3.5 3.8}"
 samples="${OOC_REMESH_SAMPLES:-1M}"
 remesh="$build/tools/ooc-remesh"
 [[ -x "$remesh" ]] || { echo "bench_remesh_ratio: build $remesh first (OOC_BUILD names the build folder)" >&2; exit 1; }
-if (($#)); then
-  inputs=()
-  for m in "$@"; do
-    if [[ -f "$m" ]]; then inputs+=("$m"); else inputs+=("$meshes/${m%.ply}.ply"); fi
-  done
-else
-  inputs=("$meshes/bunny.ply" "$meshes/armadillo_86k.ply" "$meshes/horse.ply" "$meshes/igea.ply" "$meshes/laurana_50k.ply")
-fi
+public_meshes "$@"
 rows="$work/remesh_ratio.tsv"
 : > "$rows"
 for mesh in "${inputs[@]}"; do

@@ -26,3 +26,18 @@ install_missing() {
   echo "$who: installing $*" >&2
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y "$@" > "$log" 2>&1 || { tail -20 "$log" >&2; exit 1; }
 }
+
+# public_meshes NAME_OR_PATH...: sets `inputs` to the given meshes (a name means ../shared/meshes/NAME.ply),
+# or to the five public meshes when none is given.
+public_meshes() {
+  local shared="$root/../shared/meshes"
+  inputs=()
+  if (($#)); then
+    local m
+    for m in "$@"; do
+      if [[ -f "$m" ]]; then inputs+=("$m"); else inputs+=("$shared/${m%.ply}.ply"); fi
+    done
+  else
+    inputs=("$shared/bunny.ply" "$shared/armadillo_86k.ply" "$shared/horse.ply" "$shared/igea.ply" "$shared/laurana_50k.ply")
+  fi
+}
