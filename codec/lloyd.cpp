@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <limits>
 
@@ -10,7 +11,48 @@ namespace ooc::codec {
 namespace {
 constexpr uint32_t kNone = 0xffffffffu;
 constexpr double kInf = std::numeric_limits<double>::infinity();
+uint64_t key_bits(double d) {
+  uint64_t k;
+  std::memcpy(&k, &d, sizeof k);
+  return k;
+}
+double key_value(uint64_t k) {
+  double d;
+  std::memcpy(&d, &k, sizeof d);
+  return d;
+}
+int bucket_of(uint64_t key, uint64_t last) { return key == last ? 0 : 64 - __builtin_clzll(key ^ last); }
+
 }  // namespace
+
+void RadixHeap::clear() {
+  for (auto& b : buckets_) b.clear();
+  last_ = 0;
+  size_ = 0;
+}
+
+void RadixHeap::push(double key, uint32_t value) {
+  const uint64_t k = key_bits(key);
+  buckets_[bucket_of(k, last_)].push_back({k, value});
+  ++size_;
+}
+
+std::pair<double, uint32_t> RadixHeap::pop() {
+  if (buckets_[0].empty()) {
+    int i = 1;
+    while (buckets_[i].empty()) ++i;
+    auto& from = buckets_[i];
+    uint64_t least = from[0].first;
+    for (const auto& e : from) least = std::min(least, e.first);
+    last_ = least;
+    for (const auto& e : from) buckets_[bucket_of(e.first, last_)].push_back(e);
+    from.clear();
+  }
+  const auto [k, v] = buckets_[0].back();
+  buckets_[0].pop_back();
+  --size_;
+  return {key_value(k), v};
+}
 
 Voronoi::Voronoi(const PatchSurface& surface, double curvature_weight) : surface_(surface) {
   const uint32_t n = surface.vertex_count();
@@ -18,9 +60,7 @@ Voronoi::Voronoi(const PatchSurface& surface, double curvature_weight) : surface
   // Distances stretch where the surface bends (up to 4x): cells get smaller there, so seeds (and
   // vertices) gather where the curvature is high.
   for (uint32_t v = 0; v < n; ++v) weight_[v] = std::min(4.0, 1.0 + 4.0 * curvature_weight * surface.curvature(v));
-  label_.assign(n, kNone);
-  dist_.assign(n, kInf);
-  frozen_.assign(n, 0);
+  state_.assign(n, VertexState{kInf, kNone, 0});
   cost_.resize(n == 0 ? 0 : surface.neighbour_end(n - 1));
   for (uint32_t v = 0; v < n; ++v)
     for (uint32_t i = surface.neighbour_begin(v); i < surface.neighbour_end(v); ++i)
@@ -30,57 +70,57 @@ Voronoi::Voronoi(const PatchSurface& surface, double curvature_weight) : surface
 void Voronoi::push_sources(const Seed& s, uint32_t index) {
   const Triangle& t = surface_.triangles()[s.triangle];
   for (uint32_t v : t) {
-    if (frozen_[v]) continue;
+    VertexState& sv = state_[v];
+    if (sv.frozen) continue;
     const double d = length(surface_.position(v) - s.position) * weight_[v];
-    if (d < dist_[v]) {
-      dist_[v] = d;
-      label_[v] = index;
-      heap_.push_back({-d, v});
-      std::push_heap(heap_.begin(), heap_.end());
+    if (d < sv.dist) {
+      sv.dist = d;
+      sv.label = index;
+      heap_.push(d, v);
     }
   }
 }
 
 void Voronoi::run() {
   while (!heap_.empty()) {
-    std::pop_heap(heap_.begin(), heap_.end());
-    const auto [neg, v] = heap_.back();
-    heap_.pop_back();
-    const double d = -neg;
-    if (d > dist_[v]) continue;  // stale entry
+    const auto [d, v] = heap_.pop();
+    if (d > state_[v].dist) continue;  // stale entry
+    const uint32_t label = state_[v].label;
     for (uint32_t i = surface_.neighbour_begin(v); i < surface_.neighbour_end(v); ++i) {
       const uint32_t w = surface_.neighbour(i);
-      if (frozen_[w]) continue;
+      VertexState& sw = state_[w];
+      if (sw.frozen) continue;
       const double nd = d + cost_[i];
       // Ties go to the smaller seed index: the result does not depend on the heap's order.
-      if (nd < dist_[w] || (nd == dist_[w] && label_[v] < label_[w])) {
-        dist_[w] = nd;
-        label_[w] = label_[v];
-        heap_.push_back({-nd, w});
-        std::push_heap(heap_.begin(), heap_.end());
+      if (nd < sw.dist || (nd == sw.dist && label < sw.label)) {
+        sw.dist = nd;
+        sw.label = label;
+        heap_.push(nd, w);
       }
     }
   }
 }
 
 void Voronoi::compute(const std::vector<Seed>& seeds, const std::vector<BoundaryBinding>& bindings) {
-  std::fill(label_.begin(), label_.end(), kNone);
-  std::fill(dist_.begin(), dist_.end(), kInf);
-  std::fill(frozen_.begin(), frozen_.end(), 0);
+  std::fill(state_.begin(), state_.end(), VertexState{kInf, kNone, 0});
   heap_.clear();
   for (const BoundaryBinding& b : bindings) {
     // A vertex bound twice (a corner between curves) keeps the nearer binding.
-    if (frozen_[b.vertex] && dist_[b.vertex] <= b.distance) continue;
-    frozen_[b.vertex] = 1;
-    dist_[b.vertex] = b.distance;
-    label_[b.vertex] = b.seed;
+    VertexState& sb = state_[b.vertex];
+    if (sb.frozen && sb.dist <= b.distance) continue;
+    sb = {b.distance, b.seed, 1};
   }
-  for (uint32_t v = 0; v < frozen_.size(); ++v)
-    if (frozen_[v]) heap_.push_back({-dist_[v], v});
-  std::make_heap(heap_.begin(), heap_.end());
+  for (uint32_t v = 0; v < state_.size(); ++v)
+    if (state_[v].frozen) heap_.push(state_[v].dist, v);
   for (uint32_t i = 0; i < seeds.size(); ++i)
     if (!seeds[i].boundary) push_sources(seeds[i], i);
   run();
+}
+
+std::vector<uint32_t> Voronoi::labels() const {
+  std::vector<uint32_t> out(state_.size());
+  for (size_t v = 0; v < state_.size(); ++v) out[v] = state_[v].label;
+  return out;
 }
 
 void Voronoi::add_seed(const Seed& seed, uint32_t index) {
@@ -97,13 +137,12 @@ void farthest_point_seeds(const PatchSurface& surface, Voronoi& voronoi, std::ve
     --count;
   }
   voronoi.compute(seeds, bindings);
-  const auto& dist = voronoi.distance();
   for (uint32_t k = 0; k < count; ++k) {
     uint32_t best = kNone;
     double best_d = -1;
-    for (uint32_t v = 0; v < dist.size(); ++v)
-      if (dist[v] > best_d && surface.fan_begin(v) < surface.fan_end(v)) {
-        best_d = dist[v];
+    for (uint32_t v = 0; v < surface.vertex_count(); ++v)
+      if (voronoi.distance(v) > best_d && surface.fan_begin(v) < surface.fan_end(v)) {
+        best_d = voronoi.distance(v);
         best = v;
       }
     if (best == kNone || best_d <= 0) break;
@@ -123,7 +162,7 @@ std::pair<int, double> lloyd(const PatchSurface& surface, Voronoi& voronoi, std:
   int it = 0;
   for (; it < iterations; ++it) {
     voronoi.compute(seeds, bindings);
-    const auto& label = voronoi.label();
+    const std::vector<uint32_t> label = voronoi.labels();
     std::fill(sum.begin(), sum.end(), Vec3d{});
     std::fill(mass.begin(), mass.end(), 0.0);
     for (uint32_t v = 0; v < n; ++v) {

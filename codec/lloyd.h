@@ -25,6 +25,22 @@ struct BoundaryBinding {
   double distance;  // arc length to the seed's sample
 };
 
+// A monotone priority queue (a radix heap) for Dijkstra's non-negative distances: doubles >= 0 order
+// like their bit patterns, and every key pushed is at least the last one popped, so an entry moves
+// to lower buckets at most 64 times. Pops ties in any order (the tessellation does not depend on it).
+class RadixHeap {
+ public:
+  bool empty() const { return size_ == 0; }
+  void clear();
+  void push(double key, uint32_t value);  // key >= 0 and >= the last key popped
+  std::pair<double, uint32_t> pop();      // the smallest key; not empty
+
+ private:
+  std::vector<std::pair<uint64_t, uint32_t>> buckets_[65];
+  uint64_t last_ = 0;
+  size_t size_ = 0;
+};
+
 class Voronoi {
  public:
   explicit Voronoi(const PatchSurface& surface, double curvature_weight);
@@ -34,8 +50,10 @@ class Voronoi {
   // Adds one seed and updates only the vertices it wins (for farthest-point sampling).
   void add_seed(const Seed& seed, uint32_t index);
 
-  const std::vector<uint32_t>& label() const { return label_; }
-  const std::vector<double>& distance() const { return dist_; }
+  // The region of a vertex (a seed index, UINT32_MAX when no seed reaches it) and its distance.
+  uint32_t label(uint32_t v) const { return state_[v].label; }
+  double distance(uint32_t v) const { return state_[v].dist; }
+  std::vector<uint32_t> labels() const;
   double edge_cost(uint32_t edge_index) const { return cost_[edge_index]; }
   // The density that the metric implies at a vertex (the square of its stretch): centroids weigh it.
   double density(uint32_t v) const { return weight_[v] * weight_[v]; }
@@ -47,10 +65,14 @@ class Voronoi {
   const PatchSurface& surface_;
   std::vector<double> weight_;  // per vertex
   std::vector<double> cost_;    // per directed edge (the rows of PatchSurface's neighbours)
-  std::vector<uint32_t> label_;
-  std::vector<double> dist_;
-  std::vector<uint8_t> frozen_;
-  std::vector<std::pair<double, uint32_t>> heap_;
+  // One record per vertex, so that relaxing an edge touches one cache line of its far end.
+  struct VertexState {
+    double dist;
+    uint32_t label;
+    uint32_t frozen;
+  };
+  std::vector<VertexState> state_;
+  RadixHeap heap_;
 };
 
 // Farthest-point sampling: adds `count` interior seeds to `seeds`, each at the vertex farthest (in the

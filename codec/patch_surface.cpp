@@ -59,13 +59,12 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
       vv_.push_back(w);
       vv_length_.push_back(length(Vec3d(positions_[w]) - Vec3d(positions_[v])));
     }
-  centre_.resize(nt);
-  radius_.resize(nt);
+  sphere_.resize(nt);
   for (size_t t = 0; t < nt; ++t) {
     const Vec3d a(positions_[triangles_[t][0]]), b(positions_[triangles_[t][1]]), c(positions_[triangles_[t][2]]);
-    centre_[t] = (a + b + c) / 3.0;
+    const Vec3d centre = (a + b + c) / 3.0;
     // Inflated a little, so that rounding never makes the bound exceed a true distance.
-    radius_[t] = std::max({length(a - centre_[t]), length(b - centre_[t]), length(c - centre_[t])}) * (1 + 1e-9);
+    sphere_[t] = {centre, std::max({length(a - centre), length(b - centre), length(c - centre)}) * (1 + 1e-9)};
   }
   // Curvature: the umbrella offset relative to the local edge length.
   curvature_.assign(nv, 0.0);
@@ -122,17 +121,21 @@ FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const {
       if (u > 1e-9 && v > 1e-9 && w > 1e-9) break;
     }
     bool improved = false;
+    // No point of a triangle is nearer than its sphere: skip it when that is clearly no nearer than the
+    // best (the margin keeps ties within rounding to the exact test). Skipped triangles need not be
+    // remembered: the best only gets nearer, so they stay skipped.
+    double reach = std::sqrt(best.distance2 * (1 + 1e-9));
     for (uint32_t corner : tri)
       for (uint32_t i = vt_first_[corner]; i < vt_first_[corner + 1]; ++i) {
         const uint32_t t = vt_[i];
-        if (t == cur || !first_visit(t)) continue;
-        // No point of the triangle is nearer than its sphere: skip it when that is clearly no nearer
-        // than the best (the margin keeps ties within rounding to the exact test below).
-        const double gap = std::max(0.0, length(p - centre_[t]) - radius_[t]);
-        if (gap * gap > best.distance2 * (1 + 1e-9)) continue;
+        if (t == cur) continue;
+        const Sphere& sphere = sphere_[t];
+        const double bound = sphere.radius + reach;
+        if (squared_length(p - sphere.centre) > bound * bound || !first_visit(t)) continue;
         auto [q, d] = eval(t);
         if (d < best.distance2) {
           best = {t, q, d};
+          reach = std::sqrt(best.distance2 * (1 + 1e-9));
           improved = true;
         }
       }

@@ -62,8 +62,11 @@ class PatchSurface {
   std::vector<uint8_t> boundary_;
   // Per triangle a bounding sphere (centroid, radius): project() skips triangles it proves farther
   // than the best so far without computing their closest point.
-  std::vector<Vec3d> centre_;
-  std::vector<double> radius_;
+  struct Sphere {
+    Vec3d centre;
+    double radius;
+  };
+  std::vector<Sphere> sphere_;  // one cache line per triangle for the walk's test
   double area_ = 0;
 };
 

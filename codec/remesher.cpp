@@ -33,12 +33,13 @@ struct CurveEdge {
 };
 
 int64_t euler_characteristic(const PatchSurface& s) {
-  std::set<Edge> edges;
-  uint64_t used = 0;
-  for (uint32_t v = 0; v < s.vertex_count(); ++v) used += s.fan_begin(v) < s.fan_end(v);
-  for (const Triangle& t : s.triangles())
-    for (int k = 0; k < 3; ++k) edges.insert(undirected(t[k], t[(k + 1) % 3]));
-  return int64_t(used) - int64_t(edges.size()) + int64_t(s.triangle_count());
+  // Each edge is in the neighbour rows of both its ends (a degenerate edge (v, v) once, in v's).
+  uint64_t used = 0, edges = 0;
+  for (uint32_t v = 0; v < s.vertex_count(); ++v) {
+    used += s.fan_begin(v) < s.fan_end(v);
+    for (uint32_t i = s.neighbour_begin(v); i < s.neighbour_end(v); ++i) edges += s.neighbour(i) >= v;
+  }
+  return int64_t(used) - int64_t(edges) + int64_t(s.triangle_count());
 }
 
 // The Voronoi bindings of the boundary input vertices to the boundary vertices of a level.
@@ -156,7 +157,7 @@ class Remesher {
       r.max_move = move / h;
       std::vector<Vec3d> positions(seeds_.size());
       for (size_t s = 0; s < seeds_.size(); ++s) positions[s] = seeds_[s].position;
-      DualMesh dual = build_dual(surface_, voronoi_.label(), positions, expected, expected_curve, chi);
+      DualMesh dual = build_dual(surface_, voronoi_.labels(), positions, expected, expected_curve, chi);
       if (dual.ok()) {
         r.repair_rounds = round;
         r.ears_flipped = dual.ears_flipped;
@@ -186,8 +187,7 @@ class Remesher {
   // One new seed in each offending region, at its vertex farthest from its seed (or in the largest
   // regions when the problem is global, such as a missed handle).
   void add_repair_seeds(const DualMesh& dual) {
-    const auto& label = voronoi_.label();
-    const auto& dist = voronoi_.distance();
+    const std::vector<uint32_t> label = voronoi_.labels();
     std::vector<uint32_t> regions = dual.bad_regions;
     if (regions.empty()) {
       std::vector<std::pair<double, uint32_t>> by_mass(seeds_.size());
@@ -201,7 +201,7 @@ class Remesher {
     for (uint32_t v = 0; v < surface_.vertex_count(); ++v) {
       const uint32_t r = label[v];
       if (r >= seeds_.size() || surface_.on_boundary(v)) continue;
-      if (farthest[r] == UINT32_MAX || dist[v] > dist[farthest[r]]) farthest[r] = v;
+      if (farthest[r] == UINT32_MAX || voronoi_.distance(v) > voronoi_.distance(farthest[r])) farthest[r] = v;
     }
     for (uint32_t r : regions)
       if (r < farthest.size() && farthest[r] != UINT32_MAX)
@@ -551,23 +551,69 @@ namespace {
 constexpr double kFidelityMiss = 2.0;  // in finest edge lengths
 constexpr size_t kFidelitySeedsPerRound = 64;
 
+// Whether every vertex not flagged in `skip` has a vertex of `mesh` within `radius` (then its distance to
+// the mesh's surface is within `radius` too): a uniform grid of cell `radius`, sorted by cell. False
+// also when the grid would not fit the key (then the caller measures exactly).
+bool all_near_vertices(const std::vector<Vec3f>& points, const std::vector<uint8_t>& skip, const std::vector<Vec3f>& mesh, double radius) {
+  if (mesh.empty() || !(radius > 0)) return false;
+  Box3 box;
+  for (const Vec3f& p : mesh) box.add(Vec3d(p));
+  constexpr int64_t kSpan = int64_t{1} << 20;  // cells per axis that 21 bits hold, with a margin of one
+  for (int a = 0; a < 3; ++a)
+    if (!((box.hi[a] - box.lo[a]) / radius < double(kSpan - 4))) return false;
+  auto cell = [&](const Vec3d& p, int a) { return static_cast<int64_t>(std::floor((p[a] - box.lo[a]) / radius)) + 1; };
+  auto key = [](int64_t x, int64_t y, int64_t z) { return (uint64_t(x) << 42) | (uint64_t(y) << 21) | uint64_t(z); };
+  std::vector<std::pair<uint64_t, uint32_t>> cells(mesh.size());
+  for (uint32_t i = 0; i < mesh.size(); ++i) {
+    const Vec3d p(mesh[i]);
+    cells[i] = {key(cell(p, 0), cell(p, 1), cell(p, 2)), i};
+  }
+  std::sort(cells.begin(), cells.end());
+  // A margin below the radius: the exact closest-point distance may round a little above a vertex's.
+  const double r2 = radius * radius * (1 - 1e-9);
+  for (uint32_t v = 0; v < points.size(); ++v) {
+    if (skip[v]) continue;
+    const Vec3d p(points[v]);
+    const int64_t c[3] = {cell(p, 0), cell(p, 1), cell(p, 2)};
+    bool near = false;
+    for (int i = 0; i < 27 && !near; ++i) {
+      // Own cell first (i = 13 is offset (0, 0, 0)): most points have a vertex there.
+      const int j = (i + 13) % 27;
+      const int64_t x = c[0] + j / 9 - 1, y = c[1] + (j / 3) % 3 - 1, z = c[2] + j % 3 - 1;
+      if (x < 0 || y < 0 || z < 0 || x >= kSpan || y >= kSpan || z >= kSpan) continue;
+      const uint64_t k = key(x, y, z);
+      for (auto it = std::lower_bound(cells.begin(), cells.end(), std::make_pair(k, uint32_t{0})); it != cells.end() && it->first == k; ++it)
+        if (squared_length(Vec3d(mesh[it->second]) - p) <= r2) {
+          near = true;
+          break;
+        }
+    }
+    if (!near) return false;
+  }
+  return true;
+}
+
 // Input vertices far from the finished mesh, worst first, at most one per base edge of each other;
-// `error` gets the sum of the squared distances of all input vertices to it.
-std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResult& r, const RemeshOptions& options, double& error) {
+// `error` gets the sum of the squared distances of all input vertices to it. Without `need_error`, a
+// mesh that misses no vertex may return at once (error then +infinity): a vertex near a mesh vertex is
+// near the mesh, which a grid of its vertices shows without building a tree.
+std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResult& r, const RemeshOptions& options, double& error,
+                                      bool need_error) {
   const SemiRegularMesh& m = r.mesh;
   error = INFINITY;
   if (r.fallback || m.faces.empty() || m.faces.back().empty() || !(options.base_edge > 0)) return {};
-  error = 0;
-  TriangleMesh finest;
-  finest.positions = m.positions;
-  finest.triangles = m.faces.back();
-  const TriangleBvh bvh(finest);
   const double finest_edge = options.base_edge / std::pow(2.0, m.levels);
   // Boundary vertices cannot become interior seeds (the curves place the boundary's).
   std::vector<uint8_t> on_curve(input.positions.size(), 0);
   for (const BoundaryCurve& c : input.curves)
     for (uint32_t v : c.local_vertices)
       if (v < on_curve.size()) on_curve[v] = 1;
+  if (!need_error && all_near_vertices(input.positions, on_curve, m.positions, kFidelityMiss * finest_edge)) return {};
+  error = 0;
+  TriangleMesh finest;
+  finest.positions = m.positions;
+  finest.triangles = m.faces.back();
+  const TriangleBvh bvh(finest);
   std::vector<std::pair<double, uint32_t>> far;
   uint32_t hint = kNoTriangle;
   for (uint32_t v = 0; v < input.positions.size(); ++v) {
@@ -595,12 +641,12 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
   if (options.adaptive > 0) return r;
   RemeshOptions again = options;
   double error = 0;
-  std::vector<uint32_t> missed = options.fidelity_rounds > 0 ? missed_vertices(input, r, again, error) : std::vector<uint32_t>{};
+  std::vector<uint32_t> missed = options.fidelity_rounds > 0 ? missed_vertices(input, r, again, error, false) : std::vector<uint32_t>{};
   for (int round = 0; round < options.fidelity_rounds && !missed.empty(); ++round) {
     again.extra_seeds.insert(again.extra_seeds.end(), missed.begin(), missed.end());
     RemeshResult next = Remesher(input, again).run();
     double next_error = 0;
-    std::vector<uint32_t> next_missed = missed_vertices(input, next, again, next_error);
+    std::vector<uint32_t> next_missed = missed_vertices(input, next, again, next_error, true);
     // Keep the new mesh only when it is valid and nearer the input (seeds do not always help).
     if (next.fallback || !(next_error < error)) break;
     next.lloyd_iterations += r.lloyd_iterations;
@@ -614,12 +660,18 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
 std::vector<BoundaryCurve> boundary_curves(const std::vector<Vec3f>& positions, const std::vector<Triangle>& triangles,
                                            const std::vector<uint32_t>& global_ids, const std::vector<SeamChain>& seams) {
   // Boundary edges of the patch (one triangle).
-  std::map<Edge, int> uses;
+  std::vector<uint64_t> keys;
+  keys.reserve(3 * triangles.size());
   for (const Triangle& t : triangles)
-    for (int k = 0; k < 3; ++k) ++uses[undirected(t[k], t[(k + 1) % 3])];
+    for (int k = 0; k < 3; ++k) keys.push_back(edge_key(t[k], t[(k + 1) % 3]));
+  std::sort(keys.begin(), keys.end());
   std::set<Edge> boundary;
-  for (const auto& [e, n] : uses)
-    if (n == 1) boundary.insert(e);
+  for (size_t i = 0; i < keys.size();) {
+    size_t j = i;
+    while (j < keys.size() && keys[j] == keys[i]) ++j;
+    if (j - i == 1) boundary.insert(Edge{static_cast<uint32_t>(keys[i] >> 32), static_cast<uint32_t>(keys[i])});
+    i = j;
+  }
   std::unordered_map<uint32_t, uint32_t> local;
   for (uint32_t v = 0; v < global_ids.size(); ++v) local.emplace(global_ids[v], v);
   std::vector<BoundaryCurve> curves;
