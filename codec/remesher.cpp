@@ -27,6 +27,8 @@ uint64_t edge_key(uint32_t a, uint32_t b) { return (uint64_t{std::min(a, b)} << 
 
 // A boundary edge of the semi-regular mesh: its curve and the parameters of its two ends
 // (`lo` for the smaller vertex index).
+constexpr double kSecondWalk = 0.03;  // of the edge's length (split_edge)
+
 struct CurveEdge {
   int curve;
   double lo, hi;
@@ -264,8 +266,10 @@ class Remesher {
       } else {
         const Vec3d p = (exact_[a] + exact_[b]) * 0.5;
         FootPoint f = surface_.project(p, foot_[a]);
-        if (foot_[b] != foot_[a] && f.triangle != foot_[b]) {
-          // From the other parent too when the walk may have stopped on another sheet.
+        // From the other parent too when the walk may have stopped on another sheet: when the foot is
+        // farther from the midpoint than a few hundredths of the edge. Nearer feet are kept: the other
+        // walk improves 3% of those (2M sphere, armadillo) and then by less than that distance.
+        if (foot_[b] != foot_[a] && f.triangle != foot_[b] && f.distance2 > kSecondWalk * kSecondWalk * squared_length(exact_[a] - exact_[b])) {
           const FootPoint g = surface_.project(p, foot_[b]);
           if (g.distance2 < f.distance2) f = g;
         }

@@ -139,9 +139,9 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   EXPECT_GT(one.size(), 1000u);
   EXPECT_TRUE(one == two);
   // Golden: the whole container (remesher, coder, index). Update only with a format change or an
-  // intended change of the remesher's output (last: ears on seams flipped, 2026-12-17).
+  // intended change of the remesher's output (last: split_edge's second walk only for far feet, 2026-12-18).
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 155597108672285751ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 4347717189319442041ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {
