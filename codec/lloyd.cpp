@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <functional>
 #include <limits>
 
@@ -11,47 +10,66 @@ namespace ooc::codec {
 namespace {
 constexpr uint32_t kNone = 0xffffffffu;
 constexpr double kInf = std::numeric_limits<double>::infinity();
-uint64_t key_bits(double d) {
-  uint64_t k;
-  std::memcpy(&k, &d, sizeof k);
-  return k;
-}
-double key_value(uint64_t k) {
-  double d;
-  std::memcpy(&d, &k, sizeof d);
-  return d;
-}
-int bucket_of(uint64_t key, uint64_t last) { return key == last ? 0 : 64 - __builtin_clzll(key ^ last); }
-
 }  // namespace
 
-void RadixHeap::clear() {
-  for (auto& b : buckets_) b.clear();
-  last_ = 0;
+void BucketQueue::reset(double width, double largest) {
+  inverse_width_ = 1.0 / width;
+  limit_ = static_cast<size_t>(std::clamp(std::ceil(largest * inverse_width_) + 2, 2.0, double(1 << 20)));
+  buckets_.assign(std::min<size_t>(limit_, 64), {});
+  used_.clear();
+  clear();
+}
+
+size_t BucketQueue::bucket_of(double key) const {
+  const double b = key * inverse_width_;
+  return b < double(limit_ - 1) ? static_cast<size_t>(b) : limit_ - 1;
+}
+
+void BucketQueue::clear() {
+  for (size_t b : used_) buckets_[b].clear();
+  used_.clear();
+  overflow_.clear();
+  current_ = next_ = 0;
+  active_ = false;
   size_ = 0;
 }
 
-void RadixHeap::push(double key, uint32_t value) {
-  const uint64_t k = key_bits(key);
-  buckets_[bucket_of(k, last_)].push_back({k, value});
+void BucketQueue::push(double key, uint32_t value) {
   ++size_;
+  const size_t b = std::max(bucket_of(key), current_);
+  if (active_ && b == current_) {
+    overflow_.push_back({key, value});
+    std::push_heap(overflow_.begin(), overflow_.end(), std::greater<>());
+    return;
+  }
+  if (b >= buckets_.size()) buckets_.resize(std::min(limit_, std::max(b + 1, 2 * buckets_.size())));
+  if (buckets_[b].empty()) used_.push_back(b);
+  buckets_[b].push_back({key, value});
 }
 
-std::pair<double, uint32_t> RadixHeap::pop() {
-  if (buckets_[0].empty()) {
-    int i = 1;
-    while (buckets_[i].empty()) ++i;
-    auto& from = buckets_[i];
-    uint64_t least = from[0].first;
-    for (const auto& e : from) least = std::min(least, e.first);
-    last_ = least;
-    for (const auto& e : from) buckets_[bucket_of(e.first, last_)].push_back(e);
-    from.clear();
+std::pair<double, uint32_t> BucketQueue::pop() {
+  for (;;) {
+    if (active_) {
+      const std::vector<Entry>& bucket = buckets_[current_];
+      const bool from_bucket = next_ < bucket.size() && (overflow_.empty() || bucket[next_] < overflow_.front());
+      if (from_bucket) {
+        --size_;
+        return bucket[next_++];
+      }
+      if (!overflow_.empty()) {
+        std::pop_heap(overflow_.begin(), overflow_.end(), std::greater<>());
+        const Entry e = overflow_.back();
+        overflow_.pop_back();
+        --size_;
+        return e;
+      }
+      ++current_;  // this bucket is done; its entries stay until clear()
+    }
+    while (buckets_[current_].empty()) ++current_;
+    std::sort(buckets_[current_].begin(), buckets_[current_].end());
+    next_ = 0;
+    active_ = true;
   }
-  const auto [k, v] = buckets_[0].back();
-  buckets_[0].pop_back();
-  --size_;
-  return {key_value(k), v};
 }
 
 Voronoi::Voronoi(const PatchSurface& surface, double curvature_weight) : surface_(surface) {
@@ -65,6 +83,12 @@ Voronoi::Voronoi(const PatchSurface& surface, double curvature_weight) : surface
   for (uint32_t v = 0; v < n; ++v)
     for (uint32_t i = surface.neighbour_begin(v); i < surface.neighbour_end(v); ++i)
       cost_[i] = surface.edge_length(i) * 0.5 * (weight_[v] + weight_[surface.neighbour(i)]);
+  // Buckets an average edge wide; no distance exceeds the sum of the edge costs (a path visits each
+  // edge once, and the starting distances are shorter than a path along the boundary).
+  double total = 0;
+  for (double c : cost_) total += c;
+  const double mean = cost_.empty() ? 0.0 : total / double(cost_.size());
+  heap_.reset(mean > 0 ? mean : 1.0, total);
 }
 
 void Voronoi::push_sources(const Seed& s, uint32_t index) {

@@ -25,20 +25,31 @@ struct BoundaryBinding {
   double distance;  // arc length to the seed's sample
 };
 
-// A monotone priority queue (a radix heap) for Dijkstra's non-negative distances: doubles >= 0 order
-// like their bit patterns, and every key pushed is at least the last one popped, so an entry moves
-// to lower buckets at most 64 times. Pops ties in any order (the tessellation does not depend on it).
-class RadixHeap {
+// A monotone priority queue for Dijkstra's non-negative distances: buckets of a fixed key width,
+// each sorted when the queue reaches it; keys pushed into the bucket being popped go to a small heap
+// beside it. With a width near the typical edge cost most pushes are an append. Keys must be at least
+// the last key popped; ties pop in any order (the tessellation does not depend on it).
+class BucketQueue {
  public:
+  // Keys up to `largest` get their own buckets (larger ones share the last); `width` > 0.
+  void reset(double width, double largest);
   bool empty() const { return size_ == 0; }
   void clear();
-  void push(double key, uint32_t value);  // key >= 0 and >= the last key popped
-  std::pair<double, uint32_t> pop();      // the smallest key; not empty
+  void push(double key, uint32_t value);
+  std::pair<double, uint32_t> pop();  // the smallest key; not empty
 
  private:
-  std::vector<std::pair<uint64_t, uint32_t>> buckets_[65];
-  uint64_t last_ = 0;
+  using Entry = std::pair<double, uint32_t>;
+  size_t bucket_of(double key) const;
+
+  double inverse_width_ = 1;
+  size_t limit_ = 2;  // buckets at most (the last holds every larger key)
+  std::vector<std::vector<Entry>> buckets_;  // grown on demand
+  size_t current_ = 0, next_ = 0;  // the bucket being popped (sorted) and its next entry
+  bool active_ = false;            // whether buckets_[current_] is sorted and being popped
+  std::vector<Entry> overflow_;    // a min-heap of the keys pushed into the current bucket
   size_t size_ = 0;
+  std::vector<size_t> used_;       // buckets that hold entries (cleared by clear())
 };
 
 class Voronoi {
@@ -72,7 +83,7 @@ class Voronoi {
     uint32_t frozen;
   };
   std::vector<VertexState> state_;
-  RadixHeap heap_;
+  BucketQueue heap_;
 };
 
 // Farthest-point sampling: adds `count` interior seeds to `seeds`, each at the vertex farthest (in the

@@ -59,6 +59,7 @@ ooc_test(codec_tests
   codec/remesh_test.cpp
   codec/wavelet_test.cpp
   codec/base_mesh_test.cpp
+  codec/lloyd_test.cpp
 )
 target_link_libraries(codec_tests PRIVATE ooc::codec)
 
