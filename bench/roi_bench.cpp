@@ -6,7 +6,8 @@
 // face the camera, whose centroid projects inside the viewport and is the nearest (within 1%) in its
 // cell of a coarse depth buffer, over the whole area. Each view looks
 // at a surface point along its normal; its distance is bisected until the share is within 20% of the
-// target. Views are deterministic (points spread over the tiles).
+// target. Views are deterministic (points spread over the tiles). Each view is then drawn as ooc-view
+// draws it (renderer::PagedModel::render_frame, C++ decoder, occlusion culling unless --no-occlusion).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -16,6 +17,7 @@
 #include "ooc/container.h"
 #include "ooc/page_cache.h"
 #include "renderer/camera.h"
+#include "renderer/frame.h"
 #include "renderer/lod.h"
 #include "tools/tool_support.h"
 
@@ -60,9 +62,11 @@ int main(int argc, char** argv) {
   app.add_option("input", input, "Container (.ooc)")->required();
   app.add_option("--share", share, "Share of the surface each view shows")->check(CLI::Range(1e-4, 1.0));
   app.add_option("--pixel-error", pixel_error, "Screen-space error bound, pixels")->check(CLI::PositiveNumber);
-  app.add_option("--width", width)->check(CLI::Range(1, 16384));
-  app.add_option("--height", height)->check(CLI::Range(1, 16384));
+  app.add_option("--width", width)->check(CLI::Range(1, 4096));
+  app.add_option("--height", height)->check(CLI::Range(1, 4096));
   app.add_option("--views", views, "Number of views")->check(CLI::Range(1, 100));
+  bool occlusion = true;
+  app.add_flag("!--no-occlusion", occlusion, "Read every tile the selection keeps (no occlusion culling)");
   return ooc::tools::run(app, argc, argv, [&] {
     // The finest model, once, for the shares.
     const auto whole = ooc::Container::open(input);
@@ -89,7 +93,8 @@ int main(int argc, char** argv) {
     const double diagonal = index.box.diagonal();
     std::printf("container: %s, %zu tiles, %llu bytes; %zu finest triangles\n", input.c_str(), index.tiles.size(),
                 static_cast<unsigned long long>(whole->file_bytes()), samples.size());
-    std::printf("view | shown share | tiles drawn / total | triangles | bytes read | of the file | select ms | read ms | decode ms\n");
+    std::printf("view | shown share | tiles drawn / selected / total | triangles | bytes read | of the file | select ms | occlusion ms | read ms | decode ms\n");
+    ooc::renderer::OffscreenRenderer renderer(width, height);
     double worst_fraction = 0;
     for (int view = 0; view < views; ++view) {
       // A surface point (a vertex of a tile spread over the model) and its normal.
@@ -118,26 +123,22 @@ int main(int argc, char** argv) {
         if (std::fabs(got / share - 1) < 0.2) break;
         (got < share ? lo : hi) = mid;
       }
-      // A cold start: a fresh container and cache, so every byte the view needs is read.
+      // A cold start: a fresh container and cache, so every byte the view needs is read; the frame as
+      // ooc-view draws it (with occlusion culling unless --no-occlusion).
       auto cache = std::make_shared<ooc::PageCache>(uint64_t{1} << 30);
-      const double t0 = ooc::tools::now_seconds();
-      const auto container = ooc::Container::open(input, cache);
-      ooc::renderer::LodOptions lod;
-      lod.pixel_error = pixel_error;
-      const ooc::renderer::LodSelection selection = ooc::renderer::select_lod(container->index(), camera, lod);
-      const double t1 = ooc::tools::now_seconds();
-      std::vector<std::pair<uint32_t, int>> chosen;
-      for (const auto& t : selection.tiles) chosen.push_back({t.tile, t.level});
-      const auto requests = ooc::kernels::read_requests(*container, chosen);
-      const double t2 = ooc::tools::now_seconds();
-      const auto view_plan = ooc::kernels::BatchPlan::build(requests, params, input);
-      const auto decoded = ooc::kernels::decode_batch_cpu(view_plan);
-      const double t3 = ooc::tools::now_seconds();
-      const double fraction = double(container->bytes_read()) / double(container->file_bytes());
+      const ooc::renderer::PagedModel model(input, cache);
+      ooc::renderer::FrameOptions options;
+      options.lod.pixel_error = pixel_error;
+      options.occlusion = occlusion;
+      ooc::renderer::FrameStats fs;
+      model.render_frame(renderer, nullptr, camera, options, &fs);
+      const uint64_t read = model.container().bytes_read();
+      const double fraction = double(read) / double(model.container().file_bytes());
       worst_fraction = std::max(worst_fraction, fraction);
-      std::printf("%d | %.3f | %zu / %zu | %llu | %llu | %.1f%% | %.1f | %.1f | %.1f\n", view, got, selection.tiles.size(), index.tiles.size(),
-                  static_cast<unsigned long long>(selection.triangles), static_cast<unsigned long long>(container->bytes_read()), 100 * fraction,
-                  1e3 * (t1 - t0), 1e3 * (t2 - t1), 1e3 * (t3 - t2));
+      std::printf("%d | %.3f | %llu / %llu / %zu | %llu | %llu | %.1f%% | %.1f | %.1f | %.1f | %.1f\n", view, got,
+                  static_cast<unsigned long long>(fs.tiles_drawn), static_cast<unsigned long long>(fs.tiles_visible), index.tiles.size(),
+                  static_cast<unsigned long long>(fs.triangles), static_cast<unsigned long long>(read), 100 * fraction, 1e3 * fs.select_seconds,
+                  1e3 * fs.occlusion_seconds, 1e3 * fs.read_seconds, 1e3 * fs.decode_seconds);
     }
     std::printf("largest share of the file read: %.1f%%\n", 100 * worst_fraction);
     return 0;

@@ -1,10 +1,13 @@
 #include "renderer/frame.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <list>
 #include <mutex>
 #include <unordered_map>
+
+#include "renderer/occlusion.h"
 
 namespace ooc::renderer {
 
@@ -87,61 +90,96 @@ Image PagedModel::render_frame(OffscreenRenderer& renderer, const kernels::OpenC
   st.tiles_total = chosen.tiles_total;
   st.tiles_visible = chosen.tiles.size();
   st.budget_limited = chosen.budget_limited;
-  st.select_seconds = seconds_since(start);
-
-  start = std::chrono::steady_clock::now();
   std::vector<std::pair<uint32_t, int>> tiles;
   tiles.reserve(chosen.tiles.size());
   for (const auto& t : chosen.tiles) tiles.push_back({t.tile, t.level});
-  // The key of a tile: the model, the tile, its level, and its neighbours' levels as read_requests
-  // gives them to the decoder.
-  const kernels::ShownLevels levels = kernels::shown_levels(index(), tiles);
-  std::vector<std::shared_ptr<const kernels::TileGeometry>> shown(tiles.size());
-  std::vector<std::string> keys(tiles.size());
-  std::vector<std::pair<uint32_t, int>> missing;
-  std::vector<size_t> missing_slot;
+  // Nearest box first (ties by tile id): the waves of the occlusion test, and the drawing order.
+  auto box_of = [&](size_t i) { return index().tiles[tiles[i].first].box; };
+  std::vector<size_t> order(tiles.size());
+  std::vector<double> distance(tiles.size());
+  Box3 clip_box;
   for (size_t i = 0; i < tiles.size(); ++i) {
-    if (geometry_) {
-      std::string& key = keys[i];
-      auto put = [&key](int64_t v) { key.append(reinterpret_cast<const char*>(&v), sizeof v); };
-      const uint32_t tile = tiles[i].first;
-      put(static_cast<int64_t>(id_));
-      put(tile);
-      put(levels.at(tile));
-      for (int level : kernels::neighbour_levels(index(), tile, levels)) put(level);
-      shown[i] = geometry_->find(key);
-    }
-    if (!shown[i]) {
-      missing.push_back(tiles[i]);
-      missing_slot.push_back(i);
-    }
+    order[i] = i;
+    const Box3 b = box_of(i);
+    clip_box.add(b);
+    const Vec3d nearest = max(b.lo, min(camera.eye, b.hi));
+    distance[i] = length(nearest - camera.eye);
   }
-  const std::vector<kernels::TileRequest> requests = kernels::read_requests(*container_, missing, tiles);
-  st.read_seconds = seconds_since(start);
-
-  start = std::chrono::steady_clock::now();
-  if (!requests.empty()) {
-    std::vector<kernels::TileGeometry> decoded;
-    {
-      const kernels::BatchPlan plan = kernels::BatchPlan::build(requests, params_, path_);
-      decoded = decoder ? decoder->decode(plan) : kernels::decode_batch_cpu(plan);
-    }
-    for (size_t j = 0; j < decoded.size(); ++j) {
-      auto g = std::make_shared<const kernels::TileGeometry>(std::move(decoded[j]));
-      if (geometry_) geometry_->insert(keys[missing_slot[j]], g);
-      shown[missing_slot[j]] = std::move(g);
-    }
-  }
-  st.tiles_decoded = requests.size();
-  st.decode_seconds = seconds_since(start);
+  std::sort(order.begin(), order.end(), [&](size_t x, size_t y) { return distance[x] < distance[y] || (distance[x] == distance[y] && x < y); });
+  // The key of a tile: the model, the tile, its level, and its neighbours' levels as read_requests
+  // gives them to the decoder (the whole selection, whatever the waves draw).
+  const kernels::ShownLevels levels = kernels::shown_levels(index(), tiles);
+  st.select_seconds = seconds_since(start);
 
   if (renderer.width() != camera.width || renderer.height() != camera.height) renderer.resize(camera.width, camera.height);
-  std::vector<DrawMesh> draw;
-  draw.reserve(shown.size());
-  for (const auto& g : shown) draw.push_back(draw_mesh(*g));
+  renderer.begin(camera, clip_box, options.render);
   RenderStats rs;
-  Image image = renderer.render(camera, draw, options.render, &rs);
-  st.tiles_drawn = draw.size();
+  const size_t n = order.size();
+  size_t done = 0, wave = options.occlusion ? std::max<size_t>(1, n / 8) : n;
+  while (done < n) {
+    const size_t end = std::min(n, done + wave);
+    std::vector<size_t> batch;
+    if (done > 0 && options.occlusion) {
+      start = std::chrono::steady_clock::now();
+      const DepthOcclusion occlusion(renderer.depth(), renderer.view_projection());
+      for (size_t k = done; k < end; ++k) {
+        if (occlusion.hidden(box_of(order[k]))) ++st.tiles_occluded;
+        else batch.push_back(order[k]);
+      }
+      st.occlusion_seconds += seconds_since(start);
+    } else {
+      batch.assign(order.begin() + static_cast<std::ptrdiff_t>(done), order.begin() + static_cast<std::ptrdiff_t>(end));
+    }
+    done = end;
+    wave *= 2;
+
+    start = std::chrono::steady_clock::now();
+    std::vector<std::shared_ptr<const kernels::TileGeometry>> shown(batch.size());
+    std::vector<std::string> keys(batch.size());
+    std::vector<std::pair<uint32_t, int>> missing;
+    std::vector<size_t> missing_slot;
+    for (size_t j = 0; j < batch.size(); ++j) {
+      const uint32_t tile = tiles[batch[j]].first;
+      if (geometry_) {
+        std::string& key = keys[j];
+        auto put = [&key](int64_t v) { key.append(reinterpret_cast<const char*>(&v), sizeof v); };
+        put(static_cast<int64_t>(id_));
+        put(tile);
+        put(levels.at(tile));
+        for (int level : kernels::neighbour_levels(index(), tile, levels)) put(level);
+        shown[j] = geometry_->find(key);
+      }
+      if (!shown[j]) {
+        missing.push_back(tiles[batch[j]]);
+        missing_slot.push_back(j);
+      }
+    }
+    const std::vector<kernels::TileRequest> requests = kernels::read_requests(*container_, missing, tiles);
+    st.read_seconds += seconds_since(start);
+
+    start = std::chrono::steady_clock::now();
+    if (!requests.empty()) {
+      std::vector<kernels::TileGeometry> decoded;
+      {
+        const kernels::BatchPlan plan = kernels::BatchPlan::build(requests, params_, path_);
+        decoded = decoder ? decoder->decode(plan) : kernels::decode_batch_cpu(plan);
+      }
+      for (size_t j = 0; j < decoded.size(); ++j) {
+        auto g = std::make_shared<const kernels::TileGeometry>(std::move(decoded[j]));
+        if (geometry_) geometry_->insert(keys[missing_slot[j]], g);
+        shown[missing_slot[j]] = std::move(g);
+      }
+    }
+    st.tiles_decoded += requests.size();
+    st.decode_seconds += seconds_since(start);
+
+    std::vector<DrawMesh> draw;
+    draw.reserve(shown.size());
+    for (const auto& g : shown) draw.push_back(draw_mesh(*g));
+    renderer.draw(draw, &rs);
+    st.tiles_drawn += draw.size();
+  }
+  Image image = renderer.finish(&rs);
   st.triangles = rs.triangles;
   st.upload_seconds = rs.upload_seconds;
   st.render_seconds = rs.draw_seconds + rs.readback_seconds;

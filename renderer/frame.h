@@ -7,7 +7,8 @@
 // file. render_frame() is thread-safe for distinct renderers and decoders (one of each per thread);
 // the model, its page cache and its geometry cache are shared. Errors of the container (a corrupt
 // page) and of the camera or options (invalid_argument) come out as ooc::Error and leave the model
-// usable. A frame drawn from cached tiles is pixel for pixel the frame decoded afresh.
+// usable. A frame drawn from cached tiles is pixel for pixel the frame decoded afresh, and a frame with
+// occlusion culling the frame without it. The near and far planes enclose the selected tiles' boxes.
 #pragma once
 
 #include <memory>
@@ -27,11 +28,17 @@ namespace ooc::renderer {
 struct FrameOptions {
   LodOptions lod;
   RenderOptions render;
+  // Draw the visible tiles nearest first, in waves (an eighth of them, then twice as many each time),
+  // and skip the tiles of a wave that the depth buffer of the waves before hides (renderer/occlusion.h):
+  // they are neither read nor decoded. The image is the one drawn without it.
+  bool occlusion = true;
 };
 
 struct FrameStats {
   uint64_t tiles_total = 0, tiles_visible = 0, tiles_drawn = 0, triangles = 0;
-  uint64_t tiles_decoded = 0;  // not found in the geometry cache
+  uint64_t tiles_decoded = 0;   // not found in the geometry cache
+  uint64_t tiles_occluded = 0;  // visible to the selection, hidden behind nearer tiles: not drawn
+  double occlusion_seconds = 0;  // depth readbacks and box tests
 
   bool budget_limited = false;
   double select_seconds = 0, read_seconds = 0, decode_seconds = 0, upload_seconds = 0, render_seconds = 0;

@@ -210,6 +210,10 @@ struct OffscreenRenderer::State {
   GLuint framebuffer = 0, color_buffer = 0, depth_buffer = 0;
   int framebuffer_scale = 0;
   std::vector<uint8_t> pixels;  // readback scratch, kept between frames
+  // The frame begun: its options and transforms (has_range: the clip box was not empty).
+  bool in_frame = false, has_range = false;
+  RenderOptions options;
+  Mat4 view, view_projection;
 
   ~State() {
     if (!context) return;
@@ -311,14 +315,6 @@ void OffscreenRenderer::resize(int width, int height) {
 
 Image OffscreenRenderer::render(const Camera& camera, const std::vector<DrawMesh>& meshes, const RenderOptions& options,
                                 RenderStats* stats) {
-  State& s = *state_;
-  camera.validate();
-  if (camera.width != s.width || camera.height != s.height)
-    fail(ErrorKind::invalid_argument, "render: camera is " + std::to_string(camera.width) + " x " +
-                                          std::to_string(camera.height) + ", the renderer " + std::to_string(s.width) +
-                                          " x " + std::to_string(s.height));
-  if (options.supersample != 1 && options.supersample != 2)
-    fail(ErrorKind::invalid_argument, "render: supersample must be 1 or 2, not " + std::to_string(options.supersample));
   Box3 box;
   for (size_t i = 0; i < meshes.size(); ++i) {
     const DrawMesh& mesh = meshes[i];
@@ -330,11 +326,54 @@ Image OffscreenRenderer::render(const Camera& camera, const std::vector<DrawMesh
   RenderStats local;
   RenderStats& st = stats ? *stats : local;
   st = RenderStats{};
+  begin(camera, box, options);
+  draw_valid(meshes, st);
+  return finish(&st);
+}
 
+void OffscreenRenderer::begin(const Camera& camera, const Box3& clip_box, const RenderOptions& options) {
+  State& s = *state_;
+  s.in_frame = false;
+  camera.validate();
+  if (camera.width != s.width || camera.height != s.height)
+    fail(ErrorKind::invalid_argument, "render: camera is " + std::to_string(camera.width) + " x " +
+                                          std::to_string(camera.height) + ", the renderer " + std::to_string(s.width) +
+                                          " x " + std::to_string(s.height));
+  if (options.supersample != 1 && options.supersample != 2)
+    fail(ErrorKind::invalid_argument, "render: supersample must be 1 or 2, not " + std::to_string(options.supersample));
   s.make_current();
   // Leftovers from someone else's use of GL on this context must not be blamed on this frame.
   while (glGetError() != GL_NO_ERROR) {
   }
+  s.use_framebuffer(options.supersample);
+  auto channel = [](float c) { return std::clamp(c, 0.0f, 1.0f); };
+  glClearColor(channel(options.background[0]), channel(options.background[1]), channel(options.background[2]), 1.0f);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  check_gl("clearing the framebuffer");
+  s.options = options;
+  s.has_range = !clip_box.empty();
+  if (s.has_range) {
+    double z_near = 0, z_far = 0;
+    camera.clip_range(clip_box, z_near, z_far);
+    s.view = camera.view();
+    s.view_projection = camera.projection(z_near, z_far) * s.view;
+  }
+  s.in_frame = true;
+}
+
+Mat4 OffscreenRenderer::view_projection() const { return state_->view_projection; }
+
+void OffscreenRenderer::draw(const std::vector<DrawMesh>& meshes, RenderStats* stats) {
+  State& s = *state_;
+  if (!s.in_frame) fail(ErrorKind::invalid_argument, "render: draw() outside a frame");
+  for (size_t i = 0; i < meshes.size(); ++i) validate_mesh(meshes[i], i);
+  RenderStats local;
+  draw_valid(meshes, stats ? *stats : local);
+}
+
+void OffscreenRenderer::draw_valid(const std::vector<DrawMesh>& meshes, RenderStats& st) {
+  State& s = *state_;
+  s.make_current();
 
   auto start = std::chrono::steady_clock::now();
   FrameBuffers buffers;
@@ -354,19 +393,12 @@ Image OffscreenRenderer::render(const Camera& camera, const std::vector<DrawMesh
                  mesh.triangles, GL_STREAM_DRAW);
   }
   check_gl("uploading the meshes");
-  st.upload_seconds = seconds_since(start);
+  st.upload_seconds += seconds_since(start);
 
   start = std::chrono::steady_clock::now();
-  s.use_framebuffer(options.supersample);
-  auto channel = [](float c) { return std::clamp(c, 0.0f, 1.0f); };
-  glClearColor(channel(options.background[0]), channel(options.background[1]), channel(options.background[2]), 1.0f);
-  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  if (!box.empty()) {
-    double z_near = 0, z_far = 0;
-    camera.clip_range(box, z_near, z_far);
-    const Mat4 view = camera.view();
-    const std::array<float, 16> mvp = (camera.projection(z_near, z_far) * view).to_float();
-    const std::array<float, 16> view_f = view.to_float();
+  if (s.has_range) {
+    const std::array<float, 16> mvp = s.view_projection.to_float();
+    const std::array<float, 16> view_f = s.view.to_float();
     glUseProgram(s.program);
     glUniformMatrix4fv(s.mvp_location, 1, GL_FALSE, mvp.data());
     glUniformMatrix4fv(s.view_location, 1, GL_FALSE, view_f.data());
@@ -383,7 +415,7 @@ Image OffscreenRenderer::render(const Camera& camera, const std::vector<DrawMesh
       glBindBuffer(GL_ARRAY_BUFFER, names[1]);
       glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 0, nullptr);
       glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, names[2]);
-      const std::array<float, 3> color = base_color(mesh, options.color_by);
+      const std::array<float, 3> color = base_color(mesh, s.options.color_by);
       glUniform3fv(s.color_location, 1, color.data());
       glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(mesh.triangle_count * 3), GL_UNSIGNED_INT, nullptr);
       st.triangles += mesh.triangle_count;
@@ -392,9 +424,31 @@ Image OffscreenRenderer::render(const Camera& camera, const std::vector<DrawMesh
   }
   glFinish();
   check_gl("drawing");
-  st.draw_seconds = seconds_since(start);
+  st.draw_seconds += seconds_since(start);
+}
 
-  start = std::chrono::steady_clock::now();
+OffscreenRenderer::DepthImage OffscreenRenderer::depth() {
+  State& s = *state_;
+  if (!s.in_frame) fail(ErrorKind::invalid_argument, "render: depth() outside a frame");
+  s.make_current();
+  DepthImage out;
+  out.width = s.width * s.options.supersample;
+  out.height = s.height * s.options.supersample;
+  out.depth.resize(size_t(out.width) * size_t(out.height));
+  glReadPixels(0, 0, out.width, out.height, GL_DEPTH_COMPONENT, GL_FLOAT, out.depth.data());
+  check_gl("reading the depth buffer");
+  return out;
+}
+
+Image OffscreenRenderer::finish(RenderStats* stats) {
+  State& s = *state_;
+  if (!s.in_frame) fail(ErrorKind::invalid_argument, "render: finish() outside a frame");
+  s.in_frame = false;
+  s.make_current();
+  RenderStats local;
+  RenderStats& st = stats ? *stats : local;
+  const RenderOptions& options = s.options;
+  auto start = std::chrono::steady_clock::now();
   const int scale = options.supersample;
   const size_t w = static_cast<size_t>(s.width), h = static_cast<size_t>(s.height);
   const size_t big_w = w * static_cast<size_t>(scale), big_h = h * static_cast<size_t>(scale);
@@ -425,7 +479,7 @@ Image OffscreenRenderer::render(const Camera& camera, const std::vector<DrawMesh
         }
     }
   }
-  st.readback_seconds = seconds_since(start);
+  st.readback_seconds += seconds_since(start);
   return image;
 }
 

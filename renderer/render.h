@@ -75,7 +75,25 @@ class OffscreenRenderer {
   Image render(const Camera& camera, const std::vector<DrawMesh>& meshes, const RenderOptions& options,
                RenderStats* stats = nullptr);
 
+  // The same frame in passes, for occlusion culling between them: begin() validates the camera and
+  // the options, clears, and fixes the near and far planes over `clip_box` (which should hold every
+  // mesh the frame will draw); draw() adds meshes, depth-tested against all drawn before; depth()
+  // reads the depth buffer as it stands; finish() reads the image back and ends the frame. render() is
+  // begin() over the meshes' box, one draw() and finish(). draw(), depth() and finish() outside a
+  // begun frame are invalid_argument errors. Stats are added to, not reset.
+  void begin(const Camera& camera, const Box3& clip_box, const RenderOptions& options);
+  void draw(const std::vector<DrawMesh>& meshes, RenderStats* stats = nullptr);
+  struct DepthImage {
+    int width = 0, height = 0;  // the framebuffer's (the output size times the supersample)
+    std::vector<float> depth;   // window depth 0 (near) .. 1 (far, and where nothing is drawn), bottom row first
+  };
+  DepthImage depth();
+  Image finish(RenderStats* stats = nullptr);
+  // The frame's world -> clip transform (projection x view), as the depth buffer was drawn with.
+  Mat4 view_projection() const;
+
  private:
+  void draw_valid(const std::vector<DrawMesh>& meshes, RenderStats& stats);  // meshes validated
   struct State;
   std::unique_ptr<State> state_;
 };

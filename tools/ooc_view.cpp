@@ -72,6 +72,8 @@ int main(int argc, char** argv) {
   app.add_option("--orbit", orbit, "Render N frames around the model into --out-dir")->check(CLI::Range(1, 3600));
   app.add_option("--out-dir", out_dir, "Folder for the --orbit frames (frame-0000.png, ...)");
   app.add_option("--stats", stats_path, "Write per-frame statistics as JSON");
+  bool occlusion = true;
+  app.add_flag("!--no-occlusion", occlusion, "Read and draw every tile in view (no occlusion culling: the same image, more bytes)");
   app.add_flag("-q,--quiet", quiet, "Print nothing on success");
   return ooc::tools::run(app, argc, argv, [&] {
     const double t_start = ooc::tools::now_seconds();
@@ -133,6 +135,7 @@ int main(int argc, char** argv) {
         options.lod.pixel_error = pixel_error;
         options.lod.memory_budget = memory / 4;
         options.render = render_options;
+        options.occlusion = occlusion;
         const uint64_t read_before = model->container().bytes_read();
         const auto cache_before = cache->stats();
         ooc::renderer::FrameStats fs;
@@ -149,6 +152,8 @@ int main(int argc, char** argv) {
         stats["decode_s"] = fs.decode_seconds;
         stats["tiles_drawn"] = fs.tiles_drawn;
         stats["tiles_decoded"] = fs.tiles_decoded;
+        stats["tiles_occluded"] = fs.tiles_occluded;
+        stats["occlusion_s"] = fs.occlusion_seconds;
         stats["triangles_drawn"] = fs.triangles;
         stats["upload_s"] = fs.upload_seconds;
         stats["render_s"] = fs.render_seconds;

@@ -337,6 +337,7 @@ struct RenderService::Impl {
     res.set_header("X-Ooc-Tiles", std::to_string(out.stats.tiles_drawn));
     res.set_header("X-Ooc-Triangles", std::to_string(out.stats.triangles));
     res.set_header("X-Ooc-Tiles-Decoded", std::to_string(out.stats.tiles_decoded));
+    res.set_header("X-Ooc-Tiles-Occluded", std::to_string(out.stats.tiles_occluded));
     res.set_header("X-Ooc-Render-Seconds", std::to_string(out.seconds));
     res.set_content(std::move(out.body), "image/png");
   }

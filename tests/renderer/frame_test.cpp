@@ -52,7 +52,8 @@ TEST(Frame, CachedTilesDrawTheFrameDecodedAfresh) {
     const renderer::Image from_cache = cached.render_frame(r, nullptr, cameras[k], options, &a);
     const renderer::Image afresh = fresh.render_frame(r, nullptr, cameras[k], options, &b);
     EXPECT_EQ(from_cache.rgba, afresh.rgba) << "view " << k;
-    EXPECT_EQ(b.tiles_decoded, b.tiles_visible);
+    EXPECT_EQ(b.tiles_decoded + b.tiles_occluded, b.tiles_visible);
+    EXPECT_EQ(a.tiles_occluded, b.tiles_occluded);
     EXPECT_EQ(a.tiles_drawn, b.tiles_drawn);
     EXPECT_EQ(a.triangles, b.triangles);
     decoded += a.tiles_decoded;
@@ -67,6 +68,52 @@ TEST(Frame, CachedTilesDrawTheFrameDecodedAfresh) {
   const auto stats = geometry->stats();
   EXPECT_GT(stats.hits, 0u);
   EXPECT_LE(stats.bytes, stats.budget_bytes);
+}
+
+// Occlusion culling skips tiles hidden behind nearer ones without changing a pixel: close-ups of a
+// closed sphere of 40 tiles, from outside, at its surface and from inside, drawn with and without it.
+TEST(Frame, OcclusionCullingSkipsHiddenTilesAndKeepsTheImage) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 20000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  const auto build = run_command(tool_path("ooc-build") + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 500 --quiet");
+  ASSERT_EQ(build.exit_code, 0) << build.output;
+  renderer::OffscreenRenderer r(200, 150);
+  const Box3 box = renderer::PagedModel(dir.file("m.ooc"), std::make_shared<PageCache>(64 << 20)).box();
+  const Vec3d c = box.center();
+  const double radius = 0.5 * (box.hi.x - box.lo.x);
+  uint64_t occluded = 0;
+  for (double distance : {3.0, 1.3, 1.05, 0.5}) {  // in radii from the centre; 0.5: inside
+    renderer::Camera camera;
+    camera.eye = c + normalized(Vec3d{0.3, 0.2, 1.0}) * (distance * radius);
+    camera.target = c;
+    camera.width = 200;
+    camera.height = 150;
+    renderer::FrameOptions with, without;
+    without.occlusion = false;
+    renderer::FrameStats a, b;
+    // Fresh models, so that the bytes each one reads are the frame's.
+    const renderer::PagedModel culled(dir.file("m.ooc"), std::make_shared<PageCache>(64 << 20));
+    const renderer::PagedModel all(dir.file("m.ooc"), std::make_shared<PageCache>(64 << 20));
+    const renderer::Image ia = culled.render_frame(r, nullptr, camera, with, &a);
+    const renderer::Image ib = all.render_frame(r, nullptr, camera, without, &b);
+    EXPECT_EQ(ia.rgba, ib.rgba) << "distance " << distance;
+    EXPECT_EQ(a.tiles_visible, b.tiles_visible);
+    EXPECT_EQ(a.tiles_drawn + a.tiles_occluded, a.tiles_visible);
+    EXPECT_EQ(b.tiles_occluded, 0u);
+    EXPECT_EQ(b.tiles_drawn, b.tiles_visible);
+    EXPECT_LE(culled.container().bytes_read(), all.container().bytes_read());
+    if (distance == 1.3) {
+      EXPECT_GT(a.tiles_occluded, a.tiles_visible / 4) << "the far side of the sphere is hidden";
+      EXPECT_LT(culled.container().bytes_read(), all.container().bytes_read());
+    }
+    if (distance == 0.5) {
+      EXPECT_EQ(a.tiles_occluded, 0u) << "from inside, nothing hides anything";
+    }
+    occluded += a.tiles_occluded;
+  }
+  EXPECT_GT(occluded, 0u);
 }
 
 TEST(Frame, TheGeometryCacheKeepsToItsBudget) {

@@ -66,12 +66,14 @@ TEST(ViewTool, AContainerRendersLikeItsMeshAndAnOrbitReusesTheCache) {
   EXPECT_GT(stats[0]["bytes_read"].get<uint64_t>(), 1000u);
   EXPECT_EQ(stats[0]["tiles_visible"], stats[0]["tiles_total"]);  // the whole model is in view
   // An orbit at the fit distance: every tile stays at its level, so after the first frame nothing is
-  // read or decoded (the tiles come from the geometry cache).
-  const auto orbit = run_command(view + dir.file("m.ooc") + " --orbit 3 --out-dir " + dir.file("orbit") + " --stats " + dir.file("o.json") + " -q");
+  // read or decoded (the tiles come from the geometry cache). Without occlusion culling, which would
+  // otherwise read the tiles each new side shows.
+  const auto orbit = run_command(view + dir.file("m.ooc") + " --orbit 3 --no-occlusion --out-dir " + dir.file("orbit") + " --stats " + dir.file("o.json") + " -q");
   ASSERT_EQ(orbit.exit_code, 0) << orbit.output;
   const auto frames = nlohmann::json::parse(read_text(dir.file("o.json")));
   ASSERT_EQ(frames.size(), 3u);
   EXPECT_GT(frames[0]["bytes_read"].get<uint64_t>(), 0u);
+  EXPECT_EQ(frames[0]["tiles_occluded"].get<uint64_t>(), 0u);
   for (int f = 1; f < 3; ++f) {
     EXPECT_EQ(frames[f]["bytes_read"].get<uint64_t>(), 0u) << "frame " << f;
     EXPECT_EQ(frames[f]["tiles_decoded"].get<uint64_t>(), 0u) << "frame " << f;
