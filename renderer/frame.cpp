@@ -23,6 +23,8 @@ uint64_t bytes_of(const kernels::TileGeometry& g) {
 
 std::atomic<uint64_t> next_model_id{1};
 
+constexpr size_t kOcclusionMinTiles = 16;
+
 }  // namespace
 
 struct GeometryCache::State {
@@ -115,15 +117,18 @@ Image PagedModel::render_frame(OffscreenRenderer& renderer, const kernels::OpenC
   renderer.begin(camera, clip_box, options.render);
   RenderStats rs;
   const size_t n = order.size();
-  size_t done = 0, wave = options.occlusion ? std::max<size_t>(1, n / 8) : n;
+  // With few tiles, each is a large share of the frame and the readbacks (tens of ms at 1080p) cost
+  // more than the tiles they might save.
+  const bool occlusion = options.occlusion && n >= kOcclusionMinTiles;
+  size_t done = 0, wave = occlusion ? std::max<size_t>(1, n / 8) : n;
   while (done < n) {
     const size_t end = std::min(n, done + wave);
     std::vector<size_t> batch;
-    if (done > 0 && options.occlusion) {
+    if (done > 0 && occlusion) {
       start = std::chrono::steady_clock::now();
-      const DepthOcclusion occlusion(renderer.depth(), renderer.view_projection());
+      const DepthOcclusion depth(renderer.depth(), renderer.view_projection());
       for (size_t k = done; k < end; ++k) {
-        if (occlusion.hidden(box_of(order[k]))) ++st.tiles_occluded;
+        if (depth.hidden(box_of(order[k]))) ++st.tiles_occluded;
         else batch.push_back(order[k]);
       }
       st.occlusion_seconds += seconds_since(start);

@@ -30,7 +30,8 @@ struct FrameOptions {
   RenderOptions render;
   // Draw the visible tiles nearest first, in waves (an eighth of them, then twice as many each time),
   // and skip the tiles of a wave that the depth buffer of the waves before hides (renderer/occlusion.h):
-  // they are neither read nor decoded. The image is the one drawn without it.
+  // they are neither read nor decoded. The image is the one drawn without it. Selections of fewer
+  // than 16 tiles are drawn in one wave.
   bool occlusion = true;
 };
 
