@@ -534,6 +534,9 @@ bool encode_png_into(const Image& image, int compression, PngWriteState& state) 
   }
   png_set_write_fn(png, &state, on_png_write, on_png_flush);
   png_set_compression_level(png, compression);
+  // At the fast levels, the Sub filter alone: libpng's adaptive choice of filter per row costs as
+  // much as the deflate (1920 x 1080 renders at level 1: 65-94 ms -> 26-44 ms, files 5-11% larger).
+  if (compression <= 3) png_set_filter(png, 0, compression == 0 ? PNG_FILTER_NONE : PNG_FILTER_SUB);
   png_set_IHDR(png, info, static_cast<png_uint_32>(image.width), static_cast<png_uint_32>(image.height), 8,
                PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_write_info(png, info);
