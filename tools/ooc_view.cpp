@@ -72,8 +72,11 @@ int main(int argc, char** argv) {
   app.add_option("--orbit", orbit, "Render N frames around the model into --out-dir")->check(CLI::Range(1, 3600));
   app.add_option("--out-dir", out_dir, "Folder for the --orbit frames (frame-0000.png, ...)");
   app.add_option("--stats", stats_path, "Write per-frame statistics as JSON");
-  bool occlusion = true;
-  app.add_flag("!--no-occlusion", occlusion, "Read and draw every tile in view (no occlusion culling: the same image, more bytes)");
+  std::string occlusion_mode = "auto";
+  app.add_option("--occlusion", occlusion_mode,
+                 "Skip tiles hidden behind nearer ones (on), or read and draw every tile in view (off: the same image, more bytes); "
+                 "auto: on for one frame, off for --orbit, which shows every side and so decodes each tile once")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
   app.add_flag("-q,--quiet", quiet, "Print nothing on success");
   return ooc::tools::run(app, argc, argv, [&] {
     const double t_start = ooc::tools::now_seconds();
@@ -135,7 +138,7 @@ int main(int argc, char** argv) {
         options.lod.pixel_error = pixel_error;
         options.lod.memory_budget = memory / 4;
         options.render = render_options;
-        options.occlusion = occlusion;
+        options.occlusion = occlusion_mode == "on" || (occlusion_mode == "auto" && orbit == 0);
         const uint64_t read_before = model->container().bytes_read();
         const auto cache_before = cache->stats();
         ooc::renderer::FrameStats fs;

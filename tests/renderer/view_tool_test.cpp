@@ -66,9 +66,9 @@ TEST(ViewTool, AContainerRendersLikeItsMeshAndAnOrbitReusesTheCache) {
   EXPECT_GT(stats[0]["bytes_read"].get<uint64_t>(), 1000u);
   EXPECT_EQ(stats[0]["tiles_visible"], stats[0]["tiles_total"]);  // the whole model is in view
   // An orbit at the fit distance: every tile stays at its level, so after the first frame nothing is
-  // read or decoded (the tiles come from the geometry cache). Without occlusion culling, which would
-  // otherwise read the tiles each new side shows.
-  const auto orbit = run_command(view + dir.file("m.ooc") + " --orbit 3 --no-occlusion --out-dir " + dir.file("orbit") + " --stats " + dir.file("o.json") + " -q");
+  // read or decoded (the tiles come from the geometry cache): an orbit draws without occlusion culling
+  // by default, which would read the tiles each new side shows.
+  const auto orbit = run_command(view + dir.file("m.ooc") + " --orbit 3 --out-dir " + dir.file("orbit") + " --stats " + dir.file("o.json") + " -q");
   ASSERT_EQ(orbit.exit_code, 0) << orbit.output;
   const auto frames = nlohmann::json::parse(read_text(dir.file("o.json")));
   ASSERT_EQ(frames.size(), 3u);
@@ -101,6 +101,7 @@ TEST(ViewTool, BadUsageIsAClearErrorAndLeavesNoImage) {
       {dir.file("m.ply") + " -o " + dir.file("x.png") + " --fov 180", "--fov", 2},
       {dir.file("missing.ooc") + " -o " + dir.file("x.png"), "missing.ooc", 1},
       {dir.file("m.ply") + " -o " + dir.file("x.png") + " --color-by rainbow", "--color-by", 2},
+      {dir.file("m.ply") + " -o " + dir.file("x.png") + " --occlusion maybe", "--occlusion", 2},
   };
   for (const Case& c : cases) {
     const auto r = run_command(view + c.args);
