@@ -1,6 +1,7 @@
 #include "codec/subdivision.h"
 
 #include <algorithm>
+#include <array>
 #include <unordered_map>
 
 namespace ooc::codec {
@@ -48,7 +49,120 @@ std::vector<uint32_t> level_sizes(uint32_t vertices, const std::vector<Triangle>
   return end;
 }
 
+namespace {
+
+// Whether no triangle repeats a vertex and no two triangles have the same three vertices: then every
+// edge of every level is found structurally (an edge's two halves, a triangle's three inner edges)
+// and no two of them share their ends, which is what lets subdivide() go without hashing.
+bool simple_triangles(const std::vector<Triangle>& triangles) {
+  std::vector<std::array<uint32_t, 3>> sorted(triangles.size());
+  for (size_t i = 0; i < triangles.size(); ++i) {
+    std::array<uint32_t, 3> t = triangles[i];
+    std::sort(t.begin(), t.end());
+    if (t[0] == t[1] || t[1] == t[2]) return false;
+    sorted[i] = t;
+  }
+  std::sort(sorted.begin(), sorted.end());
+  return std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end();
+}
+
+// subdivide() for simple triangles: the same numbering, slots and faces, with the edges of a level
+// numbered instead of hashed. Level 0's edges by sorting; a coarse edge e with ends lo < hi splits
+// into 2e (lo's half) and 2e + 1 (hi's), and triangle t adds the inner edges 2E + 3t + {0, 1, 2}
+// (ab-ca, ab-bc, bc-ca).
+SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels) {
+  SemiRegularMesh m;
+  const uint32_t n0 = base.vertices;
+  m.levels = levels;
+  m.parents.resize(n0);
+  for (uint32_t v = 0; v < n0; ++v) m.parents[v] = {v, v};
+  m.curve.assign(n0, -1);
+  m.corner.assign(base.corner.begin(), base.corner.end());
+  m.corner.resize(n0, 0);
+  for (const auto& [k, slot] : base.curve_edges) {
+    const auto a = static_cast<uint32_t>(k >> 32), b = static_cast<uint32_t>(k);
+    for (uint32_t v : {a, b})
+      if (v < n0 && (m.curve[v] < 0 || (!m.corner[v] && slot < m.curve[v]))) m.curve[v] = slot;
+  }
+  m.base = base.triangles;
+  m.faces = {base.triangles};
+  m.level_end = {n0};
+  // Level 0: per triangle corner k, the edge (t[k], t[k + 1]).
+  const size_t f0 = base.triangles.size();
+  std::vector<uint32_t> tri_edge(3 * f0);
+  std::vector<uint32_t> edge_lo;
+  std::vector<int32_t> edge_slot;
+  {
+    std::vector<std::pair<uint64_t, uint32_t>> keys(3 * f0);
+    for (size_t t = 0; t < f0; ++t)
+      for (int k = 0; k < 3; ++k) keys[3 * t + size_t(k)] = {edge_key(base.triangles[t][size_t(k)], base.triangles[t][size_t((k + 1) % 3)]), uint32_t(3 * t + size_t(k))};
+    std::sort(keys.begin(), keys.end());
+    for (size_t i = 0; i < keys.size(); ++i) {
+      if (i == 0 || keys[i].first != keys[i - 1].first) {
+        edge_lo.push_back(static_cast<uint32_t>(keys[i].first >> 32));
+        edge_slot.push_back(base.slot_of(static_cast<uint32_t>(keys[i].first >> 32), static_cast<uint32_t>(keys[i].first)));
+      }
+      tri_edge[keys[i].second] = static_cast<uint32_t>(edge_lo.size() - 1);
+    }
+  }
+  for (int level = 1; level <= levels; ++level) {
+    const std::vector<Triangle>& coarse = m.faces.back();
+    const size_t edges = edge_lo.size(), faces = coarse.size();
+    std::vector<uint32_t> mid(edges, UINT32_MAX);
+    std::vector<uint32_t> fine_lo(2 * edges + 3 * faces);
+    std::vector<int32_t> fine_slot(2 * edges + 3 * faces, -1);
+    std::vector<uint32_t> fine_tri_edge(12 * faces);
+    std::vector<Triangle> fine;
+    fine.reserve(faces * 4);
+    auto split = [&](uint32_t e, uint32_t a, uint32_t b) {
+      if (mid[e] != UINT32_MAX) return mid[e];
+      const auto v = static_cast<uint32_t>(m.parents.size());
+      mid[e] = v;
+      m.parents.push_back({std::min(a, b), std::max(a, b)});
+      m.corner.push_back(0);
+      m.curve.push_back(edge_slot[e]);
+      // Both halves run from an old vertex to the new one, which has the larger index.
+      fine_lo[2 * e] = edge_lo[e];
+      fine_lo[2 * e + 1] = std::max(a, b);
+      fine_slot[2 * e] = fine_slot[2 * e + 1] = edge_slot[e];
+      return v;
+    };
+    for (size_t t = 0; t < faces; ++t) {
+      const Triangle& c = coarse[t];
+      const uint32_t e01 = tri_edge[3 * t], e12 = tri_edge[3 * t + 1], e20 = tri_edge[3 * t + 2];
+      const uint32_t ab = split(e01, c[0], c[1]), bc = split(e12, c[1], c[2]), ca = split(e20, c[2], c[0]);
+      // The half of coarse edge e at its end x.
+      auto half = [&](uint32_t e, uint32_t x) { return 2 * e + (x == edge_lo[e] ? 0u : 1u); };
+      const auto inner = static_cast<uint32_t>(2 * edges + 3 * t);
+      const uint32_t i_a = inner, i_b = inner + 1, i_c = inner + 2;  // ab-ca, ab-bc, bc-ca
+      fine_lo[i_a] = std::min(ab, ca);
+      fine_lo[i_b] = std::min(ab, bc);
+      fine_lo[i_c] = std::min(bc, ca);
+      fine.push_back({c[0], ab, ca});
+      fine.push_back({ab, c[1], bc});
+      fine.push_back({ca, bc, c[2]});
+      fine.push_back({ab, bc, ca});
+      uint32_t* te = &fine_tri_edge[12 * t];
+      te[0] = half(e01, c[0]), te[1] = i_a, te[2] = half(e20, c[0]);
+      te[3] = half(e01, c[1]), te[4] = half(e12, c[1]), te[5] = i_b;
+      te[6] = i_c, te[7] = half(e12, c[2]), te[8] = half(e20, c[2]);
+      te[9] = i_b, te[10] = i_c, te[11] = i_a;
+    }
+    edge_lo.swap(fine_lo);
+    edge_slot.swap(fine_slot);
+    tri_edge.swap(fine_tri_edge);
+    m.faces.push_back(std::move(fine));
+    m.level_end.push_back(static_cast<uint32_t>(m.parents.size()));
+  }
+  m.positions.assign(m.parents.size(), Vec3f{});
+  m.param.assign(m.parents.size(), 0.0);
+  return m;
+}
+
+}  // namespace
+
 SemiRegularMesh subdivide(const BaseTopology& base, int levels) {
+  if (simple_triangles(base.triangles)) return subdivide_simple(base, levels);
   SemiRegularMesh m;
   const uint32_t n0 = base.vertices;
   m.levels = levels;
