@@ -46,7 +46,7 @@ for mesh in "${inputs[@]}"; do
       d=$(sed -E 's/.*, decode ([0-9.]+) s .*/\1/' <<< "$line")
       decode+=("$d"); whole+=("$(awk -v a="$plan" -v b="$d" 'BEGIN {print a + b}')"); wall+=("$WALL")
     done
-    out_tri=$(grep "^output:" "$work/out-extract-$name-$device.log" | sed -E 's/.* ([0-9]+) triangles.*/\1/')
+    out_tri=$(grep "^output:" "$work/out-extract-$name-$device.log" | sed -E 's/.* vertices, ([0-9]+) triangles;.*/\1/')
     stage[$device-decode]=$(printf "%s\n" "${decode[@]}" | best)
     stage[$device-whole]=$(printf "%s\n" "${whole[@]}" | best)
     stage[$device-wall]=$(printf "%s\n" "${wall[@]}" | best)
