@@ -17,6 +17,9 @@ constexpr int kNeighbours = 3;  // neighbourhood classes
 struct Models {
   BitModel zero[2][3][kNeighbours];
   BitModel magnitude[2][3][2][kUnary];  // [..][first bin context: neighbourhood small/large][bin]
+  // Lattice vertices: the coset flag by the normal component's neighbourhood, the odd coset's magnitudes.
+  BitModel coset[kNeighbours];
+  BitModel half_magnitude[3][2][kUnary];
 };
 
 int neighbourhood(int prev_abs, uint8_t parent) {
@@ -39,6 +42,32 @@ uint8_t parent_class(const QuantizedDetail& a, const QuantizedDetail& b) {
   return s == 0 ? 0 : (s <= 2 ? 1 : 2);
 }
 
+namespace {
+
+// A magnitude >= 0 in unary bins with an Exp-Golomb escape.
+void encode_magnitude(RangeEncoder& enc, BitModel* bins, uint32_t mag) {
+  uint32_t b = 0;
+  for (; b < kUnary && b < mag; ++b) enc.encode(bins[b], 1);
+  if (b < kUnary) enc.encode(bins[b], 0);
+  else exp_golomb(enc, mag - kUnary, [](RangeEncoder& e, int bit) { e.encode_direct(static_cast<uint32_t>(bit), 1); });
+}
+
+uint32_t decode_magnitude(RangeDecoder& dec, BitModel* bins) {
+  uint32_t mag = 0;
+  while (mag < kUnary && dec.decode(bins[mag])) ++mag;
+  if (mag == kUnary) {
+    // Exp-Golomb escape; a corrupt stream could ask for more than 30 bits: clamp.
+    int zeros = 0;
+    while (zeros < 30 && dec.decode_direct(1) == 0) ++zeros;
+    uint32_t x = 1;
+    for (int k = 0; k < zeros; ++k) x = (x << 1) | dec.decode_direct(1);
+    mag += x - 1;
+  }
+  return std::min<uint32_t>(mag, 0x3fffffff);
+}
+
+}  // namespace
+
 void encode_chunk(std::span<const QuantizedDetail> q, std::span<const CoefficientContext> ctx, ComponentMask mask,
                   std::vector<uint8_t>& out) {
   RangeEncoder enc(out);
@@ -46,19 +75,27 @@ void encode_chunk(std::span<const QuantizedDetail> q, std::span<const Coefficien
   int prev[3] = {0, 0, 0};
   for (size_t i = 0; i < q.size(); ++i) {
     const int cv = ctx[i].curve ? 1 : 0;
+    const bool lattice = mask.lattice_vertex(ctx[i].curve);
+    bool odd_coset = false;
+    if (lattice) {
+      odd_coset = (q[i][0] & 1) != 0;
+      enc.encode(models->coset[neighbourhood(prev[0], ctx[i].parent_class)], odd_coset);
+    }
     for (int c = 0; c < 3; ++c) {
       if (!mask.coded(ctx[i].curve, c)) continue;
-      const int32_t v = q[i][static_cast<size_t>(c)];
+      const int32_t raw = q[i][static_cast<size_t>(c)];
       const int n = neighbourhood(prev[c], ctx[i].parent_class);
+      if (odd_coset) {
+        enc.encode_direct(raw < 0 ? 1u : 0u, 1);
+        encode_magnitude(enc, models->half_magnitude[c][n > 0 ? 1 : 0], (static_cast<uint32_t>(std::abs(raw)) - 1) / 2);
+        prev[c] = (std::abs(raw) + 1) / 2;
+        continue;
+      }
+      const int32_t v = lattice ? raw / 2 : raw;
       enc.encode(models->zero[cv][c][n], v == 0);
       if (v != 0) {
         enc.encode_direct(v < 0 ? 1u : 0u, 1);
-        const uint32_t mag = static_cast<uint32_t>(std::abs(v)) - 1;
-        BitModel* bins = models->magnitude[cv][c][n > 0 ? 1 : 0];
-        uint32_t b = 0;
-        for (; b < kUnary && b < mag; ++b) enc.encode(bins[b], 1);
-        if (b < kUnary) enc.encode(bins[b], 0);
-        else exp_golomb(enc, mag - kUnary, [](RangeEncoder& e, int bit) { e.encode_direct(static_cast<uint32_t>(bit), 1); });
+        encode_magnitude(enc, models->magnitude[cv][c][n > 0 ? 1 : 0], static_cast<uint32_t>(std::abs(v)) - 1);
       }
       prev[c] = std::abs(v);
     }
@@ -73,6 +110,8 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
   int prev[3] = {0, 0, 0};
   for (size_t i = 0; i < out.size(); ++i) {
     const int cv = ctx[i].curve ? 1 : 0;
+    const bool lattice = mask.lattice_vertex(ctx[i].curve);
+    const bool odd_coset = lattice && dec.decode(models->coset[neighbourhood(prev[0], ctx[i].parent_class)]);
     for (int c = 0; c < 3; ++c) {
       if (!mask.coded(ctx[i].curve, c)) {
         out[i][static_cast<size_t>(c)] = 0;
@@ -80,24 +119,21 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
       }
       const int n = neighbourhood(prev[c], ctx[i].parent_class);
       int32_t v = 0;
+      if (odd_coset) {
+        const bool negative = dec.decode_direct(1) != 0;
+        const uint32_t mag = std::min<uint32_t>(decode_magnitude(dec, models->half_magnitude[c][n > 0 ? 1 : 0]), 0x1fffffff);
+        v = static_cast<int32_t>(2 * mag + 1);
+        prev[c] = (v + 1) / 2;
+        out[i][static_cast<size_t>(c)] = negative ? -v : v;
+        continue;
+      }
       if (!dec.decode(models->zero[cv][c][n])) {
         const bool negative = dec.decode_direct(1) != 0;
-        BitModel* bins = models->magnitude[cv][c][n > 0 ? 1 : 0];
-        uint32_t mag = 0;
-        while (mag < kUnary && dec.decode(bins[mag])) ++mag;
-        if (mag == kUnary) {
-          // Exp-Golomb escape; a corrupt stream could ask for more than 30 bits: clamp.
-          int zeros = 0;
-          while (zeros < 30 && dec.decode_direct(1) == 0) ++zeros;
-          uint32_t x = 1;
-          for (int k = 0; k < zeros; ++k) x = (x << 1) | dec.decode_direct(1);
-          mag += x - 1;
-        }
-        v = static_cast<int32_t>(std::min<uint32_t>(mag, 0x3fffffff) + 1);
+        v = static_cast<int32_t>(decode_magnitude(dec, models->magnitude[cv][c][n > 0 ? 1 : 0]) + 1);
         if (negative) v = -v;
       }
-      out[i][static_cast<size_t>(c)] = v;
       prev[c] = std::abs(v);
+      out[i][static_cast<size_t>(c)] = lattice ? 2 * std::clamp(v, -0x1fffffff, 0x1fffffff) : v;
     }
     if (!complete && dec.overrun()) {
       // This vertex's decisions may have used bytes that are not there.

@@ -25,9 +25,14 @@ struct CoefficientContext {
 };
 
 // Which components a chunk codes, for interior and for curve vertices (bit c: component c); the others
-// are zero (a subband dropped by the bit allocation costs nothing).
+// are zero (a subband dropped by the bit allocation costs nothing). With `lattice` set, an interior
+// vertex whose three components are all coded holds a doubled BCC lattice point (quantizer.h): three
+// even or three odd integers, coded as a coset flag and then either the halves as usual or, for the
+// odd coset, the signs and the magnitudes (|q| - 1) / 2 (no zero flags: no component is zero).
 struct ComponentMask {
   uint8_t interior = 7, curve = 7;
+  bool lattice = false;
+  bool lattice_vertex(bool on_curve) const { return lattice && !on_curve && interior == 7; }
   bool coded(bool on_curve, int c) const { return ((on_curve ? curve : interior) >> c) & 1; }
 };
 

@@ -135,7 +135,8 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
     box.add(info.box);
     area += info.area;
   }
-  const ReferenceModel reference = reference_model(part, options.remesh, box);
+  ReferenceModel reference = reference_model(part, options.remesh, box);
+  reference.params.quantizer = options.quantizer;
 
   // Pass 1: remesh, analyse, spill, measure.
   TempDir work(options.temp_dir.empty() ? std::string(".") : options.temp_dir, "ooc-code");

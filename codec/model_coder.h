@@ -41,6 +41,7 @@ struct ModelCodeOptions {
   double psnr = 0;
   double bits_per_vertex = 0;
   int quality = -1;  // >= 0: this grid quality, no target
+  Quantizer quantizer = Quantizer::scalar;
   std::string temp_dir;
   Progress* progress = nullptr;
 };

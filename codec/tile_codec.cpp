@@ -392,8 +392,10 @@ std::vector<std::array<std::array<double, 3>, 2>> step_table(const CodingParams&
 }
 
 // Dequantized coefficients of a tile; steps[k - 1][curve][component] (0: the subband is dropped).
+// With the lattice quantizer, interior vertices of a level that codes all three components hold
+// doubled lattice points.
 WaveletCoefficients dequantized(const SemiRegularMesh& mesh, const std::vector<Vec3d>& base, const std::vector<QuantizedDetail>& q,
-                                const std::vector<std::array<std::array<double, 3>, 2>>& steps, int levels) {
+                                const std::vector<std::array<std::array<double, 3>, 2>>& steps, int levels, Quantizer quantizer) {
   WaveletCoefficients c;
   c.base = base;
   for (int k = 1; k <= levels; ++k) {
@@ -401,9 +403,14 @@ WaveletCoefficients dequantized(const SemiRegularMesh& mesh, const std::vector<V
     const auto& level_steps = steps[static_cast<size_t>(k - 1)];
     for (uint32_t v = mesh.level_end[static_cast<size_t>(k - 1)]; v < mesh.level_end[static_cast<size_t>(k)]; ++v) {
       Vec3d x{};
-      const auto& step = level_steps[mesh.curve[v] >= 0 ? 1 : 0];
-      for (int comp = 0; comp < 3; ++comp)
-        if (step[static_cast<size_t>(comp)] != 0) x[comp] = dequantize(q[v][static_cast<size_t>(comp)], step[static_cast<size_t>(comp)]);
+      const bool curve = mesh.curve[v] >= 0;
+      const auto& step = level_steps[curve ? 1 : 0];
+      const bool lattice = quantizer == Quantizer::lattice && !curve && step[0] != 0 && step[1] != 0 && step[2] != 0;
+      for (int comp = 0; comp < 3; ++comp) {
+        const double s = step[static_cast<size_t>(comp)];
+        const int32_t value = q[v][static_cast<size_t>(comp)];
+        if (s != 0) x[comp] = lattice ? lattice_dequantize(value, s) : dequantize(value, s);
+      }
       d.push_back(x);
     }
     c.details.push_back(std::move(d));
@@ -423,8 +430,9 @@ std::vector<CoefficientContext> contexts(const SemiRegularMesh& mesh, const std:
   return ctx;
 }
 
-ComponentMask mask_of(const std::array<int8_t, 3>& adjust) {
+ComponentMask mask_of(const std::array<int8_t, 3>& adjust, Quantizer quantizer) {
   ComponentMask m;
+  m.lattice = quantizer == Quantizer::lattice;
   m.interior = 0;
   for (int c = 0; c < 3; ++c)
     if (adjust[static_cast<size_t>(c)] != kDropped) m.interior |= static_cast<uint8_t>(1 << c);
@@ -467,6 +475,13 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
     for (uint32_t i = 0; i < d.size(); ++i) {
       const uint32_t v = first + i;
       const bool curve = mesh.curve[v] >= 0;
+      if (!curve && mask_of(adjust[static_cast<size_t>(k - 1)], params.quantizer).lattice_vertex(false)) {
+        const double x[3] = {d[i][0], d[i][1], d[i][2]};
+        double step[3];
+        for (int c = 0; c < 3; ++c) step[c] = subband_step(params, k, c, adjust[static_cast<size_t>(k - 1)][static_cast<size_t>(c)]);
+        q[v] = lattice_quantize(x, step);
+        continue;
+      }
       for (int c = 0; c < 3; ++c) {
         const int8_t j = curve ? 0 : adjust[static_cast<size_t>(k - 1)][static_cast<size_t>(c)];
         q[v][static_cast<size_t>(c)] = j == kDropped ? 0 : quantize(d[i][c], subband_step(params, k, c, j));
@@ -481,7 +496,8 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
       const uint32_t c1 = std::min(end, c0 + kChunkVertices);
       const auto ctx = contexts(mesh, q, c0, c1);
       std::vector<uint8_t> bytes;
-      encode_chunk(std::span<const QuantizedDetail>(q.data() + c0, c1 - c0), ctx, mask_of(adjust[static_cast<size_t>(k - 1)]), bytes);
+      encode_chunk(std::span<const QuantizedDetail>(q.data() + c0, c1 - c0), ctx, mask_of(adjust[static_cast<size_t>(k - 1)], params.quantizer),
+                   bytes);
       chunk_sizes[static_cast<size_t>(k - 1)].push_back(static_cast<uint32_t>(bytes.size()));
       chunks.push_back(std::move(bytes));
     }
@@ -510,7 +526,7 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   // The error left at each level: against the finest decoded surface.
   std::vector<Vec3d> base(lattice.size());
   for (size_t i = 0; i < lattice.size(); ++i) base[i] = from_lattice(lattice[i], params);
-  const WaveletCoefficients dq = dequantized(mesh, base, q, step_table(params, adjust, levels), levels);
+  const WaveletCoefficients dq = dequantized(mesh, base, q, step_table(params, adjust, levels), levels, params.quantizer);
   const ButterflyWavelet wavelet(mesh);
   const std::vector<Vec3d> finest = wavelet.inverse(dq, levels);
   for (int k = 0; k < levels; ++k) {
@@ -577,7 +593,7 @@ bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int 
   out.chunks.resize(static_cast<size_t>(shown));
   size_t pos = r.position();
   for (int k = 1; k <= shown; ++k) {
-    const ComponentMask mask = mask_of(adjust[static_cast<size_t>(k - 1)]);
+    const ComponentMask mask = mask_of(adjust[static_cast<size_t>(k - 1)], params.quantizer);
     const uint32_t begin = mesh.level_end[static_cast<size_t>(k - 1)], end = mesh.level_end[static_cast<size_t>(k)];
     size_t ci = 0;
     for (uint32_t c0 = begin; c0 < end; c0 += kChunkVertices, ++ci) {
@@ -613,7 +629,7 @@ bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int
       decode_chunk(bytes.subspan(chunk.byte_offset, chunk.bytes), chunk.complete, ctx, chunk.mask,
                    std::span<QuantizedDetail>(q.data() + chunk.first_vertex, chunk.vertices));
     }
-  out.coefficients = dequantized(mesh, layout.base_positions, q, layout.steps, layout.shown_level);
+  out.coefficients = dequantized(mesh, layout.base_positions, q, layout.steps, layout.shown_level, params.quantizer);
   const ButterflyWavelet wavelet(mesh);
   const std::vector<Vec3d> x = wavelet.inverse(out.coefficients, layout.shown_level);
   for (size_t v = 0; v < x.size(); ++v) mesh.positions[v] = Vec3f(x[v]);
@@ -649,6 +665,9 @@ std::vector<uint8_t> serialize_params(const CodingParams& p) {
   w.put(p.lattice_step);
   for (const auto& s : p.steps)
     for (double x : s) w.put(x);
+  // The quantizer byte only when it is not the scalar one: scalar containers keep their bytes, and a
+  // reader that predates the lattice option refuses a lattice container (trailing bytes).
+  if (p.quantizer != Quantizer::scalar) w.put(static_cast<uint8_t>(p.quantizer));
   return out;
 }
 
@@ -664,6 +683,12 @@ bool parse_params(std::span<const uint8_t> bytes, CodingParams& p) {
   for (auto& s : p.steps)
     for (double& x : s)
       if (!r.get(x) || !(x > 0) || !std::isfinite(x)) return false;
+  p.quantizer = Quantizer::scalar;
+  if (r.remaining() == 1) {
+    uint8_t quantizer = 0;
+    if (!r.get(quantizer) || quantizer != static_cast<uint8_t>(Quantizer::lattice)) return false;
+    p.quantizer = Quantizer::lattice;
+  }
   return r.remaining() == 0 && p.lattice_step > 0 && std::isfinite(p.lattice_step) && std::isfinite(p.origin.x) &&
          std::isfinite(p.origin.y) && std::isfinite(p.origin.z);
 }

@@ -40,6 +40,12 @@ constexpr uint32_t kChunkVertices = 16384;
 constexpr int kMaxLevels = 10;
 constexpr int8_t kDropped = -128;
 
+// How the interior details are quantized (quantizer.h): per component by the deadzone scalar
+// quantizer, or, where a level codes all three components, per vertex on the BCC lattice. Seam
+// (curve) vertices always use the scalar quantizer. The rate model and the allocation assume the
+// scalar quantizer for both (the lattice option changes the rate only by its granular gain).
+enum class Quantizer : uint8_t { scalar = 0, lattice = 1 };
+
 // Model-wide coding parameters (the container's header holds them).
 struct CodingParams {
   int levels = 0;
@@ -47,6 +53,7 @@ struct CodingParams {
   Vec3d origin{};
   double lattice_step = 1;                   // of the base positions
   std::vector<std::array<double, 3>> steps;  // [k - 1][component]: the step of level k's subbands
+  Quantizer quantizer = Quantizer::scalar;
 };
 
 // What the encoder keeps of a patch between the analysis and the coding: the base in the decoder's

@@ -45,6 +45,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   });
 
   BatchPlan p;
+  p.quantizer = params.quantizer;
   uint64_t vertices = 0, triangles = 0, bytes = 0;
   std::vector<uint64_t> byte_begin(n);
   std::unordered_map<uint32_t, size_t> batch_index;
@@ -146,7 +147,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     const Block& o0 = at[block];
     uint32_t* chunk = p.chunks.data() + 4 * o0.chunks;
     for (const codec::TileLayout::Chunk& c : l.chunks[kk]) {
-      const uint32_t mask = uint32_t{c.mask.interior} | (uint32_t{c.mask.curve} << 3);
+      const uint32_t mask = uint32_t{c.mask.interior} | (uint32_t{c.mask.curve} << 3) | (uint32_t{c.mask.lattice} << 6);
       *chunk++ = static_cast<uint32_t>(byte_begin[i] + c.byte_offset);
       *chunk++ = c.bytes;
       *chunk++ = begin + c.first_vertex;
@@ -368,6 +369,7 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
       codec::ComponentMask m;
       m.interior = static_cast<uint8_t>(mask & 7);
       m.curve = static_cast<uint8_t>((mask >> 3) & 7);
+      m.lattice = ((mask >> 6) & 1) != 0;
       codec::decode_chunk(std::span<const uint8_t>(plan.bytes.data() + chunk[0], chunk[1]), complete, ctx, m,
                           std::span<codec::QuantizedDetail>(q.data() + first, count));
     });
@@ -381,9 +383,12 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
       if (o[4] >= 0) d = at(x, static_cast<uint32_t>(o[4]));
       const auto f = codec::detail_frame(o[5] != 0, a, b, o[3] >= 0 ? &c : nullptr, o[4] >= 0 ? &d : nullptr);
       Vec3d detail{};
+      const double* steps = plan.odd_steps.data() + 3 * size_t{i};
+      const bool lattice = plan.quantizer == codec::Quantizer::lattice && o[5] == 0 && steps[0] != 0 && steps[1] != 0 && steps[2] != 0;
       for (int comp = 0; comp < 3; ++comp) {
-        const double step = plan.odd_steps[3 * size_t{i} + static_cast<size_t>(comp)];
-        if (step != 0) detail[comp] = codec::dequantize(q[v][static_cast<size_t>(comp)], step);
+        const double step = steps[comp];
+        const int32_t value = q[v][static_cast<size_t>(comp)];
+        if (step != 0) detail[comp] = lattice ? codec::lattice_dequantize(value, step) : codec::dequantize(value, step);
       }
       put(world, i, f[0] * detail.x + f[1] * detail.y + f[2] * detail.z);
     });
@@ -566,13 +571,14 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
     run(kernels_->take_snapshots, count);
   };
   snapshot(0);
+  const cl_int lattice = plan.quantizer == codec::Quantizer::lattice ? 1 : 0;
   for (int k = 1; k <= plan.levels; ++k) {
     const size_t kk = static_cast<size_t>(k - 1);
     const uint32_t chunk0 = plan.chunk_begin[kk], chunk_count = plan.chunk_begin[kk + 1] - chunk0;
     set_args(kernels_->decode_chunks, 0, bytes, chunks, chunk0, chunk_count, parents, curve, q);
     run(kernels_->decode_chunks, chunk_count);
     const uint32_t odd0 = plan.odd_begin[kk], odd_count = plan.odd_begin[kk + 1] - odd0;
-    set_args(kernels_->world_details, 0, odd, steps, odd0, odd_count, x, q, world);
+    set_args(kernels_->world_details, 0, odd, steps, odd0, odd_count, x, q, world, lattice);
     run(kernels_->world_details, odd_count);
     const uint32_t group0 = plan.update_begin[kk], group_count = plan.update_begin[kk + 1] - group0;
     set_args(kernels_->inverse_update, 0, groups, group0, group_count, update_odd, update_weight, world, x);

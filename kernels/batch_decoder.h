@@ -79,12 +79,13 @@ struct BatchPlan {
   std::vector<int> shown_level, complete_levels;
   std::vector<codec::SemiRegularMesh> meshes;  // per batch tile: the topology (positions zero)
   int levels = 0;                         // the finest level shown by any tile
+  codec::Quantizer quantizer = codec::Quantizer::scalar;  // the container's (lattice: see world details)
 
   Table<double> base_xyz;           // 3 per vertex: the base positions, zero elsewhere
   Table<int32_t> context_parents;   // 2 per vertex: the parents whose coefficients are contexts (-1: a base vertex)
   Table<uint8_t> curve;             // per vertex: on a boundary curve
   // Per chunk: byte begin, byte count, first vertex, vertices | mask << 16 | complete << 24 (mask:
-  // interior components in bits 0-2, curve components in bits 3-5).
+  // interior components in bits 0-2, curve components in bits 3-5, the lattice quantizer in bit 6).
   Table<uint32_t> chunks;
   std::vector<uint32_t> chunk_begin;      // per level 1..L + 1: its first chunk (index k - 1)
   // Per new vertex, levels in order: vertex, a, b, c, d (-1: none), curve, first term, term count.

@@ -90,7 +90,21 @@ int parent_class_of(__global const int* q, int a, int b) {
   return s == 0 ? 0 : (s <= 2 ? 1 : 2);
 }
 
-// One work-item per chunk: chunk = (byte begin, byte count, first vertex, count | mask << 16 | complete << 24).
+uint decode_magnitude(Decoder* d, BitModel* bins) {
+  uint mag = 0;
+  while (mag < UNARY && decode_bit(d, &bins[mag])) ++mag;
+  if (mag == UNARY) {
+    int zeros = 0;
+    while (zeros < 30 && decode_direct_bit(d) == 0) ++zeros;
+    uint x = 1;
+    for (int k = 0; k < zeros; ++k) x = (x << 1) | decode_direct_bit(d);
+    mag += x - 1;
+  }
+  return min(mag, 0x3fffffffu);
+}
+
+// One work-item per chunk: chunk = (byte begin, byte count, first vertex, count | mask << 16 | complete << 24);
+// mask: interior components in bits 0-2, curve components in bits 3-5, the lattice quantizer in bit 6.
 __kernel void decode_chunks(__global const uchar* bytes, __global const uint* chunks, const uint chunk0, const uint chunk_count,
                             __global const int* context_parents, __global const uchar* curve, __global int* q) {
   const uint id = get_global_id(0);
@@ -100,6 +114,8 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
   const int complete = (chunk[3] >> 24) & 1u;
   BitModel zero[2][3][NEIGHBOURS];
   BitModel magnitude[2][3][2][UNARY];
+  BitModel coset[NEIGHBOURS];
+  BitModel half_magnitude[3][2][UNARY];
   for (int i = 0; i < 2; ++i)
     for (int c = 0; c < 3; ++c) {
       for (int n = 0; n < NEIGHBOURS; ++n) {
@@ -110,8 +126,17 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
         for (int b = 0; b < UNARY; ++b) {
           magnitude[i][c][n][b].p = 1 << 14;
           magnitude[i][c][n][b].seen = 0;
+          if (i == 0) {
+            half_magnitude[c][n][b].p = 1 << 14;
+            half_magnitude[c][n][b].seen = 0;
+          }
         }
     }
+  for (int n = 0; n < NEIGHBOURS; ++n) {
+    coset[n].p = 1 << 14;
+    coset[n].seen = 0;
+  }
+  const int lattice_chunk = (mask >> 6) & 1u;
   Decoder d;
   decoder_init(&d, bytes + chunk[0], chunk[1]);
   int prev[3] = {0, 0, 0};
@@ -120,6 +145,13 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
     const int cv = curve[v] ? 1 : 0;
     const int parent = parent_class_of(q, context_parents[2 * v], context_parents[2 * v + 1]);
     const uint coded = cv ? (mask >> 3) & 7u : mask & 7u;
+    const int lattice = lattice_chunk && !cv && coded == 7u;
+    int odd_coset = 0;
+    if (lattice) {
+      int n = (prev[0] > 0 ? 1 : 0) + (parent > 0 ? 1 : 0) + (parent > 1 ? 1 : 0);
+      if (n > NEIGHBOURS - 1) n = NEIGHBOURS - 1;
+      odd_coset = decode_bit(&d, &coset[n]);
+    }
     for (int c = 0; c < 3; ++c) {
       if (!((coded >> c) & 1u)) {
         q[3 * v + c] = 0;
@@ -127,24 +159,22 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
       }
       int n = (prev[c] > 0 ? 1 : 0) + (parent > 0 ? 1 : 0) + (parent > 1 ? 1 : 0);
       if (n > NEIGHBOURS - 1) n = NEIGHBOURS - 1;
+      if (odd_coset) {
+        const int negative = decode_direct_bit(&d) != 0;
+        const uint mag = min(decode_magnitude(&d, half_magnitude[c][n > 0 ? 1 : 0]), 0x1fffffffu);
+        const int value = (int)(2 * mag + 1);
+        prev[c] = (value + 1) / 2;
+        q[3 * v + c] = negative ? -value : value;
+        continue;
+      }
       int value = 0;
       if (!decode_bit(&d, &zero[cv][c][n])) {
         const int negative = decode_direct_bit(&d) != 0;
-        BitModel* bins = magnitude[cv][c][n > 0 ? 1 : 0];
-        uint mag = 0;
-        while (mag < UNARY && decode_bit(&d, &bins[mag])) ++mag;
-        if (mag == UNARY) {
-          int zeros = 0;
-          while (zeros < 30 && decode_direct_bit(&d) == 0) ++zeros;
-          uint x = 1;
-          for (int k = 0; k < zeros; ++k) x = (x << 1) | decode_direct_bit(&d);
-          mag += x - 1;
-        }
-        value = (int)(min(mag, 0x3fffffffu) + 1);
+        value = (int)(decode_magnitude(&d, magnitude[cv][c][n > 0 ? 1 : 0]) + 1);
         if (negative) value = -value;
       }
-      q[3 * v + c] = value;
       prev[c] = abs(value);
+      q[3 * v + c] = lattice ? 2 * clamp(value, -0x1fffffff, 0x1fffffff) : value;
     }
     if (!complete && d.overrun) {
       for (uint j = i; j < count; ++j) q[3 * (first + j)] = q[3 * (first + j) + 1] = q[3 * (first + j) + 2] = 0;
@@ -176,9 +206,13 @@ double dequantize(int q, double step) {
   return q < 0 ? -m : m;
 }
 
-// odd = (vertex, a, b, c, d, curve, first term, term count) per new vertex.
+// A doubled BCC lattice coordinate (codec/quantizer.h).
+double lattice_dequantize(int q, double step) { return (double)q * 0.62996052494743658238 * step; }
+
+// odd = (vertex, a, b, c, d, curve, first term, term count) per new vertex; lattice: the model's
+// interior details are lattice points where all three of their steps are non-zero.
 __kernel void world_details(__global const int* odd, __global const double* steps, const uint odd0, const uint odd_count,
-                            __global const double* x, __global const int* q, __global double* world) {
+                            __global const double* x, __global const int* q, __global double* world, const int lattice) {
   const uint id = get_global_id(0);
   if (id >= odd_count) return;
   const uint i = odd0 + id;
@@ -209,9 +243,15 @@ __kernel void world_details(__global const int* odd, __global const double* step
   f2 = cross3(f0, f1);
   const int v = o[0];
   double dx = 0, dy = 0, dz = 0;
-  if (steps[3 * i] != 0) dx = dequantize(q[3 * v], steps[3 * i]);
-  if (steps[3 * i + 1] != 0) dy = dequantize(q[3 * v + 1], steps[3 * i + 1]);
-  if (steps[3 * i + 2] != 0) dz = dequantize(q[3 * v + 2], steps[3 * i + 2]);
+  if (lattice && !o[5] && steps[3 * i] != 0 && steps[3 * i + 1] != 0 && steps[3 * i + 2] != 0) {
+    dx = lattice_dequantize(q[3 * v], steps[3 * i]);
+    dy = lattice_dequantize(q[3 * v + 1], steps[3 * i + 1]);
+    dz = lattice_dequantize(q[3 * v + 2], steps[3 * i + 2]);
+  } else {
+    if (steps[3 * i] != 0) dx = dequantize(q[3 * v], steps[3 * i]);
+    if (steps[3 * i + 1] != 0) dy = dequantize(q[3 * v + 1], steps[3 * i + 1]);
+    if (steps[3 * i + 2] != 0) dz = dequantize(q[3 * v + 2], steps[3 * i + 2]);
+  }
   store3(world, (int)i, scale3(f0, dx) + scale3(f1, dy) + scale3(f2, dz));
 }
 

@@ -167,6 +167,11 @@ int main(int argc, char** argv) {
   auto* rate_option = app.add_option("--rate", rate, "Target size in bits per input vertex (the whole file)")->check(CLI::Range(0.01, 1000.0));
   auto* quality_option = app.add_option("--quality", quality, "A quality index of the grid instead (0 finest ... 192 coarsest)")
                              ->check(CLI::Range(0, ooc::codec::kMaxQuality));
+  std::string quantizer = "scalar";
+  app.add_option("--quantizer", quantizer,
+                 "How interior details are quantized: scalar (deadzone, per component) or lattice (BCC lattice points, per vertex, where a level codes all three components)")
+      ->check(CLI::IsMember({"scalar", "lattice"}))
+      ->capture_default_str();
   psnr_option->excludes(rate_option)->excludes(quality_option);
   rate_option->excludes(quality_option);
   app.add_option("--stop-after", stop_after, "Stop after this stage (partition, remesh) and print its summary")
@@ -211,6 +216,7 @@ int main(int argc, char** argv) {
       co.psnr = psnr;
       co.bits_per_vertex = rate;
       co.quality = quality;
+      co.quantizer = quantizer == "lattice" ? ooc::codec::Quantizer::lattice : ooc::codec::Quantizer::scalar;
       co.temp_dir = options.temp_dir;
       co.progress = &progress;
       const ooc::codec::ModelCodeSummary cs = ooc::codec::code_model(*part, co, output);

@@ -185,6 +185,33 @@ TEST(ModelCoder, RateTargetIsMetWithinAFewPercent) {
   }
 }
 
+// The lattice quantizer (an option) at equal rate against the scalar one, on a real scan: the rate
+// target holds, the decoded surface is closed where the scalar one is, and it is no less accurate
+// (measured: +0.5 to +1 dB on bunny from 1 to 8 bits per vertex; BENCHMARKS.md).
+TEST(ModelCoder, LatticeQuantizerMeetsTheRateAndIsAtLeastAsAccurate) {
+  OOC_SHARED_MESH(path, "bunny.ply");
+  ScratchDir dir;
+  const TriangleMesh input = load_mesh(path);
+  const double bpv = 3.0;
+  double psnr[2] = {0, 0};
+  for (int lattice = 0; lattice < 2; ++lattice) {
+    const Coded c = code(path, dir, "b.ooc", 20000, 4, [&](codec::ModelCodeOptions& o) {
+      o.quality = -1;
+      o.bits_per_vertex = bpv;
+      o.quantizer = lattice ? codec::Quantizer::lattice : codec::Quantizer::scalar;
+    });
+    const auto container = Container::open(c.path);
+    EXPECT_EQ(codec::container_params(*container).quantizer, lattice ? codec::Quantizer::lattice : codec::Quantizer::scalar);
+    const double actual = 8.0 * double(c.summary.file_bytes) / double(c.part->stats().input_vertices);
+    EXPECT_NEAR(actual, bpv, 0.1 * bpv) << "lattice " << lattice;
+    const codec::DecodedModel m = codec::decode_model(*container, {});
+    EXPECT_EQ(compute_mesh_statistics(m.mesh).non_manifold_edges, 0u) << "lattice " << lattice;
+    psnr[lattice] = compare_meshes(input, m.mesh).psnr_rms;
+    std::remove(c.path.c_str());
+  }
+  EXPECT_GE(psnr[1], psnr[0] + 0.2) << "scalar " << psnr[0] << " dB, lattice " << psnr[1] << " dB";
+}
+
 TEST(ModelCoder, CorruptOrTruncatedContainersAreClearErrors) {
   ScratchDir dir;
   const Coded c = code(synthetic_sphere(dir, 20000), dir, "s.ooc", 4000, 2, [](codec::ModelCodeOptions&) {});

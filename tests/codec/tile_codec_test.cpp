@@ -8,6 +8,7 @@
 
 #include "codec/base_coder.h"
 #include "codec/coefficient_coder.h"
+#include "codec/quantizer.h"
 #include "codec/model_remesh.h"
 #include "codec/subdivision.h"
 #include "codec/tile_codec.h"
@@ -176,8 +177,86 @@ TEST(CoefficientCoder, RoundTripsChunksAndDecodesPrefixes) {
   }
 }
 
+// The BCC lattice quantizer: the nearest lattice point (against every candidate of both cosets around
+// the point), a valid doubled point, the error within the lattice's covering radius, odd symmetry
+// away from zero components.
+TEST(LatticeQuantizer, GivesTheNearestBccPoint) {
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> value(-20.0, 20.0), log_step(-6.0, 2.0);
+  for (int trial = 0; trial < 20000; ++trial) {
+    double x[3], step[3];
+    for (int c = 0; c < 3; ++c) {
+      x[c] = value(rng) * (trial % 3 == 0 ? 0.05 : 1.0);
+      step[c] = std::exp2(log_step(rng));
+    }
+    const auto q = codec::lattice_quantize(x, step);
+    ASSERT_TRUE(((q[0] ^ q[1]) & 1) == 0 && ((q[1] ^ q[2]) & 1) == 0) << trial;  // one coset
+    double y[3], chosen = 0;
+    for (int c = 0; c < 3; ++c) {
+      y[c] = x[c] / (step[c] * codec::kLatticeScale);
+      const double r = codec::lattice_dequantize(q[static_cast<size_t>(c)], step[c]) - x[c];
+      chosen += (r / (step[c] * codec::kLatticeScale)) * (r / (step[c] * codec::kLatticeScale));
+    }
+    double best = INFINITY;
+    for (int coset = 0; coset < 2; ++coset)
+      for (int corner = 0; corner < 8; ++corner) {
+        double d = 0;
+        for (int c = 0; c < 3; ++c) {
+          const double offset = coset ? 0.5 : 0.0;
+          const double p = std::floor(y[c] - offset) + offset + ((corner >> c) & 1);
+          d += (y[c] - p) * (y[c] - p);
+        }
+        best = std::min(best, d);
+      }
+    ASSERT_NEAR(chosen, best, 1e-9) << trial;
+    ASSERT_LE(chosen, 5.0 / 16.0 + 1e-9) << trial;  // the BCC covering radius, sqrt(5) / 4
+    double minus[3] = {-x[0], -x[1], -x[2]};
+    const auto m = codec::lattice_quantize(minus, step);
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(m[static_cast<size_t>(c)], -q[static_cast<size_t>(c)]) << trial;
+  }
+}
+
+// Lattice chunks: interior vertices of a three-component mask carry doubled BCC points of both
+// cosets (odd ones never zero), curve vertices and masks with a dropped component scalar values.
+TEST(CoefficientCoder, RoundTripsLatticeChunksAndDecodesPrefixes) {
+  std::mt19937 rng(12);
+  std::geometric_distribution<int> mag(0.3);
+  for (const codec::ComponentMask mask : {codec::ComponentMask{7, 7, true}, codec::ComponentMask{3, 7, true}}) {
+    std::vector<codec::QuantizedDetail> q(5000);
+    std::vector<codec::CoefficientContext> ctx(q.size());
+    for (size_t i = 0; i < q.size(); ++i) {
+      ctx[i].curve = i % 7 == 0;
+      ctx[i].parent_class = static_cast<uint8_t>(i % 3);
+      const bool lattice = mask.lattice_vertex(ctx[i].curve);
+      const bool odd = lattice && rng() % 3 == 0;
+      for (int c = 0; c < 3; ++c) {
+        int v = rng() % 3 == 0 ? mag(rng) : 0;
+        if (i % 997 == 0) v = 100000 + static_cast<int>(i);  // escapes
+        if (lattice) v = 2 * v + (odd ? 1 : 0);
+        q[i][static_cast<size_t>(c)] = rng() % 2 ? v : -v;
+      }
+    }
+    std::vector<uint8_t> bytes;
+    codec::encode_chunk(q, ctx, mask, bytes);
+    std::vector<codec::QuantizedDetail> out(q.size());
+    ASSERT_EQ(codec::decode_chunk(bytes, true, ctx, mask, out), q.size());
+    for (size_t i = 0; i < q.size(); ++i)
+      for (int c = 0; c < 3; ++c)
+        ASSERT_EQ(out[i][static_cast<size_t>(c)], mask.coded(ctx[i].curve, c) ? q[i][static_cast<size_t>(c)] : 0) << i;
+    const size_t keep = bytes.size() / 2;
+    const size_t exact = codec::decode_chunk(std::span<const uint8_t>(bytes).first(keep), false, ctx, mask, out);
+    EXPECT_GT(exact, q.size() / 4);
+    for (size_t i = 0; i < exact; ++i)
+      for (int c = 0; c < 3; ++c)
+        ASSERT_EQ(out[i][static_cast<size_t>(c)], mask.coded(ctx[i].curve, c) ? q[i][static_cast<size_t>(c)] : 0) << i;
+    for (size_t i = exact; i < q.size(); ++i) ASSERT_EQ(out[i], (codec::QuantizedDetail{0, 0, 0}));
+  }
+}
+
 constexpr size_t kGoldenTileBytes = 461;
 constexpr uint64_t kGoldenTileChecksum = 18413598060418024492ull;
+constexpr size_t kGoldenLatticeTileBytes = 442;
+constexpr uint64_t kGoldenLatticeTileChecksum = 14694437064438727954ull;
 
 TEST(TileCodec, NonManifoldBasesDecodeEveryLevel) {
   // Four triangles on edge (0, 1): the decoder must count the base's edges as the subdivision does.
@@ -213,13 +292,21 @@ TEST(TileCodec, NonManifoldBasesDecodeEveryLevel) {
   // here first; update the value only with a container version change (docs/FORMAT.md).
   EXPECT_EQ(coded.bytes.size(), kGoldenTileBytes);
   EXPECT_EQ(checksum64(coded.bytes), kGoldenTileChecksum) << std::hex << checksum64(coded.bytes);
-  for (int k = 0; k <= levels; ++k) {
-    codec::DecodedTile d;
-    std::string why;
-    ASSERT_TRUE(codec::decode_tile(std::span<const uint8_t>(coded.bytes).first(coded.level_end[static_cast<size_t>(k)]), params, levels, d, &why)) << why;
-    EXPECT_EQ(d.complete_levels, k);
-    EXPECT_EQ(d.mesh.positions.size(), mesh.level_end[static_cast<size_t>(k)]);
-  }
+  // The same tile with the lattice quantizer (its interior vertices are lattice points).
+  codec::CodingParams lattice_parameters = params;
+  lattice_parameters.quantizer = codec::Quantizer::lattice;
+  const codec::CodingParams& lattice_params = lattice_parameters;
+  const codec::EncodedTile lattice = codec::encode_tile(t, lattice_params, codec::StepAdjustments(levels, {0, 0, 0}), false);
+  EXPECT_EQ(lattice.bytes.size(), kGoldenLatticeTileBytes);
+  EXPECT_EQ(checksum64(lattice.bytes), kGoldenLatticeTileChecksum) << checksum64(lattice.bytes);
+  for (const auto& [tile, p] : {std::pair{&coded, &params}, std::pair{&lattice, &lattice_params}})
+    for (int k = 0; k <= levels; ++k) {
+      codec::DecodedTile d;
+      std::string why;
+      ASSERT_TRUE(codec::decode_tile(std::span<const uint8_t>(tile->bytes).first(tile->level_end[static_cast<size_t>(k)]), *p, levels, d, &why)) << why;
+      EXPECT_EQ(d.complete_levels, k);
+      EXPECT_EQ(d.mesh.positions.size(), mesh.level_end[static_cast<size_t>(k)]);
+    }
 }
 
 TEST(TileCodec, RoundTripsPrefixesAndSeams) {

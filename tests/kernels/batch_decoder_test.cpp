@@ -20,7 +20,8 @@ namespace {
 using kernels::BatchPlan;
 using kernels::TileGeometry;
 
-std::string build_container(const std::string& input, const ScratchDir& dir, uint32_t patch_faces, int levels) {
+std::string build_container(const std::string& input, const ScratchDir& dir, uint32_t patch_faces, int levels,
+                            codec::Quantizer quantizer = codec::Quantizer::scalar) {
   partition::Options po;
   po.patch_faces = patch_faces;
   po.temp_dir = dir.path();
@@ -29,7 +30,8 @@ std::string build_container(const std::string& input, const ScratchDir& dir, uin
   o.remesh.levels = levels;
   o.temp_dir = dir.path();
   o.quality = 80;
-  const std::string path = dir.file("m.ooc");
+  o.quantizer = quantizer;
+  const std::string path = dir.file(quantizer == codec::Quantizer::lattice ? "lattice.ooc" : "m.ooc");
   codec::code_model(*part, o, path);
   return path;
 }
@@ -73,9 +75,15 @@ void expect_identical(const TriangleMesh& a, const TriangleMesh& b) {
   EXPECT_TRUE(a.triangles == b.triangles);
 }
 
+// With either quantizer (the lattice one's container must decode differently from the scalar one's,
+// so that its paths are the ones tested).
 TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
   ScratchDir dir;
-  const auto container = Container::open(build_container(synthetic_sphere(dir, 40000), dir, 4000, 3));
+  const std::string sphere = synthetic_sphere(dir, 40000);
+  std::vector<Vec3f> finest_scalar;
+  for (const codec::Quantizer quantizer : {codec::Quantizer::scalar, codec::Quantizer::lattice}) {
+  SCOPED_TRACE(quantizer == codec::Quantizer::lattice ? "lattice quantizer" : "scalar quantizer");
+  const auto container = Container::open(build_container(sphere, dir, 4000, 3, quantizer));
   const double diagonal = container->index().box.diagonal();
   const auto params = codec::container_params(*container);
   const auto cl = kernels::Context::open();
@@ -86,6 +94,13 @@ TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
     const auto cpu = kernels::decode_batch_cpu(plan);
     const TriangleMesh welded = kernels::weld_geometry(plan, cpu);
     expect_identical(welded, reference(*container, tiles).mesh);
+    if (mode == 0 && quantizer == codec::Quantizer::scalar) finest_scalar = welded.positions;
+    if (mode == 0 && quantizer == codec::Quantizer::lattice) {
+      ASSERT_EQ(welded.positions.size(), finest_scalar.size());
+      size_t moved = 0;
+      for (size_t v = 0; v < finest_scalar.size(); ++v) moved += !(welded.positions[v] == finest_scalar[v]);
+      EXPECT_GT(moved, finest_scalar.size() / 2);
+    }
     const MeshStatistics st = compute_mesh_statistics(welded);
     EXPECT_EQ(st.non_manifold_edges, 0u) << "mode " << mode;
     if (mode < 2) {
@@ -107,6 +122,7 @@ TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
         outward += dot(n, p - container->index().box.center()) > 0;
       }
     EXPECT_GT(outward, total * 99 / 100) << "mode " << mode;
+  }
   }
 }
 
