@@ -1,10 +1,12 @@
 // The deadzone scalar quantizer of the wavelet coefficients and the base lattice, and the step grid.
 //
-// q = sign(x) floor(|x| / step + kRounding): a rounding offset below 1/2 widens the zero bin (the
-// deadzone), which suits the Laplacian-like details. Reconstruction: sign(q) (|q| - kBias) step, a
-// little towards zero, where most of a bin's mass lies. Both are odd functions, exactly: -x quantizes
-// to -q and -q reconstructs to the exact negation (the two sides of a seam may see a coefficient's sign
-// flipped, and must still reconstruct the same point).
+// q = sign(x) floor(|x| / step + kRounding): a rounding offset below 1/2 would widen the zero bin (the
+// deadzone) beyond one step. Measured on the public meshes at equal rate, it does not pay here: the
+// context coder makes zeros cheap already, and 0.375 (the first choice) or 0.45 cost 0.7-1.4 dB
+// against 0.5 (BENCHMARKS.md, "Quantizer"). Reconstruction: sign(q) (|q| - kBias) step, a little
+// towards zero, where most of a bin's mass lies (decoder side; the rounding is the encoder's alone).
+// Both are odd functions, exactly: -x quantizes to -q and -q reconstructs to the exact negation (the
+// two sides of a seam may see a coefficient's sign flipped, and must still reconstruct the same point).
 // The lattice vector quantizer (an option, ooc-build --quantizer lattice): the three components of an
 // interior detail, each divided by its subband's step times kLatticeScale, go to the nearest point of
 // the body-centred cubic lattice Z^3 u (Z^3 + (1/2, 1/2, 1/2)), the best lattice quantizer in three
@@ -27,7 +29,7 @@
 
 namespace ooc::codec {
 
-constexpr double kRounding = 0.375;
+constexpr double kRounding = 0.5;
 constexpr double kBias = 0.0625;
 
 inline int32_t quantize(double x, double step) {
