@@ -8,7 +8,9 @@
 # ooc-build / draco_encoder wall times at one setting each.
 # Usage: OOC_BUILD=build-rd bench/bench_rd.sh [MESH...]   (names or paths; default: all of ../shared/meshes)
 # Env: OOC_RD_BUILD_ARGS (more ooc-build options, e.g. "--vertex-ratio 3.5"; with OOC_RD_TAG, a suffix for the
-#      result files and the plot, so that such a run keeps the default run's), OOC_RD_QUALITIES (ooc --quality values), OOC_RD_QP (Draco -qp values), OOC_RD_TIME_QUALITY, OOC_RD_TIME_QP
+#      result files and the plot, so that such a run keeps the default run's), OOC_RD_REMESH_ARGS (the
+#      ceiling's ooc-remesh options; default OOC_RD_BUILD_ARGS, set it empty for coding-only options such as
+#      "--quantizer lattice"), OOC_RD_QUALITIES (ooc --quality values), OOC_RD_QP (Draco -qp values), OOC_RD_TIME_QUALITY, OOC_RD_TIME_QP
 #      (the settings timed), OOC_RD_SAMPLES (ooc-compare --samples), OOC_RD_REPORT_ONLY=1 (print the tables again
 #      from the last run's CSVs). Results: bench/results/rd.csv (interpolated), bench/results/rd_points.csv (every
 #      measured point); tables on stdout; the plot docs/rd.png (every mesh: both codecs' points and Pareto fronts,
@@ -23,6 +25,8 @@ time_quality="${OOC_RD_TIME_QUALITY:-84}"
 time_qp="${OOC_RD_TIME_QP:-11}"
 samples="${OOC_RD_SAMPLES:-1000000}"
 build_args=(${OOC_RD_BUILD_ARGS:-})
+# The ceiling's ooc-remesh takes the remeshing options only (default: the same as ooc-build's).
+remesh_args=(${OOC_RD_REMESH_ARGS-${OOC_RD_BUILD_ARGS:-}})
 tag="${OOC_RD_TAG:+_$OOC_RD_TAG}"
 
 need=()
@@ -91,7 +95,8 @@ for mesh in "${inputs[@]}"; do
   done
 
   if [[ -n "$remesh" ]]; then
-    "$remesh" "$mesh" -o "$rd/${name}_remesh.ply" --no-error ${build_args[@]+"${build_args[@]}"} > "$rd/${name}_remesh.log" 2>&1
+    "$remesh" "$mesh" -o "$rd/${name}_remesh.ply" --no-error ${remesh_args[@]+"${remesh_args[@]}"} > "$rd/${name}_remesh.log" 2>&1 ||
+      { echo "bench_rd: ooc-remesh failed on $name: $(tail -2 "$rd/${name}_remesh.log")" >&2; exit 1; }
     echo "$name,$(psnr "$mesh" "$rd/${name}_remesh.ply"),$(header_count "$rd/${name}_remesh.ply" vertex)" >> "$ceiling"
     rm -f "$rd/${name}_remesh.ply"
   fi
