@@ -187,6 +187,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
 
   // The quality for the whole model. The header, the index and the tree cost about this much.
   const double overhead_bits = 8.0 * (168 + 64 + 96.0 * n + 16.0 * part.tree().size());
+  summary.quantizer = options.quantizer;
   summary.quality = choose_quality(tiles, options, area, box.diagonal(), part.stats().input_vertices, overhead_bits,
                                    summary.estimated_bits, summary.estimated_psnr);
   const CodingParams params = at_quality(reference.params, summary.quality);

@@ -49,6 +49,7 @@ struct ModelCodeOptions {
 struct ModelCodeSummary {
   RemeshSummary remesh;
   int quality = 0;
+  Quantizer quantizer = Quantizer::scalar;
   double estimated_bits = 0, estimated_psnr = 0;
   uint64_t file_bytes = 0;
   uint64_t tiles = 0;

@@ -2,8 +2,8 @@
 //
 // q = sign(x) floor(|x| / step + kRounding): a rounding offset below 1/2 would widen the zero bin (the
 // deadzone) beyond one step. Measured on the public meshes at equal rate, it does not pay here: the
-// context coder makes zeros cheap already, and 0.375 (the first choice) or 0.45 cost 0.7-1.4 dB
-// against 0.5 (BENCHMARKS.md, "Quantizer"). Reconstruction: sign(q) (|q| - kBias) step, a little
+// context coder makes zeros cheap already, and 0.375 (the first choice) cost 0.3-1.2 dB against 0.5
+// at equal rate, 0.45 about half of that (BENCHMARKS.md, "The quantizer"). Reconstruction: sign(q) (|q| - kBias) step, a little
 // towards zero, where most of a bin's mass lies (decoder side; the rounding is the encoder's alone).
 // Both are odd functions, exactly: -x quantizes to -q and -q reconstructs to the exact negation (the
 // two sides of a seam may see a coefficient's sign flipped, and must still reconstruct the same point).

@@ -116,7 +116,8 @@ void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_v
   std::printf("remesh: %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g\n", rs.fallbacks,
               rs.raw_seams, rs.remeshed_again, rs.base_edge);
   for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
-  std::printf("coding: quality %d, estimated %.2f dB against the semi-regular surface\n", cs.quality, cs.estimated_psnr);
+  std::printf("coding: quality %d, %s quantizer, estimated %.2f dB against the semi-regular surface\n", cs.quality,
+              cs.quantizer == ooc::codec::Quantizer::lattice ? "lattice" : "scalar", cs.estimated_psnr);
   uint64_t total = 0;
   for (size_t k = 0; k < cs.level_bytes.size(); ++k) {
     total += cs.level_bytes[k];

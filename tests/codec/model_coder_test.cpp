@@ -187,8 +187,8 @@ TEST(ModelCoder, RateTargetIsMetWithinAFewPercent) {
 }
 
 // The lattice quantizer (an option) at equal rate against the scalar one, on a real scan: the rate
-// target holds, the decoded surface is manifold, and it is about as accurate (measured: +0.05 to
-// +0.25 dB on bunny and armadillo; BENCHMARKS.md, "Quantizer").
+// target holds, the decoded surface is manifold, and it is about as accurate (measured: 0 to
+// +0.4 dB on the public meshes; BENCHMARKS.md, "The quantizer").
 TEST(ModelCoder, LatticeQuantizerMeetsTheRateAndIsAtLeastAsAccurate) {
   OOC_SHARED_MESH(path, "bunny.ply");
   ScratchDir dir;
