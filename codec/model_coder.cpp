@@ -117,6 +117,8 @@ CodingParams container_params(const Container& container) {
   CodingParams p;
   if (!parse_params(container.index().codec_params, p))
     fail(ErrorKind::corrupt, container.path() + ": index: the coding parameters are corrupt");
+  if (p.quantizer != Quantizer::scalar && !(container.index().flags & kFlagCodecExtension))
+    fail(ErrorKind::corrupt, container.path() + ": index: the coding parameters name the lattice quantizer but the header lacks its flag");
   return p;
 }
 
@@ -253,6 +255,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
   index.input_vertices = part.stats().input_vertices;
   index.input_triangles = part.stats().input_triangles;
   index.codec_params = serialize_params(params);
+  if (params.quantizer != Quantizer::scalar) index.flags |= kFlagCodecExtension;
   index.lattice_origin = params.origin;
   index.lattice_step = params.lattice_step;
   const auto& tree = part.tree();

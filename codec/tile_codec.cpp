@@ -665,8 +665,8 @@ std::vector<uint8_t> serialize_params(const CodingParams& p) {
   w.put(p.lattice_step);
   for (const auto& s : p.steps)
     for (double x : s) w.put(x);
-  // The quantizer byte only when it is not the scalar one: scalar containers keep their bytes, and a
-  // reader that predates the lattice option refuses a lattice container (trailing bytes).
+  // The quantizer byte only when it is not the scalar one: scalar parameters keep their bytes (the
+  // container also sets kFlagCodecExtension then, so that a 2.0 reader refuses the file clearly).
   if (p.quantizer != Quantizer::scalar) w.put(static_cast<uint8_t>(p.quantizer));
   return out;
 }

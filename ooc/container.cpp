@@ -21,9 +21,9 @@ namespace {
 
 constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
 constexpr uint16_t kMajor = 2;
-constexpr uint16_t kMinor = 0;
+constexpr uint16_t kMinor = 1;  // 2.1: kFlagCodecExtension
 constexpr uint32_t kByteOrderMark = 0x01020304;  // 04 03 02 01 in a little-endian file
-constexpr uint32_t kKnownFlags = 0;              // none defined in 2.0
+constexpr uint32_t kKnownFlags = kFlagCodecExtension;
 constexpr uint32_t kHeaderBytes = 168;
 constexpr uint32_t kMaxHeaderBytes = 4096;
 constexpr uint32_t kMaxLevels = 16;
@@ -343,12 +343,14 @@ void ContainerWriter::finish(ContainerIndex index) {
     for (uint32_t t : n.tiles)
       if (t >= index.tiles.size()) fail(ErrorKind::invalid_argument, file_.final_path() + ": a tree node names tile " + std::to_string(t));
   }
+  if ((index.flags & ~kKnownFlags) != 0)
+    fail(ErrorKind::invalid_argument, file_.final_path() + ": unknown header flags " + std::to_string(index.flags));
   const std::vector<uint8_t> bytes = serialize_index(index);
   Header h{};
   std::memcpy(h.magic, kMagic, sizeof kMagic);
   h.major = kMajor;
   h.minor = kMinor;
-  h.flags = 0;
+  h.flags = index.flags;
   h.byte_order = kByteOrderMark;
   h.header_bytes = kHeaderBytes;
   h.page_bytes = kPageBytes;
@@ -414,6 +416,7 @@ std::unique_ptr<Container> Container::open(const std::string& path, std::shared_
   c->read_at(h.index_offset, index.data(), index.size());
   if (checksum64(index) != h.index_checksum) fail(ErrorKind::corrupt, path + ": index checksum mismatch");
   c->index_ = parse_index(index, h.data_offset, h.data_bytes, path);
+  c->index_.flags = h.flags;
   for (int k = 0; k < 3; ++k) {
     c->index_.lattice_origin[k] = h.lattice_origin[k];
     c->index_.box.lo[k] = h.box_lo[k];

@@ -63,7 +63,13 @@ struct TreeEntry {
   std::vector<uint32_t> tiles;
 };
 
+// Header flags. A reader refuses a file with a flag it does not know, so a feature that older readers
+// would misread sets one. kFlagCodecExtension: the codec parameters use a field added after container
+// 2.0 (the lattice quantizer), which a 2.0 reader must not take for corruption or decode wrongly.
+constexpr uint32_t kFlagCodecExtension = 1u;
+
 struct ContainerIndex {
+  uint32_t flags = 0;                  // header flags (kFlag...), written by finish() and read back by open()
   uint64_t input_vertices = 0, input_triangles = 0;
   Box3 box;
   Vec3d lattice_origin{};              // the global quantization lattice of the base positions

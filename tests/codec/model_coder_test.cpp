@@ -4,6 +4,7 @@
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -139,10 +140,10 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   EXPECT_GT(one.size(), 1000u);
   EXPECT_TRUE(one == two);
   // Golden: the whole container (remesher, coder, index). Update only with a format change or an
-  // intended change of the encoder's output (last: the scalar quantizer's rounding 0.375 -> 0.5,
-  // 2026-12-18).
+  // intended change of the encoder's output (last: container 2.1 and the scalar quantizer's rounding
+  // 0.375 -> 0.5, 2026-12-18).
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 532788435764362145ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 17002595885163598506ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {
@@ -203,6 +204,23 @@ TEST(ModelCoder, LatticeQuantizerMeetsTheRateAndIsAtLeastAsAccurate) {
     });
     const auto container = Container::open(c.path);
     EXPECT_EQ(codec::container_params(*container).quantizer, lattice ? codec::Quantizer::lattice : codec::Quantizer::scalar);
+    EXPECT_EQ(container->index().flags, lattice ? kFlagCodecExtension : 0u);
+    if (lattice) {
+      // The lattice parameters without the header's flag (what a 2.0 writer could not have made): refused.
+      std::string bytes = read_text(c.path);
+      const uint32_t no_flags = 0;
+      std::memcpy(bytes.data() + 12, &no_flags, 4);
+      const uint64_t sum = checksum64(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(bytes.data()), 160));
+      std::memcpy(bytes.data() + 160, &sum, 8);
+      write_bytes(dir.file("unflagged.ooc"), bytes);
+      const auto unflagged = Container::open(dir.file("unflagged.ooc"));
+      try {
+        codec::container_params(*unflagged);
+        ADD_FAILURE() << "lattice parameters accepted without the header flag";
+      } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("lacks its flag"), std::string::npos) << e.what();
+      }
+    }
     const double actual = 8.0 * double(c.summary.file_bytes) / double(c.part->stats().input_vertices);
     EXPECT_NEAR(actual, bpv, 0.1 * bpv) << "lattice " << lattice;
     const codec::DecodedModel m = codec::decode_model(*container, {});
