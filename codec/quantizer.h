@@ -68,6 +68,18 @@ inline std::array<int32_t, 3> lattice_quantize(const double x[3], const double s
 // A doubled lattice coordinate back to a component.
 inline double lattice_dequantize(int32_t doubled, double step) { return double(doubled) * kHalfLatticeScale * step; }
 
+// A detail's three components from its quantized values; step[c] = 0 marks a dropped component (0).
+// `lattice_model`: an interior vertex of a model coded with the lattice quantizer, whose values are a
+// doubled lattice point when all three components are coded (scalar values otherwise). Every C++
+// decoder goes through here, so that they agree on which vertices are lattice points.
+inline std::array<double, 3> dequantize_detail(const std::array<int32_t, 3>& q, const double step[3], bool lattice_model) {
+  const bool lattice = lattice_model && step[0] != 0 && step[1] != 0 && step[2] != 0;
+  std::array<double, 3> x{};
+  for (size_t c = 0; c < 3; ++c)
+    if (step[c] != 0) x[c] = lattice ? lattice_dequantize(q[c], step[c]) : dequantize(q[c], step[c]);
+  return x;
+}
+
 // 2^(m/8) for any integer m, bit-exact on every platform.
 inline double eighth_octave(int m) {
   static constexpr double kFraction[8] = {1.0,

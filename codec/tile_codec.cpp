@@ -402,16 +402,9 @@ WaveletCoefficients dequantized(const SemiRegularMesh& mesh, const std::vector<V
     std::vector<Vec3d> d;
     const auto& level_steps = steps[static_cast<size_t>(k - 1)];
     for (uint32_t v = mesh.level_end[static_cast<size_t>(k - 1)]; v < mesh.level_end[static_cast<size_t>(k)]; ++v) {
-      Vec3d x{};
       const bool curve = mesh.curve[v] >= 0;
-      const auto& step = level_steps[curve ? 1 : 0];
-      const bool lattice = quantizer == Quantizer::lattice && !curve && step[0] != 0 && step[1] != 0 && step[2] != 0;
-      for (int comp = 0; comp < 3; ++comp) {
-        const double s = step[static_cast<size_t>(comp)];
-        const int32_t value = q[v][static_cast<size_t>(comp)];
-        if (s != 0) x[comp] = lattice ? lattice_dequantize(value, s) : dequantize(value, s);
-      }
-      d.push_back(x);
+      const auto x = dequantize_detail(q[v], level_steps[curve ? 1 : 0].data(), quantizer == Quantizer::lattice && !curve);
+      d.push_back(Vec3d{x[0], x[1], x[2]});
     }
     c.details.push_back(std::move(d));
   }
@@ -467,25 +460,24 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   const CodedBase coded = encode_base(tile.topology, lattice, base_bytes, order);
   for (uint32_t i = 0; i < order.size(); ++i)
     if (order[i] != i) throw std::logic_error("the base coder renumbered a canonical base");
-  // Details.
+  // Details, with the steps the decoder derives (0: a dropped subband).
+  const auto steps = step_table(params, adjust, levels);
   std::vector<QuantizedDetail> q(mesh.positions.size(), QuantizedDetail{0, 0, 0});
   for (int k = 1; k <= levels; ++k) {
     const uint32_t first = mesh.level_end[static_cast<size_t>(k - 1)];
     const auto& d = tile.details[static_cast<size_t>(k - 1)];
+    const bool lattice_level = mask_of(adjust[static_cast<size_t>(k - 1)], params.quantizer).lattice_vertex(false);
     for (uint32_t i = 0; i < d.size(); ++i) {
       const uint32_t v = first + i;
       const bool curve = mesh.curve[v] >= 0;
-      if (!curve && mask_of(adjust[static_cast<size_t>(k - 1)], params.quantizer).lattice_vertex(false)) {
+      const auto& step = steps[static_cast<size_t>(k - 1)][curve ? 1 : 0];
+      if (!curve && lattice_level) {
         const double x[3] = {d[i][0], d[i][1], d[i][2]};
-        double step[3];
-        for (int c = 0; c < 3; ++c) step[c] = subband_step(params, k, c, adjust[static_cast<size_t>(k - 1)][static_cast<size_t>(c)]);
-        q[v] = lattice_quantize(x, step);
+        q[v] = lattice_quantize(x, step.data());
         continue;
       }
-      for (int c = 0; c < 3; ++c) {
-        const int8_t j = curve ? 0 : adjust[static_cast<size_t>(k - 1)][static_cast<size_t>(c)];
-        q[v][static_cast<size_t>(c)] = j == kDropped ? 0 : quantize(d[i][c], subband_step(params, k, c, j));
-      }
+      for (int c = 0; c < 3; ++c)
+        q[v][static_cast<size_t>(c)] = step[static_cast<size_t>(c)] == 0 ? 0 : quantize(d[i][c], step[static_cast<size_t>(c)]);
     }
   }
   std::vector<std::vector<uint8_t>> chunks;
@@ -526,7 +518,7 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   // The error left at each level: against the finest decoded surface.
   std::vector<Vec3d> base(lattice.size());
   for (size_t i = 0; i < lattice.size(); ++i) base[i] = from_lattice(lattice[i], params);
-  const WaveletCoefficients dq = dequantized(mesh, base, q, step_table(params, adjust, levels), levels, params.quantizer);
+  const WaveletCoefficients dq = dequantized(mesh, base, q, steps, levels, params.quantizer);
   const ButterflyWavelet wavelet(mesh);
   const std::vector<Vec3d> finest = wavelet.inverse(dq, levels);
   for (int k = 0; k < levels; ++k) {

@@ -382,15 +382,9 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
       if (o[3] >= 0) c = at(x, static_cast<uint32_t>(o[3]));
       if (o[4] >= 0) d = at(x, static_cast<uint32_t>(o[4]));
       const auto f = codec::detail_frame(o[5] != 0, a, b, o[3] >= 0 ? &c : nullptr, o[4] >= 0 ? &d : nullptr);
-      Vec3d detail{};
-      const double* steps = plan.odd_steps.data() + 3 * size_t{i};
-      const bool lattice = plan.quantizer == codec::Quantizer::lattice && o[5] == 0 && steps[0] != 0 && steps[1] != 0 && steps[2] != 0;
-      for (int comp = 0; comp < 3; ++comp) {
-        const double step = steps[comp];
-        const int32_t value = q[v][static_cast<size_t>(comp)];
-        if (step != 0) detail[comp] = lattice ? codec::lattice_dequantize(value, step) : codec::dequantize(value, step);
-      }
-      put(world, i, f[0] * detail.x + f[1] * detail.y + f[2] * detail.z);
+      const auto detail =
+          codec::dequantize_detail(q[v], plan.odd_steps.data() + 3 * size_t{i}, plan.quantizer == codec::Quantizer::lattice && o[5] == 0);
+      put(world, i, f[0] * detail[0] + f[1] * detail[1] + f[2] * detail[2]);
     });
     for_range(plan.update_begin[kk], plan.update_begin[kk + 1], [&](uint32_t g) {
       const uint32_t* group = plan.update_groups.data() + 3 * size_t{g};

@@ -1,6 +1,7 @@
 // Tile coding: the base coder, the subdivision in the decoder's numbering, the coefficient coder, and
 // whole tiles: round trips, prefixes at every level, cut streams, seams that decode bit-identically on
 // both sides, corrupt input.
+#include <array>
 #include <cmath>
 #include <map>
 #include <random>
@@ -141,6 +142,32 @@ TEST(Subdivision, ReproducesTheRemeshersNumbering) {
   }
 }
 
+// Codes `q` as one chunk and decodes it whole, then from its first 1/10, 1/2 and all but its last byte:
+// whole, every coded component comes back and the others are 0; from a prefix, the vertices reported
+// exact come back so, the rest are 0, and a longer prefix is never worse. `exact`: the count per prefix.
+void check_chunk_round_trip(const std::vector<codec::QuantizedDetail>& q, const std::vector<codec::CoefficientContext>& ctx,
+                            codec::ComponentMask mask, std::array<size_t, 3>& exact) {
+  std::vector<uint8_t> bytes;
+  codec::encode_chunk(q, ctx, mask, bytes);
+  auto expect_prefix = [&](const std::vector<codec::QuantizedDetail>& out, size_t n) {
+    for (size_t i = 0; i < n; ++i)
+      for (int c = 0; c < 3; ++c)
+        ASSERT_EQ(out[i][static_cast<size_t>(c)], mask.coded(ctx[i].curve, c) ? q[i][static_cast<size_t>(c)] : 0) << i;
+    for (size_t i = n; i < q.size(); ++i) ASSERT_EQ(out[i], (codec::QuantizedDetail{0, 0, 0})) << i;
+  };
+  std::vector<codec::QuantizedDetail> out(q.size());
+  ASSERT_EQ(codec::decode_chunk(bytes, true, ctx, mask, out), q.size());
+  ASSERT_NO_FATAL_FAILURE(expect_prefix(out, q.size()));
+  const size_t keeps[3] = {bytes.size() / 10, bytes.size() / 2, bytes.size() - 1};
+  for (size_t k = 0; k < 3; ++k) {
+    exact[k] = codec::decode_chunk(std::span<const uint8_t>(bytes).first(keeps[k]), false, ctx, mask, out);
+    if (k > 0) {
+      EXPECT_GE(exact[k], exact[k - 1]);
+    }
+    ASSERT_NO_FATAL_FAILURE(expect_prefix(out, exact[k]));
+  }
+}
+
 TEST(CoefficientCoder, RoundTripsChunksAndDecodesPrefixes) {
   std::mt19937 rng(9);
   std::geometric_distribution<int> mag(0.3);
@@ -156,24 +183,9 @@ TEST(CoefficientCoder, RoundTripsChunksAndDecodesPrefixes) {
     ctx[i].parent_class = static_cast<uint8_t>(i % 3);
   }
   for (const codec::ComponentMask mask : {codec::ComponentMask{}, codec::ComponentMask{1, 7}}) {
-    std::vector<uint8_t> bytes;
-    codec::encode_chunk(q, ctx, mask, bytes);
-    std::vector<codec::QuantizedDetail> out(q.size());
-    ASSERT_EQ(codec::decode_chunk(bytes, true, ctx, mask, out), q.size());
-    for (size_t i = 0; i < q.size(); ++i)
-      for (int c = 0; c < 3; ++c)
-        ASSERT_EQ(out[i][static_cast<size_t>(c)], mask.coded(ctx[i].curve, c) ? q[i][static_cast<size_t>(c)] : 0) << i;
-    size_t previous = 0;
-    for (size_t keep : {bytes.size() / 10, bytes.size() / 2, bytes.size() - 1}) {
-      const size_t exact = codec::decode_chunk(std::span<const uint8_t>(bytes).first(keep), false, ctx, mask, out);
-      EXPECT_GE(exact, previous);
-      previous = exact;
-      for (size_t i = 0; i < exact; ++i)
-        for (int c = 0; c < 3; ++c)
-          ASSERT_EQ(out[i][static_cast<size_t>(c)], mask.coded(ctx[i].curve, c) ? q[i][static_cast<size_t>(c)] : 0) << i;
-      for (size_t i = exact; i < q.size(); ++i) ASSERT_EQ(out[i], (codec::QuantizedDetail{0, 0, 0}));
-    }
-    EXPECT_GT(previous, q.size() / 2);
+    std::array<size_t, 3> exact{};
+    ASSERT_NO_FATAL_FAILURE(check_chunk_round_trip(q, ctx, mask, exact));
+    EXPECT_GT(exact[2], q.size() / 2);
   }
 }
 
@@ -236,20 +248,9 @@ TEST(CoefficientCoder, RoundTripsLatticeChunksAndDecodesPrefixes) {
         q[i][static_cast<size_t>(c)] = rng() % 2 ? v : -v;
       }
     }
-    std::vector<uint8_t> bytes;
-    codec::encode_chunk(q, ctx, mask, bytes);
-    std::vector<codec::QuantizedDetail> out(q.size());
-    ASSERT_EQ(codec::decode_chunk(bytes, true, ctx, mask, out), q.size());
-    for (size_t i = 0; i < q.size(); ++i)
-      for (int c = 0; c < 3; ++c)
-        ASSERT_EQ(out[i][static_cast<size_t>(c)], mask.coded(ctx[i].curve, c) ? q[i][static_cast<size_t>(c)] : 0) << i;
-    const size_t keep = bytes.size() / 2;
-    const size_t exact = codec::decode_chunk(std::span<const uint8_t>(bytes).first(keep), false, ctx, mask, out);
-    EXPECT_GT(exact, q.size() / 4);
-    for (size_t i = 0; i < exact; ++i)
-      for (int c = 0; c < 3; ++c)
-        ASSERT_EQ(out[i][static_cast<size_t>(c)], mask.coded(ctx[i].curve, c) ? q[i][static_cast<size_t>(c)] : 0) << i;
-    for (size_t i = exact; i < q.size(); ++i) ASSERT_EQ(out[i], (codec::QuantizedDetail{0, 0, 0}));
+    std::array<size_t, 3> exact{};
+    ASSERT_NO_FATAL_FAILURE(check_chunk_round_trip(q, ctx, mask, exact));
+    EXPECT_GT(exact[1], q.size() / 4);  // from half the bytes
   }
 }
 
