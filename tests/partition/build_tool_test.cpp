@@ -79,6 +79,7 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --psnr 1000", "--psnr", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio 1000", "--vertex-ratio", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio 3 --base-vertices 100", "excludes", 2},
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --quantizer vector", "--quantizer", 2},
       {dir.file("ok.ply") + " --stop-after partition --memory 8M", "too small", 1},
       {dir.file("ok.ply") + " --stop-after partition --memory lots", "--memory", 2},
       {dir.file("ok.ply") + " --stop-after partition --patch-faces 2", "--patch-faces", 2},
