@@ -26,6 +26,24 @@ struct ParsedTile {
   std::vector<ButterflyWavelet::Level> tables;
 };
 
+// With OOC_PROFILE_PLAN set, prints the time of each stage of a step to stderr.
+class StageClock {
+ public:
+  explicit StageClock(const char* what) : what_(what), on_(std::getenv("OOC_PROFILE_PLAN") != nullptr), t_(now()) {}
+  void lap(const char* stage) {
+    if (!on_) return;
+    const double t = now();
+    std::fprintf(stderr, "%s: %s %.3f s\n", what_, stage, t - t_);
+    t_ = t;
+  }
+
+ private:
+  static double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+  const char* what_;
+  bool on_;
+  double t_;
+};
+
 // The level of every vertex of a mesh (level_end is ascending).
 int level_of(const codec::SemiRegularMesh& m, uint32_t v) {
   return static_cast<int>(std::upper_bound(m.level_end.begin(), m.level_end.end(), v) - m.level_end.begin());
@@ -35,14 +53,19 @@ int level_of(const codec::SemiRegularMesh& m, uint32_t v) {
 
 BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::CodingParams& params, const std::string& where) {
   const size_t n = tiles.size();
+  StageClock clock("plan");
   std::vector<ParsedTile> parsed(n);
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
     std::string why;
     if (!codec::parse_tile(tiles[i].bytes, params, tiles[i].max_level, parsed[i].layout, &why))
       fail(ErrorKind::corrupt, where + ": tile " + std::to_string(tiles[i].tile) + ": " + why);
+  });
+  clock.lap("parse and subdivide");
+  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
     ButterflyWavelet wavelet(parsed[i].layout.mesh);
     parsed[i].tables = wavelet.release_tables();
   });
+  clock.lap("stencils");
 
   BatchPlan p;
   p.quantizer = params.quantizer;
@@ -92,6 +115,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     }
   });
 
+  clock.lap("per vertex");
   // Per level, tiles in batch order: every (level, tile) block's place from counts, then the blocks
   // filled in parallel.
   struct Block {
@@ -190,6 +214,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     }
   });
 
+  clock.lap("per level tables");
   // Seams (decode_model's rule): a curve vertex whose neighbour across shows fewer complete levels takes
   // its position at the level both have complete, and finer ones the midpoint of their parents.
   std::vector<std::vector<std::pair<uint32_t, uint32_t>>> snaps(static_cast<size_t>(p.levels) + 1);
@@ -228,6 +253,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     p.snapshot_begin.push_back(static_cast<uint32_t>(p.snapshots.size() / 2));
   }
 
+  clock.lap("seams");
   // Triangles of the shown levels and, per vertex, the triangles around it (for normals).
   p.triangles.resize(3 * triangles);
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
@@ -253,8 +279,11 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
       for (int c = 0; c < 3; ++c) p.vertex_triangles[start[p.triangles[3 * t + static_cast<size_t>(c)] - v0]++] = static_cast<uint32_t>(t);
   });
 
+  clock.lap("triangles and normal CSR");
   p.meshes.reserve(n);
   for (ParsedTile& t : parsed) p.meshes.push_back(std::move(t.layout.mesh));
+  parsed = {};
+  clock.lap("release");
   return p;
 }
 
