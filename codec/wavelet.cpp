@@ -2,7 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <unordered_map>
+#include <map>
 
 namespace ooc::codec {
 
@@ -116,15 +116,28 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
     const Coarse cm(tris, coarse_n);
     // Is vertex x an end of curve c (a corner, which may be listed under another curve)?
     auto curve_end = [&](uint32_t x, int c) { return mesh.corner[x] != 0 || mesh.curve[x] != c; };
-    auto term = [&](uint32_t v, double w) { L.terms.push_back({v, w}); };
+    // Weight lists: each fixed rule's stored on first use, Zorin's per (valence of the first centre, of
+    // the second or 0).
+    enum Rule { kButterfly, kBoundary, kMidpoint, kCurve4, kCurve3, kRules };
+    std::array<int64_t, kRules> rule_at;
+    rule_at.fill(-1);
+    std::map<std::pair<size_t, size_t>, uint32_t> zorin_at;
+    auto rule = [&](Rule r, std::initializer_list<double> w) {
+      if (rule_at[r] < 0) {
+        rule_at[r] = static_cast<int64_t>(L.weights.size());
+        L.weights.insert(L.weights.end(), w);
+      }
+      return static_cast<uint32_t>(rule_at[r]);
+    };
+    auto term = [&](uint32_t v) { L.term_vertex.push_back(v); };
     L.odd.reserve(fine_n - coarse_n);
-    L.terms.reserve(8 * size_t{fine_n - coarse_n});  // the regular butterfly's count
+    L.term_vertex.reserve(8 * size_t{fine_n - coarse_n});  // the regular butterfly's count
     for (uint32_t v = coarse_n; v < fine_n; ++v) {
       Odd o;
       o.vertex = v;
       o.a = mesh.parents[v][0];
       o.b = mesh.parents[v][1];
-      o.first = static_cast<uint32_t>(L.terms.size());
+      o.first = static_cast<uint32_t>(L.term_vertex.size());
       const uint32_t a = o.a, b = o.b;
       const int c = mesh.curve[v];
       if (c >= 0) {
@@ -138,23 +151,19 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
           for (uint32_t n : cm.boundary_nbrs[b])
             if (n != a && mesh.curve[n] >= 0) next = n;
         if (prev != UINT32_MAX && next != UINT32_MAX) {
-          term(a, 9.0 / 16);
-          term(b, 9.0 / 16);
-          term(prev, -1.0 / 16);
-          term(next, -1.0 / 16);
-        } else if (prev != UINT32_MAX) {
+          for (uint32_t t : {a, b, prev, next}) term(t);
+          o.weights = rule(kCurve4, {9.0 / 16, 9.0 / 16, -1.0 / 16, -1.0 / 16});
+        } else if (prev != UINT32_MAX || next != UINT32_MAX) {
           // Terms in the order of their roles (the parent inside the curve, the end, the one beyond),
           // which both patches of a seam agree on whatever their vertex numbering.
-          term(a, 3.0 / 4);
-          term(b, 3.0 / 8);
-          term(prev, -1.0 / 8);
-        } else if (next != UINT32_MAX) {
-          term(b, 3.0 / 4);
-          term(a, 3.0 / 8);
-          term(next, -1.0 / 8);
+          if (prev != UINT32_MAX)
+            for (uint32_t t : {a, b, prev}) term(t);
+          else
+            for (uint32_t t : {b, a, next}) term(t);
+          o.weights = rule(kCurve3, {3.0 / 4, 3.0 / 8, -1.0 / 8});
         } else {
-          term(a, 0.5);
-          term(b, 0.5);
+          for (uint32_t t : {a, b}) term(t);
+          o.weights = rule(kMidpoint, {0.5, 0.5});
         }
       } else {
         const uint32_t cv = cm.opposite(a, b), dv = cm.opposite(b, a);
@@ -167,44 +176,49 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
         if (both && interior && va == 6 && vb == 6) {
           const uint32_t w1 = cm.opposite(b, cv), w2 = cm.opposite(cv, a), w3 = cm.opposite(a, dv), w4 = cm.opposite(dv, b);
           if (w1 != UINT32_MAX && w2 != UINT32_MAX && w3 != UINT32_MAX && w4 != UINT32_MAX) {
-            term(a, 0.5);
-            term(b, 0.5);
-            term(cv, 0.125);
-            term(dv, 0.125);
-            for (uint32_t w : {w1, w2, w3, w4}) term(w, -1.0 / 16);
+            for (uint32_t t : {a, b, cv, dv, w1, w2, w3, w4}) term(t);
+            o.weights = rule(kButterfly, {0.5, 0.5, 0.125, 0.125, -1.0 / 16, -1.0 / 16, -1.0 / 16, -1.0 / 16});
             done = true;
           }
         }
         if (!done && both && interior && (va != 6 || vb != 6)) {
           // Zorin: the stencil of the extraordinary end (the mean of both when both are).
-          std::vector<std::pair<uint32_t, std::vector<uint32_t>>> stencils;
-          if (va != 6) stencils.push_back({a, cm.ring(a, b)});
-          if (vb != 6) stencils.push_back({b, cm.ring(b, a)});
-          bool ok = true;
-          for (const auto& [centre, ring] : stencils) ok &= ring.size() >= 3;
-          if (ok) {
-            const double share = 1.0 / static_cast<double>(stencils.size());
-            for (const auto& [centre, ring] : stencils) {
-              term(centre, 0.75 * share);
-              const std::vector<double> w = zorin_weights(static_cast<int>(ring.size()));
-              for (size_t j = 0; j < ring.size(); ++j) term(ring[j], w[j] * share);
+          std::vector<uint32_t> rings[2];
+          uint32_t centres[2];
+          size_t stencils = 0;
+          for (const auto& [centre, other] : {std::pair{a, b}, std::pair{b, a}})
+            if (cm.valence(centre) != 6) {
+              centres[stencils] = centre;
+              rings[stencils++] = cm.ring(centre, other);
             }
+          bool ok = true;
+          for (size_t s = 0; s < stencils; ++s) ok &= rings[s].size() >= 3;
+          if (ok) {
+            const auto key = std::make_pair(rings[0].size(), stencils == 2 ? rings[1].size() : size_t{0});
+            auto [it, added] = zorin_at.emplace(key, static_cast<uint32_t>(L.weights.size()));
+            const double share = 1.0 / static_cast<double>(stencils);
+            for (size_t s = 0; s < stencils; ++s) {
+              term(centres[s]);
+              for (uint32_t r : rings[s]) term(r);
+              if (!added) continue;
+              L.weights.push_back(0.75 * share);
+              for (double w : zorin_weights(static_cast<int>(rings[s].size()))) L.weights.push_back(w * share);
+            }
+            o.weights = it->second;
             done = true;
           }
         }
         if (!done && both) {
-          term(a, 3.0 / 8);
-          term(b, 3.0 / 8);
-          term(cv, 1.0 / 8);
-          term(dv, 1.0 / 8);
+          for (uint32_t t : {a, b, cv, dv}) term(t);
+          o.weights = rule(kBoundary, {3.0 / 8, 3.0 / 8, 1.0 / 8, 1.0 / 8});
           done = true;
         }
         if (!done) {
-          term(a, 0.5);
-          term(b, 0.5);
+          for (uint32_t t : {a, b}) term(t);
+          o.weights = rule(kMidpoint, {0.5, 0.5});
         }
       }
-      o.count = static_cast<uint32_t>(L.terms.size()) - o.first;
+      o.count = static_cast<uint32_t>(L.term_vertex.size()) - o.first;
       L.odd.push_back(o);
     }
     // Update: interior coarse vertices from all their new neighbours, curve vertices from their two
@@ -224,14 +238,17 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
         for (uint32_t e : {o.a, o.b})
           if (updates(o, e)) around[first[e]++] = {e, i};
       }
+      L.update_begin.push_back(0);
       for (size_t i = 0; i < around.size();) {
         const uint32_t e = around[i].first;
         size_t j = i;
         while (j < around.size() && around[j].first == e) ++j;
         const size_t count = j - i;
         if (!(mesh.curve[e] >= 0 && (mesh.corner[e] || count != 2))) {  // curve ends are not updated
-          const double w = update_weight / static_cast<double>(count);
-          for (size_t m = i; m < j; ++m) L.update.push_back({e, {around[m].second, w}});
+          L.update_vertex.push_back(e);
+          L.update_weight.push_back(update_weight / static_cast<double>(count));
+          for (size_t m = i; m < j; ++m) L.update_odd.push_back(around[m].second);
+          L.update_begin.push_back(static_cast<uint32_t>(L.update_odd.size()));
         }
         i = j;
       }
@@ -243,24 +260,22 @@ Vec3d ButterflyWavelet::predict(const Level& L, const Odd& o, const std::vector<
   // Summed in pairs, (t0 + t1) + (t2 + t3) + ...: with the curve rules' term order, the two patches of a
   // seam, which may see a and b (and the neighbours beyond them) swapped, add the same numbers in an
   // order that floating-point addition's commutativity makes equal.
-  const Term* t = L.terms.data() + o.first;
+  const uint32_t* t = L.term_vertex.data() + o.first;
+  const double* w = L.weights.data() + o.weights;
   Vec3d p{};
   uint32_t j = 0;
-  for (; j + 1 < o.count; j += 2) p += x[t[j].vertex] * t[j].weight + x[t[j + 1].vertex] * t[j + 1].weight;
-  if (j < o.count) p += x[t[j].vertex] * t[j].weight;
+  for (; j + 1 < o.count; j += 2) p += x[t[j]] * w[j] + x[t[j + 1]] * w[j + 1];
+  if (j < o.count) p += x[t[j]] * w[j];
   return p;
 }
 
 void ButterflyWavelet::apply_update(const Level& L, const std::vector<Vec3d>& world, std::vector<Vec3d>& x, double sign) {
   // Each vertex's whole update is summed first, then added: a curve vertex's two terms then give the
   // same sum in either order, on both patches of a seam.
-  for (size_t i = 0; i < L.update.size();) {
-    const uint32_t e = L.update[i].first;
+  for (size_t g = 0; g < L.update_vertex.size(); ++g) {
     Vec3d u{};
-    size_t j = i;
-    for (; j < L.update.size() && L.update[j].first == e; ++j) u = u + world[L.update[j].second.vertex] * L.update[j].second.weight;
-    x[e] += u * sign;
-    i = j;
+    for (uint32_t j = L.update_begin[g]; j < L.update_begin[g + 1]; ++j) u = u + world[L.update_odd[j]] * L.update_weight[g];
+    x[L.update_vertex[g]] += u * sign;
   }
 }
 

@@ -53,23 +53,27 @@ class ButterflyWavelet {
   bool on_curve(uint32_t v) const { return mesh_.curve[v] >= 0; }
 
   // The transform's tables, for decoders that run the inverse elsewhere (kernels/batch_decoder.h).
-  struct Term {
-    uint32_t vertex;
-    double weight;
-  };
   struct Odd {
     uint32_t vertex;
-    uint32_t first, count;    // prediction terms
+    uint32_t first, count;    // prediction terms: Level::term_vertex[first, first + count)
+    uint32_t weights = 0;     // and their weights: Level::weights[weights, weights + count)
     bool curve = false;       // frame from the curve chord
     uint32_t a, b;            // the edge it splits (frame)
     int32_t c = -1, d = -1;   // opposite vertices of the edge's triangles (interior frame)
   };
   struct Level {
     std::vector<Odd> odd;
-    std::vector<Term> terms;
-    // Update: even vertex += weight * world detail of `odd index`, grouped by even vertex (ascending);
-    // a vertex's terms are summed first, then added.
-    std::vector<std::pair<uint32_t, Term>> update;  // (even vertex, {odd index, weight})
+    std::vector<uint32_t> term_vertex;
+    // The stencils' weight lists, each distinct list once (a level has a handful: the fixed rules and
+    // Zorin's per pair of valences), so that a term costs one index, not an index and a weight.
+    std::vector<double> weights;
+    // Update, per updated coarse vertex (ascending): the vertex += weight * the sum of the world
+    // details of its odd vertices update_odd[update_begin[g], update_begin[g + 1]) (summed first, then
+    // added; every term of a vertex has the same weight).
+    std::vector<uint32_t> update_vertex;
+    std::vector<double> update_weight;
+    std::vector<uint32_t> update_begin;  // per updated vertex + 1
+    std::vector<uint32_t> update_odd;    // indices into odd
   };
   std::vector<Level> release_tables() { return std::move(levels_); }  // leaves the transform empty
 

@@ -94,14 +94,19 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   for (const TileRequest& t : tiles) p.bytes.insert(p.bytes.end(), t.bytes.begin(), t.bytes.end());
 
   // Per vertex.
-  p.base_xyz.resize(3 * vertices);
+  std::vector<uint32_t> base_begin(n + 1, 0);
+  for (size_t i = 0; i < n; ++i) base_begin[i + 1] = base_begin[i] + parsed[i].layout.mesh.level_end[0];
+  p.base_vertex.resize(base_begin[n]);
+  p.base_xyz.resize(3 * size_t{base_begin[n]});
   p.context_parents.resize(2 * vertices);
   p.curve.resize(vertices);
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
     const codec::TileLayout& l = parsed[i].layout;
     const uint32_t begin = p.vertex_begin[i], n0 = l.mesh.level_end[0];
-    for (uint32_t v = 0; v < l.mesh.parents.size(); ++v)
-      for (int c = 0; c < 3; ++c) p.base_xyz[3 * (begin + v) + static_cast<uint32_t>(c)] = v < n0 ? l.base_positions[v][c] : 0.0;
+    for (uint32_t v = 0; v < n0; ++v) {
+      p.base_vertex[base_begin[i] + v] = begin + v;
+      for (int c = 0; c < 3; ++c) p.base_xyz[3 * size_t{base_begin[i] + v} + static_cast<size_t>(c)] = l.base_positions[v][c];
+    }
     for (uint32_t v = 0; v < l.mesh.parents.size(); ++v) {
       p.curve[begin + v] = l.mesh.curve[v] >= 0 ? 1 : 0;
       if (v < n0) {
@@ -119,7 +124,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   // Per level, tiles in batch order: every (level, tile) block's place from counts, then the blocks
   // filled in parallel.
   struct Block {
-    size_t chunks = 0, odd = 0, terms = 0, groups = 0, updates = 0;
+    size_t chunks = 0, odd = 0, terms = 0, weights = 0, groups = 0, updates = 0;
   };
   const auto levels = static_cast<size_t>(p.levels);
   std::vector<Block> count(levels * n), at(levels * n);
@@ -130,9 +135,10 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
       Block& c = count[kk * n + i];
       c.chunks = l.chunks[kk].size();
       c.odd = L.odd.size();
-      c.terms = L.terms.size();
-      c.updates = L.update.size();
-      for (size_t u = 0; u < L.update.size(); ++u) c.groups += u == 0 || L.update[u].first != L.update[u - 1].first;
+      c.terms = L.term_vertex.size();
+      c.weights = L.weights.size();
+      c.groups = L.update_vertex.size();
+      c.updates = L.update_odd.size();
     }
   });
   Block total;
@@ -146,6 +152,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
       total.chunks += c.chunks;
       total.odd += c.odd;
       total.terms += c.terms;
+      total.weights += c.weights;
       total.groups += c.groups;
       total.updates += c.updates;
     }
@@ -153,16 +160,17 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     p.odd_begin.push_back(static_cast<uint32_t>(total.odd));
     p.update_begin.push_back(static_cast<uint32_t>(total.groups));
   }
-  if (total.terms >= (uint64_t{1} << 32) || total.updates >= (uint64_t{1} << 32))
-    fail(ErrorKind::invalid_argument, where + ": a decoding batch is limited to 2^32 stencil terms");
+  if (total.terms >= (uint64_t{1} << 31) || total.updates >= (uint64_t{1} << 32) || total.weights >= (uint64_t{1} << 31) ||
+      2 * levels * n >= (uint64_t{1} << 31))
+    fail(ErrorKind::invalid_argument, where + ": a decoding batch is limited to 2^31 stencil terms");
   p.chunks.resize(4 * total.chunks);
-  p.odd.resize(8 * total.odd);
-  p.odd_steps.resize(3 * total.odd);
+  p.odd.resize(BatchPlan::kOddFields * total.odd);
   p.term_vertex.resize(total.terms);
-  p.term_weight.resize(total.terms);
+  p.weights.resize(total.weights);
+  p.step_sets.assign(3 * 2 * levels * n, 0.0);
   p.update_groups.resize(3 * total.groups);
+  p.update_weight.resize(total.groups);
   p.update_odd.resize(total.updates);
-  p.update_weight.resize(total.updates);
   tbb::parallel_for(size_t{0}, levels * n, [&](size_t block) {
     const size_t kk = block / n, i = block % n;
     const codec::TileLayout& l = parsed[i].layout;
@@ -177,11 +185,13 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
       *chunk++ = begin + c.first_vertex;
       *chunk++ = c.vertices | (mask << 16) | (uint32_t{c.complete} << 24);
     }
+    // Step sets 2 block (interior) and 2 block + 1 (curve).
+    for (size_t cv = 0; cv < 2; ++cv)
+      for (size_t c = 0; c < 3; ++c) p.step_sets[3 * (2 * block + cv) + c] = l.steps[kk][cv][c];
     const ButterflyWavelet::Level& L = parsed[i].tables[kk];
     const auto first_odd = static_cast<uint32_t>(o0.odd);
-    const auto first_term = static_cast<uint32_t>(o0.terms);
-    int32_t* odd = p.odd.data() + 8 * o0.odd;
-    double* steps_out = p.odd_steps.data() + 3 * o0.odd;
+    const auto first_term = static_cast<uint32_t>(o0.terms), first_weight = static_cast<uint32_t>(o0.weights);
+    int32_t* odd = p.odd.data() + BatchPlan::kOddFields * o0.odd;
     for (const ButterflyWavelet::Odd& o : L.odd) {
       *odd++ = static_cast<int32_t>(begin + o.vertex);
       *odd++ = static_cast<int32_t>(begin + o.a);
@@ -191,27 +201,21 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
       *odd++ = o.curve ? 1 : 0;
       *odd++ = static_cast<int32_t>(first_term + o.first);
       *odd++ = static_cast<int32_t>(o.count);
-      for (double step : l.steps[kk][o.curve ? 1 : 0]) *steps_out++ = step;
+      *odd++ = static_cast<int32_t>(first_weight + o.weights);
+      *odd++ = static_cast<int32_t>(2 * block + (o.curve ? 1 : 0));
     }
-    for (size_t t = 0; t < L.terms.size(); ++t) {
-      p.term_vertex[o0.terms + t] = begin + L.terms[t].vertex;
-      p.term_weight[o0.terms + t] = L.terms[t].weight;
-    }
+    uint32_t* terms = p.term_vertex.data() + o0.terms;
+    for (uint32_t t : L.term_vertex) *terms++ = begin + t;
+    std::copy(L.weights.begin(), L.weights.end(), p.weights.begin() + static_cast<std::ptrdiff_t>(o0.weights));
     uint32_t* group = p.update_groups.data() + 3 * o0.groups;
-    size_t update = o0.updates;
-    for (size_t u = 0; u < L.update.size();) {
-      const uint32_t even = L.update[u].first;
-      size_t e = u;
-      while (e < L.update.size() && L.update[e].first == even) ++e;
-      *group++ = begin + even;
-      *group++ = static_cast<uint32_t>(update);
-      *group++ = static_cast<uint32_t>(e - u);
-      for (size_t m = u; m < e; ++m, ++update) {
-        p.update_odd[update] = first_odd + L.update[m].second.vertex;
-        p.update_weight[update] = L.update[m].second.weight;
-      }
-      u = e;
+    for (size_t g = 0; g < L.update_vertex.size(); ++g) {
+      *group++ = begin + L.update_vertex[g];
+      *group++ = static_cast<uint32_t>(o0.updates + L.update_begin[g]);
+      *group++ = L.update_begin[g + 1] - L.update_begin[g];
+      p.update_weight[o0.groups + g] = L.update_weight[g];
     }
+    uint32_t* update = p.update_odd.data() + o0.updates;
+    for (uint32_t u : L.update_odd) *update++ = first_odd + u;
   });
 
   clock.lap("per level tables");
@@ -337,8 +341,8 @@ TriangleMesh weld_geometry(const BatchPlan& plan, const std::vector<TileGeometry
 
 namespace {
 
-Vec3d at(const std::vector<double>& x, uint32_t v) { return {x[3 * v], x[3 * v + 1], x[3 * v + 2]}; }
-void put(std::vector<double>& x, uint32_t v, const Vec3d& p) {
+Vec3d at(const Table<double>& x, uint32_t v) { return {x[3 * v], x[3 * v + 1], x[3 * v + 2]}; }
+void put(Table<double>& x, uint32_t v, const Vec3d& p) {
   x[3 * v] = p.x;
   x[3 * v + 1] = p.y;
   x[3 * v + 2] = p.z;
@@ -349,7 +353,7 @@ void for_range(uint32_t begin, uint32_t end, F&& f) {
   if (end > begin) tbb::parallel_for(begin, end, f);
 }
 
-std::vector<TileGeometry> split_geometry(const BatchPlan& plan, const std::vector<float>& positions, const std::vector<float>& normals) {
+std::vector<TileGeometry> split_geometry(const BatchPlan& plan, const Table<float>& positions, const Table<float>& normals) {
   const size_t n = plan.tile_ids.size();
   std::vector<TileGeometry> out(n);
   tbb::parallel_for(size_t{0}, n, [&](size_t t) {
@@ -371,9 +375,14 @@ std::vector<TileGeometry> split_geometry(const BatchPlan& plan, const std::vecto
 
 std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
   const uint32_t vertices = plan.vertex_count();
-  std::vector<double> x(plan.base_xyz.begin(), plan.base_xyz.end());
-  std::vector<codec::QuantizedDetail> q(vertices, codec::QuantizedDetail{0, 0, 0});
-  std::vector<double> world(3 * size_t{plan.odd_count()}, 0.0), snap(3 * size_t{plan.snapshot_count()}, 0.0);
+  // Every entry of these is written before it is read: x at the base vertices first and at a level's
+  // new vertices by its predict step, q by the entropy decoder, world by the details step, snap by the
+  // snapshots.
+  Table<double> x(3 * size_t{vertices}), world(3 * size_t{plan.odd_count()}), snap(3 * size_t{plan.snapshot_count()});
+  Table<codec::QuantizedDetail> q(vertices);
+  for_range(0, static_cast<uint32_t>(plan.base_vertex.size()), [&](uint32_t b) {
+    for (uint32_t c = 0; c < 3; ++c) x[3 * size_t{plan.base_vertex[b]} + c] = plan.base_xyz[3 * size_t{b} + c];
+  });
   auto snapshot = [&](int m) {
     for_range(plan.snapshot_begin[static_cast<size_t>(m)], plan.snapshot_begin[static_cast<size_t>(m) + 1], [&](uint32_t s) {
       const uint32_t v = plan.snapshots[2 * s], slot = plan.snapshots[2 * s + 1];
@@ -404,7 +413,7 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
     });
     const uint32_t odd0 = plan.odd_begin[kk], odd1 = plan.odd_begin[kk + 1];
     for_range(odd0, odd1, [&](uint32_t i) {
-      const int32_t* o = plan.odd.data() + 8 * size_t{i};
+      const int32_t* o = plan.odd.data() + BatchPlan::kOddFields * size_t{i};
       const auto v = static_cast<uint32_t>(o[0]);
       const Vec3d a = at(x, static_cast<uint32_t>(o[1])), b = at(x, static_cast<uint32_t>(o[2]));
       Vec3d c{}, d{};
@@ -412,28 +421,30 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
       if (o[4] >= 0) d = at(x, static_cast<uint32_t>(o[4]));
       const auto f = codec::detail_frame(o[5] != 0, a, b, o[3] >= 0 ? &c : nullptr, o[4] >= 0 ? &d : nullptr);
       const auto detail =
-          codec::dequantize_detail(q[v], plan.odd_steps.data() + 3 * size_t{i}, plan.quantizer == codec::Quantizer::lattice && o[5] == 0);
+          codec::dequantize_detail(q[v], plan.step_sets.data() + 3 * size_t(o[9]), plan.quantizer == codec::Quantizer::lattice && o[5] == 0);
       put(world, i, f[0] * detail[0] + f[1] * detail[1] + f[2] * detail[2]);
     });
     for_range(plan.update_begin[kk], plan.update_begin[kk + 1], [&](uint32_t g) {
       const uint32_t* group = plan.update_groups.data() + 3 * size_t{g};
       Vec3d u{};
-      for (uint32_t j = group[1]; j < group[1] + group[2]; ++j) u = u + at(world, plan.update_odd[j]) * plan.update_weight[j];
+      const double w = plan.update_weight[g];
+      for (uint32_t j = group[1]; j < group[1] + group[2]; ++j) u = u + at(world, plan.update_odd[j]) * w;
       put(x, group[0], at(x, group[0]) + u * -1.0);
     });
     for_range(odd0, odd1, [&](uint32_t i) {
-      const int32_t* o = plan.odd.data() + 8 * size_t{i};
-      const auto first = static_cast<uint32_t>(o[6]), count = static_cast<uint32_t>(o[7]);
+      const int32_t* o = plan.odd.data() + BatchPlan::kOddFields * size_t{i};
+      const uint32_t* t = plan.term_vertex.data() + o[6];
+      const double* w = plan.weights.data() + o[8];
+      const auto count = static_cast<uint32_t>(o[7]);
       Vec3d p{};
       uint32_t j = 0;
-      for (; j + 1 < count; j += 2)
-        p += at(x, plan.term_vertex[first + j]) * plan.term_weight[first + j] + at(x, plan.term_vertex[first + j + 1]) * plan.term_weight[first + j + 1];
-      if (j < count) p += at(x, plan.term_vertex[first + j]) * plan.term_weight[first + j];
+      for (; j + 1 < count; j += 2) p += at(x, t[j]) * w[j] + at(x, t[j + 1]) * w[j + 1];
+      if (j < count) p += at(x, t[j]) * w[j];
       put(x, static_cast<uint32_t>(o[0]), p + at(world, i));
     });
     snapshot(k);
   }
-  std::vector<float> positions(3 * size_t{vertices});
+  Table<float> positions(3 * size_t{vertices});
   for_range(0, vertices, [&](uint32_t v) {
     for (uint32_t c = 0; c < 3; ++c) positions[3 * v + c] = static_cast<float>(x[3 * v + c]);
   });
@@ -445,7 +456,7 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
                                             : static_cast<float>((double(positions[3 * e[2] + c]) + double(positions[3 * e[3] + c])) * 0.5);
     }
   });
-  std::vector<float> normals(3 * size_t{vertices}, 0.0f);
+  Table<float> normals(3 * size_t{vertices});
   for_range(0, vertices, [&](uint32_t v) {
     Vec3f n{};
     for (uint32_t j = plan.vertex_triangles_begin[v]; j < plan.vertex_triangles_begin[v + 1]; ++j) {
@@ -519,10 +530,10 @@ void set_args(cl_kernel k, cl_uint i, const T& value, const Rest&... rest) {
 
 struct OpenClBatchDecoder::Kernels {
   cl_program program = nullptr;
-  cl_kernel decode_chunks = nullptr, world_details = nullptr, inverse_update = nullptr, inverse_predict = nullptr, take_snapshots = nullptr,
+  cl_kernel scatter_base = nullptr, decode_chunks = nullptr, world_details = nullptr, inverse_update = nullptr, inverse_predict = nullptr, take_snapshots = nullptr,
             to_float = nullptr, fix_seams = nullptr, vertex_normals = nullptr;
   ~Kernels() {
-    for (cl_kernel k : {decode_chunks, world_details, inverse_update, inverse_predict, take_snapshots, to_float, fix_seams, vertex_normals})
+    for (cl_kernel k : {scatter_base, decode_chunks, world_details, inverse_update, inverse_predict, take_snapshots, to_float, fix_seams, vertex_normals})
       if (k) clReleaseKernel(k);
     if (program) clReleaseProgram(program);
   }
@@ -539,6 +550,7 @@ OpenClBatchDecoder::OpenClBatchDecoder(const Context& context) : context_(contex
     check(e, name);
     return k;
   };
+  kernels_->scatter_base = make("scatter_base");
   kernels_->decode_chunks = make("decode_chunks");
   kernels_->world_details = make("world_details");
   kernels_->inverse_update = make("inverse_update");
@@ -573,16 +585,20 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   };
   const DeviceBuffer bytes = DeviceBuffer::of(ctx, plan.bytes), chunks = DeviceBuffer::of(ctx, plan.chunks),
                      parents = DeviceBuffer::of(ctx, plan.context_parents), curve = DeviceBuffer::of(ctx, plan.curve),
-                     odd = DeviceBuffer::of(ctx, plan.odd), steps = DeviceBuffer::of(ctx, plan.odd_steps),
-                     term_vertex = DeviceBuffer::of(ctx, plan.term_vertex), term_weight = DeviceBuffer::of(ctx, plan.term_weight),
+                     odd = DeviceBuffer::of(ctx, plan.odd), step_sets = DeviceBuffer::of(ctx, plan.step_sets),
+                     term_vertex = DeviceBuffer::of(ctx, plan.term_vertex), weights = DeviceBuffer::of(ctx, plan.weights),
                      groups = DeviceBuffer::of(ctx, plan.update_groups), update_odd = DeviceBuffer::of(ctx, plan.update_odd),
                      update_weight = DeviceBuffer::of(ctx, plan.update_weight), snapshots = DeviceBuffer::of(ctx, plan.snapshots),
                      seams = DeviceBuffer::of(ctx, plan.seams), seam_begin = DeviceBuffer::of(ctx, plan.seam_begin),
                      triangles = DeviceBuffer::of(ctx, plan.triangles), vt_begin = DeviceBuffer::of(ctx, plan.vertex_triangles_begin),
-                     vt = DeviceBuffer::of(ctx, plan.vertex_triangles);
-  const DeviceBuffer x(ctx, CL_MEM_READ_WRITE, plan.base_xyz.size() * sizeof(double), plan.base_xyz.empty() ? nullptr : plan.base_xyz.data());
-  const std::vector<int32_t> zeros(3 * size_t{vertices}, 0);
-  const DeviceBuffer q(ctx, CL_MEM_READ_WRITE, zeros.size() * sizeof(int32_t), zeros.empty() ? nullptr : zeros.data());
+                     vt = DeviceBuffer::of(ctx, plan.vertex_triangles), base_vertex = DeviceBuffer::of(ctx, plan.base_vertex),
+                     base_xyz = DeviceBuffer::of(ctx, plan.base_xyz);
+  // x needs no initial value beyond the base vertices (decode_batch_cpu says why).
+  const DeviceBuffer x(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(double));
+  const auto base_count = static_cast<uint32_t>(plan.base_vertex.size());
+  set_args(kernels_->scatter_base, 0, base_vertex, base_xyz, base_count, x);
+  run(kernels_->scatter_base, base_count);
+  const DeviceBuffer q(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(int32_t));
   const DeviceBuffer world(ctx, CL_MEM_READ_WRITE, 3 * size_t{plan.odd_count()} * sizeof(double));
   const DeviceBuffer snap(ctx, CL_MEM_READ_WRITE, 3 * size_t{plan.snapshot_count()} * sizeof(double));
   const DeviceBuffer positions(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(float));
@@ -601,12 +617,12 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
     set_args(kernels_->decode_chunks, 0, bytes, chunks, chunk0, chunk_count, parents, curve, q);
     run(kernels_->decode_chunks, chunk_count);
     const uint32_t odd0 = plan.odd_begin[kk], odd_count = plan.odd_begin[kk + 1] - odd0;
-    set_args(kernels_->world_details, 0, odd, steps, odd0, odd_count, x, q, world, lattice);
+    set_args(kernels_->world_details, 0, odd, step_sets, odd0, odd_count, x, q, world, lattice);
     run(kernels_->world_details, odd_count);
     const uint32_t group0 = plan.update_begin[kk], group_count = plan.update_begin[kk + 1] - group0;
     set_args(kernels_->inverse_update, 0, groups, group0, group_count, update_odd, update_weight, world, x);
     run(kernels_->inverse_update, group_count);
-    set_args(kernels_->inverse_predict, 0, odd, odd0, odd_count, term_vertex, term_weight, world, x);
+    set_args(kernels_->inverse_predict, 0, odd, odd0, odd_count, term_vertex, weights, world, x);
     run(kernels_->inverse_predict, odd_count);
     snapshot(k);
   }
@@ -617,7 +633,7 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   run(kernels_->fix_seams, tiles);
   set_args(kernels_->vertex_normals, 0, positions, triangles, vt_begin, vt, vertices, normals);
   run(kernels_->vertex_normals, vertices);
-  std::vector<float> host_positions(3 * size_t{vertices}), host_normals(3 * size_t{vertices});
+  Table<float> host_positions(3 * size_t{vertices}), host_normals(3 * size_t{vertices});
   if (vertices > 0) {
     check(clEnqueueReadBuffer(queue, positions.get(), CL_TRUE, 0, host_positions.size() * sizeof(float), host_positions.data(), 0, nullptr, nullptr),
           "clEnqueueReadBuffer");

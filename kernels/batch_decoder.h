@@ -81,24 +81,28 @@ struct BatchPlan {
   int levels = 0;                         // the finest level shown by any tile
   codec::Quantizer quantizer = codec::Quantizer::scalar;  // the container's (lattice: see world details)
 
-  Table<double> base_xyz;           // 3 per vertex: the base positions, zero elsewhere
+  std::vector<uint32_t> base_vertex;     // the base vertices (global ids)
+  std::vector<double> base_xyz;         // 3 per base vertex: its position
   Table<int32_t> context_parents;   // 2 per vertex: the parents whose coefficients are contexts (-1: a base vertex)
   Table<uint8_t> curve;             // per vertex: on a boundary curve
   // Per chunk: byte begin, byte count, first vertex, vertices | mask << 16 | complete << 24 (mask:
   // interior components in bits 0-2, curve components in bits 3-5, the lattice quantizer in bit 6).
   Table<uint32_t> chunks;
   std::vector<uint32_t> chunk_begin;      // per level 1..L + 1: its first chunk (index k - 1)
-  // Per new vertex, levels in order: vertex, a, b, c, d (-1: none), curve, first term, term count.
+  // Per new vertex, levels in order: vertex, a, b, c, d (-1: none), curve, first term, term count,
+  // first weight, step set.
+  static constexpr int kOddFields = 10;
   Table<int32_t> odd;
-  Table<double> odd_steps;          // 3 per new vertex: its dequantization steps (0: dropped)
   std::vector<uint32_t> odd_begin;        // per level + 1
   Table<uint32_t> term_vertex;
-  Table<double> term_weight;
-  // Per updated coarse vertex: vertex, first update term, count; terms name new vertices (batch-wide).
+  std::vector<double> weights;            // the stencils' weight lists (a few per tile and level)
+  std::vector<double> step_sets;          // 3 per step set (tile, level, curve): dequantization steps (0: dropped)
+  // Per updated coarse vertex: vertex, first update term, count; terms name new vertices (batch-wide);
+  // every term of a vertex has its weight.
   Table<uint32_t> update_groups;
+  Table<double> update_weight;            // per group
   std::vector<uint32_t> update_begin;     // per level + 1 (groups)
   Table<uint32_t> update_odd;
-  Table<double> update_weight;
   // Snapshots taken after level m (m = 0: before level 1): (vertex, slot) pairs.
   std::vector<uint32_t> snapshots;
   std::vector<uint32_t> snapshot_begin;   // per level 0..L + 1

@@ -209,14 +209,24 @@ double dequantize(int q, double step) {
 // A doubled BCC lattice coordinate (codec/quantizer.h).
 double lattice_dequantize(int q, double step) { return (double)q * 0.62996052494743658238 * step; }
 
-// odd = (vertex, a, b, c, d, curve, first term, term count) per new vertex; lattice: the model's
-// interior details are lattice points where all three of their steps are non-zero.
-__kernel void world_details(__global const int* odd, __global const double* steps, const uint odd0, const uint odd_count,
+// The base vertices' positions; every other entry of x is written by the predict step of its level.
+__kernel void scatter_base(__global const uint* base_vertex, __global const double* base_xyz, const uint count, __global double* x) {
+  const uint id = get_global_id(0);
+  if (id >= count) return;
+  store3(x, (int)base_vertex[id], load3(base_xyz, (int)id));
+}
+
+#define ODD_FIELDS 10
+
+// odd = (vertex, a, b, c, d, curve, first term, term count, first weight, step set) per new vertex;
+// lattice: the model's interior details are lattice points where all three of their steps are non-zero.
+__kernel void world_details(__global const int* odd, __global const double* step_sets, const uint odd0, const uint odd_count,
                             __global const double* x, __global const int* q, __global double* world, const int lattice) {
   const uint id = get_global_id(0);
   if (id >= odd_count) return;
   const uint i = odd0 + id;
-  __global const int* o = odd + 8 * i;
+  __global const int* o = odd + ODD_FIELDS * i;
+  __global const double* steps = step_sets + 3 * o[9];
   const double3 a = load3(x, o[1]), b = load3(x, o[2]);
   const double3 chord = b - a;
   double3 f0, f1, f2;
@@ -243,43 +253,45 @@ __kernel void world_details(__global const int* odd, __global const double* step
   f2 = cross3(f0, f1);
   const int v = o[0];
   double dx = 0, dy = 0, dz = 0;
-  if (lattice && !o[5] && steps[3 * i] != 0 && steps[3 * i + 1] != 0 && steps[3 * i + 2] != 0) {
-    dx = lattice_dequantize(q[3 * v], steps[3 * i]);
-    dy = lattice_dequantize(q[3 * v + 1], steps[3 * i + 1]);
-    dz = lattice_dequantize(q[3 * v + 2], steps[3 * i + 2]);
+  if (lattice && !o[5] && steps[0] != 0 && steps[1] != 0 && steps[2] != 0) {
+    dx = lattice_dequantize(q[3 * v], steps[0]);
+    dy = lattice_dequantize(q[3 * v + 1], steps[1]);
+    dz = lattice_dequantize(q[3 * v + 2], steps[2]);
   } else {
-    if (steps[3 * i] != 0) dx = dequantize(q[3 * v], steps[3 * i]);
-    if (steps[3 * i + 1] != 0) dy = dequantize(q[3 * v + 1], steps[3 * i + 1]);
-    if (steps[3 * i + 2] != 0) dz = dequantize(q[3 * v + 2], steps[3 * i + 2]);
+    if (steps[0] != 0) dx = dequantize(q[3 * v], steps[0]);
+    if (steps[1] != 0) dy = dequantize(q[3 * v + 1], steps[1]);
+    if (steps[2] != 0) dz = dequantize(q[3 * v + 2], steps[2]);
   }
   store3(world, (int)i, scale3(f0, dx) + scale3(f1, dy) + scale3(f2, dz));
 }
 
-// group = (even vertex, first term, count); the vertex's terms are summed first, then subtracted.
+// group = (even vertex, first term, count), one weight for its terms; the vertex's terms are summed
+// first, then subtracted.
 __kernel void inverse_update(__global const uint* groups, const uint group0, const uint group_count, __global const uint* update_odd,
                              __global const double* update_weight, __global const double* world, __global double* x) {
   const uint id = get_global_id(0);
   if (id >= group_count) return;
   __global const uint* g = groups + 3 * (group0 + id);
+  const double w = update_weight[group0 + id];
   double3 u = (double3)(0, 0, 0);
-  for (uint j = g[1]; j < g[1] + g[2]; ++j) u = u + scale3(load3(world, (int)update_odd[j]), update_weight[j]);
+  for (uint j = g[1]; j < g[1] + g[2]; ++j) u = u + scale3(load3(world, (int)update_odd[j]), w);
   store3(x, (int)g[0], load3(x, (int)g[0]) + scale3(u, -1.0));
 }
 
 // Terms summed in pairs, (t0 + t1) + (t2 + t3) + ..., as the encoder did.
 __kernel void inverse_predict(__global const int* odd, const uint odd0, const uint odd_count, __global const uint* term_vertex,
-                              __global const double* term_weight, __global const double* world, __global double* x) {
+                              __global const double* weights, __global const double* world, __global double* x) {
   const uint id = get_global_id(0);
   if (id >= odd_count) return;
   const uint i = odd0 + id;
-  __global const int* o = odd + 8 * i;
-  const uint first = (uint)o[6], count = (uint)o[7];
+  __global const int* o = odd + ODD_FIELDS * i;
+  __global const uint* t = term_vertex + o[6];
+  __global const double* w = weights + o[8];
+  const uint count = (uint)o[7];
   double3 p = (double3)(0, 0, 0);
   uint j = 0;
-  for (; j + 1 < count; j += 2)
-    p = p + (scale3(load3(x, (int)term_vertex[first + j]), term_weight[first + j]) +
-             scale3(load3(x, (int)term_vertex[first + j + 1]), term_weight[first + j + 1]));
-  if (j < count) p = p + scale3(load3(x, (int)term_vertex[first + j]), term_weight[first + j]);
+  for (; j + 1 < count; j += 2) p = p + (scale3(load3(x, (int)t[j]), w[j]) + scale3(load3(x, (int)t[j + 1]), w[j + 1]));
+  if (j < count) p = p + scale3(load3(x, (int)t[j]), w[j]);
   store3(x, o[0], p + load3(world, (int)i));
 }
 
