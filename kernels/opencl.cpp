@@ -1,10 +1,14 @@
 #include "kernels/opencl.h"
 
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <vector>
 
+#include "ooc/container.h"
 #include "ooc/error.h"
+#include "ooc/io.h"
 
 namespace ooc::kernels {
 
@@ -92,16 +96,91 @@ DeviceChoice parse_device_choice(const std::string& text) {
   fail(ErrorKind::invalid_argument, "--device: '" + text + "' is not one of opencl, cpu, auto");
 }
 
+namespace {
+
+// $XDG_CACHE_HOME/ooc or ~/.cache/ooc ("" when neither is set).
+std::string cache_base() {
+  if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg) return std::string(xdg) + "/ooc";
+  if (const char* home = std::getenv("HOME"); home && *home) return std::string(home) + "/.cache/ooc";
+  return "";
+}
+
+// A cached program binary: magic, the payload's XXH3-64, the payload (the driver's binary).
+constexpr char kBinaryMagic[8] = {'O', 'O', 'C', 'B', 'I', 'N', '1', '\n'};
+constexpr uint64_t kMaxBinaryBytes = uint64_t{256} << 20;
+
+}  // namespace
+
 void configure_kernel_cache() {
   if (const char* set = std::getenv("POCL_CACHE_DIR"); set && *set) return;
-  std::string base;
-  if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg) base = xdg;
-  else if (const char* home = std::getenv("HOME"); home && *home) base = std::string(home) + "/.cache";
-  else return;
-  const std::string dir = base + "/ooc/pocl";
+  const std::string base = cache_base();
+  if (base.empty()) return;
+  const std::string dir = base + "/pocl";
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (!ec) ::setenv("POCL_CACHE_DIR", dir.c_str(), 0);
+}
+
+std::string Context::binary_cache_path(std::string_view source, const std::string& options) const {
+  if (const char* off = std::getenv("OOC_PROGRAM_CACHE"); off && std::string(off) == "0") return "";
+  const std::string base = cache_base();
+  if (base.empty()) return "";
+  // Everything the binary depends on: the source, the options, and the driver that compiled it.
+  std::string key(source);
+  for (const std::string& part : {options, info_.platform, platform_string(platform_, CL_PLATFORM_VERSION), info_.name, info_.version,
+                                  device_string(device_, CL_DRIVER_VERSION)})
+    key += '\0' + part;
+  char name[32];
+  std::snprintf(name, sizeof name, "%016llx.bin",
+                static_cast<unsigned long long>(checksum64({reinterpret_cast<const uint8_t*>(key.data()), key.size()})));
+  return base + "/programs/" + name;
+}
+
+cl_program Context::build_from_binary(const std::string& path, const std::string& options) const {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return nullptr;
+  std::vector<uint8_t> file;
+  try {
+    file = read_file(path, kMaxBinaryBytes);
+  } catch (const Error&) {
+    return nullptr;
+  }
+  if (file.size() <= 16 || std::memcmp(file.data(), kBinaryMagic, 8) != 0) return nullptr;
+  uint64_t sum = 0;
+  std::memcpy(&sum, file.data() + 8, 8);
+  const size_t n = file.size() - 16;
+  const uint8_t* binary = file.data() + 16;
+  if (checksum64({binary, n}) != sum) return nullptr;  // torn or damaged: rebuilt from source
+  cl_int status = CL_SUCCESS, e = CL_SUCCESS;
+  cl_program p = clCreateProgramWithBinary(context_, 1, &device_, &n, &binary, &status, &e);
+  if (e != CL_SUCCESS || status != CL_SUCCESS) {
+    if (p) clReleaseProgram(p);
+    return nullptr;
+  }
+  if (clBuildProgram(p, 1, &device_, options.c_str(), nullptr, nullptr) != CL_SUCCESS) {
+    clReleaseProgram(p);
+    return nullptr;
+  }
+  return p;
+}
+
+void Context::store_binary(cl_program program, const std::string& path) const {
+  size_t n = 0;
+  if (clGetProgramInfo(program, CL_PROGRAM_BINARY_SIZES, sizeof n, &n, nullptr) != CL_SUCCESS || n == 0 || n > kMaxBinaryBytes) return;
+  std::vector<uint8_t> file(16 + n);
+  unsigned char* binary = file.data() + 16;
+  if (clGetProgramInfo(program, CL_PROGRAM_BINARIES, sizeof binary, &binary, nullptr) != CL_SUCCESS) return;
+  std::memcpy(file.data(), kBinaryMagic, 8);
+  const uint64_t sum = checksum64({binary, n});
+  std::memcpy(file.data() + 8, &sum, 8);
+  std::error_code ec;
+  std::filesystem::create_directories(std::filesystem::path(path).parent_path(), ec);
+  if (ec) return;
+  try {
+    write_file_atomically(path, file.data(), file.size());
+  } catch (const Error&) {
+    // A cache that cannot be written only costs the next run the compile.
+  }
 }
 
 std::string_view kernel_source(std::string_view name) {
@@ -175,6 +254,9 @@ std::unique_ptr<Context> Context::open() {
 
 cl_program Context::build(std::string_view name, const std::string& options) const {
   const std::string_view text = kernel_source(name);
+  const std::string cached = binary_cache_path(text, options);
+  if (!cached.empty())
+    if (cl_program p = build_from_binary(cached, options)) return p;
   const char* src = text.data();
   const size_t len = text.size();
   cl_int e = CL_SUCCESS;
@@ -189,6 +271,7 @@ cl_program Context::build(std::string_view name, const std::string& options) con
     clReleaseProgram(p);
     fail(ErrorKind::unsupported, "building kernels/" + std::string(name) + " failed (" + error_name(built) + "):\n" + log);
   }
+  if (!cached.empty()) store_binary(p, cached);
   return p;
 }
 

@@ -5,7 +5,8 @@
 // the build log for program builds). open() verifies the device by running the embedded self-test
 // kernel, so that `--device auto` falls back to the C++ path on a broken driver as well as on a
 // missing one. PoCL's kernel cache is pointed at a per-user directory so that a second run does not
-// recompile (configure_kernel_cache(), called by open()).
+// recompile (configure_kernel_cache(), called by open()), and built programs are kept there as
+// binaries (Context::build()), so that a second run does not even preprocess them.
 #pragma once
 
 #ifndef CL_TARGET_OPENCL_VERSION
@@ -44,10 +45,19 @@ class Context {
   cl_device_id device() const { return device_; }
 
   // Builds one of the embedded programs (by file name, e.g. "selftest.cl"). The caller releases it.
+  // The binary is cached per user (binary_cache_path()): PoCL's own cache still preprocesses the
+  // source on every build, which costs a first frame ~30 ms a program; a cached binary that is
+  // damaged or refused by the driver is rebuilt from source and replaced.
   cl_program build(std::string_view name, const std::string& options = "") const;
+  // Where build() keeps the binary of `source` built with `options` on this device and driver:
+  // $XDG_CACHE_HOME/ooc/programs (or ~/.cache/ooc/programs), "" when there is no such directory or
+  // OOC_PROGRAM_CACHE=0.
+  std::string binary_cache_path(std::string_view source, const std::string& options) const;
 
  private:
   Context() = default;
+  cl_program build_from_binary(const std::string& path, const std::string& options) const;  // null: not usable
+  void store_binary(cl_program program, const std::string& path) const;
   cl_platform_id platform_ = nullptr;
   cl_device_id device_ = nullptr;
   cl_context context_ = nullptr;
@@ -55,7 +65,8 @@ class Context {
   DeviceInfo info_;
 };
 
-// Sets POCL_CACHE_DIR to $XDG_CACHE_HOME/ooc/pocl (or ~/.cache/ooc/pocl) unless it is already set.
+// Sets POCL_CACHE_DIR to $XDG_CACHE_HOME/ooc/pocl (or ~/.cache/ooc/pocl) unless it is already set
+// (PoCL compiles a kernel's work-group functions on first use and caches them there).
 void configure_kernel_cache();
 
 // The source of an embedded kernel file; throws if there is none by that name.
