@@ -70,7 +70,7 @@ bool simple_triangles(const std::vector<Triangle>& triangles) {
 // numbered instead of hashed. Level 0's edges by sorting; a coarse edge e with ends lo < hi splits
 // into 2e (lo's half) and 2e + 1 (hi's), and triangle t adds the inner edges 2E + 3t + {0, 1, 2}
 // (ab-ca, ab-bc, bc-ca).
-SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels) {
+SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions positions) {
   SemiRegularMesh m;
   const uint32_t n0 = base.vertices;
   m.levels = levels;
@@ -154,15 +154,17 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels) {
     m.faces.push_back(std::move(fine));
     m.level_end.push_back(static_cast<uint32_t>(m.parents.size()));
   }
-  m.positions.assign(m.parents.size(), Vec3f{});
-  m.param.assign(m.parents.size(), 0.0);
+  if (positions == Positions::zero) {
+    m.positions.assign(m.parents.size(), Vec3f{});
+    m.param.assign(m.parents.size(), 0.0);
+  }
   return m;
 }
 
 }  // namespace
 
-SemiRegularMesh subdivide(const BaseTopology& base, int levels) {
-  if (simple_triangles(base.triangles)) return subdivide_simple(base, levels);
+SemiRegularMesh subdivide(const BaseTopology& base, int levels, Positions positions) {
+  if (simple_triangles(base.triangles)) return subdivide_simple(base, levels, positions);
   SemiRegularMesh m;
   const uint32_t n0 = base.vertices;
   m.levels = levels;
@@ -214,8 +216,10 @@ SemiRegularMesh subdivide(const BaseTopology& base, int levels) {
     m.faces.push_back(std::move(fine));
     m.level_end.push_back(static_cast<uint32_t>(m.parents.size()));
   }
-  m.positions.assign(m.parents.size(), Vec3f{});
-  m.param.assign(m.parents.size(), 0.0);
+  if (positions == Positions::zero) {
+    m.positions.assign(m.parents.size(), Vec3f{});
+    m.param.assign(m.parents.size(), 0.0);
+  }
   return m;
 }
 

@@ -38,10 +38,14 @@ inline uint64_t edge_key(uint32_t a, uint32_t b) {
 // The boundary edges of a triangle list (edges used by exactly one triangle), sorted by key.
 std::vector<uint64_t> boundary_edges(const std::vector<Triangle>& triangles);
 
+// Whether subdivide() fills positions and curve parameters with zeros, or leaves them empty (for a
+// decoder that keeps positions elsewhere: they are a fifth of the topology's memory).
+enum class Positions { zero, none };
+
 // The uniform semi-regular mesh over `base` with `levels` levels: parents, faces per level, curve
 // slots (curve[v] >= 0 on the boundary; a corner takes the slot of one of its edges) and corners.
-// Positions are zero.
-SemiRegularMesh subdivide(const BaseTopology& base, int levels);
+// Positions are zero (or empty: Positions::none).
+SemiRegularMesh subdivide(const BaseTopology& base, int levels, Positions positions = Positions::zero);
 
 // The vertex counts subdivide() gives (level_end), from the base alone and without building the levels
 // (saturating at UINT32_MAX).

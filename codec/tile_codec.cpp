@@ -532,7 +532,8 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   return out;
 }
 
-bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, TileLayout& out, std::string* why) {
+bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, TileLayout& out, std::string* why,
+                Positions positions) {
   auto fail = [&](const std::string& reason) {
     if (why) *why = reason;
     return false;
@@ -577,7 +578,7 @@ bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int 
     }
   }
   out = {};
-  out.mesh = subdivide(base.topology, shown);
+  out.mesh = subdivide(base.topology, shown, positions);
   const SemiRegularMesh& mesh = out.mesh;
   out.base_positions.resize(n0);
   for (size_t i = 0; i < n0; ++i) out.base_positions[i] = from_lattice(base.lattice[i], params);

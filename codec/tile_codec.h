@@ -32,6 +32,7 @@
 #include "codec/base_coder.h"
 #include "codec/coefficient_coder.h"
 #include "codec/remesher.h"
+#include "codec/subdivision.h"
 #include "codec/wavelet.h"
 
 namespace ooc::codec {
@@ -133,7 +134,7 @@ struct DecodedTile {
 // A tile's stream parsed up to the coefficients: what every decoder (decode_tile, the batch decoders
 // of kernels/) needs before entropy decoding.
 struct TileLayout {
-  SemiRegularMesh mesh;                  // subdivide(base, shown_level); positions zero
+  SemiRegularMesh mesh;                  // subdivide(base, shown_level, positions): positions zero or empty
   std::vector<Vec3d> base_positions;     // the base's lattice positions
   std::vector<std::array<std::array<double, 3>, 2>> steps;  // [k - 1][curve][component]; 0: dropped subband
   struct Chunk {
@@ -146,7 +147,8 @@ struct TileLayout {
   std::vector<std::vector<Chunk>> chunks;  // [k - 1], k = 1..shown_level
   int complete_levels = 0, shown_level = 0;
 };
-bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, TileLayout& out, std::string* why);
+bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, TileLayout& out, std::string* why,
+                Positions positions = Positions::zero);
 
 // Decodes a tile (or a prefix of one) up to `max_level` (clamped to the tile's levels).
 bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, DecodedTile& out, std::string* why);

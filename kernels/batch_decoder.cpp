@@ -57,7 +57,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   std::vector<ParsedTile> parsed(n);
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
     std::string why;
-    if (!codec::parse_tile(tiles[i].bytes, params, tiles[i].max_level, parsed[i].layout, &why))
+    if (!codec::parse_tile(tiles[i].bytes, params, tiles[i].max_level, parsed[i].layout, &why, codec::Positions::none))
       fail(ErrorKind::corrupt, where + ": tile " + std::to_string(tiles[i].tile) + ": " + why);
   });
   clock.lap("parse and subdivide");
@@ -324,6 +324,8 @@ std::vector<TileRequest> read_requests(const Container& container, const std::ve
 }
 
 codec::SemiRegularMesh with_positions(codec::SemiRegularMesh topology, const TileGeometry& geometry) {
+  topology.positions.resize(topology.parents.size());
+  topology.param.resize(topology.parents.size(), 0.0);
   for (size_t v = 0; v < topology.positions.size(); ++v)
     topology.positions[v] = {geometry.positions[3 * v], geometry.positions[3 * v + 1], geometry.positions[3 * v + 2]};
   return topology;

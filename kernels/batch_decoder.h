@@ -77,7 +77,7 @@ struct BatchPlan {
   std::vector<uint32_t> vertex_begin;     // per batch tile + 1: its first global vertex
   std::vector<uint32_t> triangle_begin;   // per batch tile + 1: its first triangle
   std::vector<int> shown_level, complete_levels;
-  std::vector<codec::SemiRegularMesh> meshes;  // per batch tile: the topology (positions zero)
+  std::vector<codec::SemiRegularMesh> meshes;  // per batch tile: the topology (no positions: with_positions())
   int levels = 0;                         // the finest level shown by any tile
   codec::Quantizer quantizer = codec::Quantizer::scalar;  // the container's (lattice: see world details)
 
