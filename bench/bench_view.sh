@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # ooc-view on a container against ooc-view on the original PLY, same renderer, 1920x1080, pixel error 1:
-# time to first frame (process start to PNG written, the process's wall time), peak resident memory,
+# time to first frame (process start to PNG written, the process's wall time; median of 5 runs
+# alternated with the PLY path's), peak resident memory (median),
 # and the steady frames of an 8-frame orbit around the container (the page cache already warm).
 # Usage: bench/bench_view.sh [MESH.ply...]  (default: igea.ply, the largest public mesh, and a 2M-face
 # synthetic sphere). The container is built with ooc-build's defaults (and reused while newer than
@@ -15,16 +16,24 @@ else
   "$build/tools/ooc-synth" --faces 2M -o "$view/synthetic-2M.ply" -q
   inputs=("$root/../shared/meshes/igea.ply" "$view/synthetic-2M.ply")
 fi
-printf "| mesh | input tri | container first frame | its peak RSS | tiles drawn / total | triangles drawn | bytes read | PLY first frame | its peak RSS | PLY / container time | orbit frame (median of 7) |\n"
+printf "| mesh | input tri | container first frame (median of 5) | its peak RSS | tiles drawn / total | triangles drawn | bytes read | PLY first frame (median of 5) | its peak RSS | PLY / container time | orbit frame (median of 7) |\n"
 printf "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
 for mesh in "${inputs[@]}"; do
   name=$(basename "$mesh" .ply)
   [[ -f "$view/$name.ooc" && "$view/$name.ooc" -nt "$mesh" ]] || "$build/tools/ooc-build" "$mesh" -o "$view/$name.ooc" -q
   "$build/tools/ooc-view" "$view/$name.ooc" -o "$view/$name-warm.png" -q  # warms PoCL's and llvmpipe's caches
-  timed "view-$name-ooc" "$build/tools/ooc-view" "$view/$name.ooc" -o "$view/$name-ooc.png" --stats "$view/$name-ooc.json" -q
-  ooc_wall=$WALL ooc_peak=$PEAK_KB
-  timed "view-$name-ply" "$build/tools/ooc-view" "$mesh" -o "$view/$name-ply.png" -q
-  ply_wall=$WALL ply_peak=$PEAK_KB
+  # Five runs of each path, alternated (this machine is shared and noisy): the medians of the wall
+  # times and of the peak RSS.
+  ooc_walls=() ooc_peaks=() ply_walls=() ply_peaks=()
+  for run in 1 2 3 4 5; do
+    timed "view-$name-ooc" "$build/tools/ooc-view" "$view/$name.ooc" -o "$view/$name-ooc.png" --stats "$view/$name-ooc.json" -q
+    ooc_walls+=("$WALL") ooc_peaks+=("$PEAK_KB")
+    timed "view-$name-ply" "$build/tools/ooc-view" "$mesh" -o "$view/$name-ply.png" -q
+    ply_walls+=("$WALL") ply_peaks+=("$PEAK_KB")
+  done
+  median() { printf "%s\n" "$@" | sort -g | sed -n 3p; }
+  ooc_wall=$(median "${ooc_walls[@]}") ooc_peak=$(median "${ooc_peaks[@]}")
+  ply_wall=$(median "${ply_walls[@]}") ply_peak=$(median "${ply_peaks[@]}")
   "$build/tools/ooc-view" "$view/$name.ooc" --orbit 8 --out-dir "$view/$name-orbit" --stats "$view/$name-orbit.json" -q
   stats=$(python3 -c "
 import json
