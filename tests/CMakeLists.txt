@@ -81,6 +81,7 @@ add_dependencies(renderer_tests ooc-view ooc-build)
 
 ooc_test(service_tests USES_OPENCL
   tools/serve_test.cpp
+  tools/malloc_tunables_test.cpp
 )
 target_link_libraries(service_tests PRIVATE ooc_service nlohmann_json::nlohmann_json)
 add_dependencies(service_tests ooc-serve ooc-build ooc-view)

@@ -10,12 +10,13 @@ function(ooc_tool name source)
   ooc_set_warnings(${name})
 endfunction()
 
-# The viewing programs start through a small front (launcher.cpp) that sets glibc's huge-page tunable
+# The viewing programs start through a small front (launcher.cpp) that sets glibc's malloc tunables
 # and runs the program itself from libexec/ under the same name.
 function(ooc_viewing_tool name source)
   ooc_tool(${name}-program ${source} ${ARGN})
   set_target_properties(${name}-program PROPERTIES OUTPUT_NAME ${name} RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/libexec)
   add_executable(${name} launcher.cpp)
+  target_include_directories(${name} PRIVATE ${OOC_INCLUDE_ROOT})
   ooc_set_warnings(${name})
   add_dependencies(${name} ${name}-program)
 endfunction()

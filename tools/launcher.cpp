@@ -1,11 +1,9 @@
 // The front of a viewing program (ooc-view, ooc-serve, ooc-extract): starts the program itself,
-// libexec/<this file's name> beside this file, with glibc's malloc asking for transparent huge pages
-// (GLIBC_TUNABLES=glibc.malloc.hugetlb=1), unless OOC_HUGE_PAGES=0 or the environment already says
-// how. First touches of memory cost a page fault per 4 KiB page, and on this machine's virtualised
-// kernel faults dominate a fresh process's first frame (decode tables, llvmpipe's buffers); the
-// tunable must be set before the process starts, and starting the program once from here, rather
-// than having it restart itself, loads its large libraries (llvmpipe's LLVM) once: about 0.1 s.
-// The program keeps this process id (exec), so signals and exit codes are its own.
+// libexec/<this file's name> beside this file, with glibc's malloc tuned through GLIBC_TUNABLES
+// (tools/malloc_tunables.h: huge pages, freed large blocks kept in the heap) unless OOC_HUGE_PAGES=0.
+// The tunables must be set before the process starts, and starting the program once from here,
+// rather than having it restart itself, loads its large libraries (llvmpipe's LLVM) once: about
+// 0.1 s. The program keeps this process id (exec), so signals and exit codes are its own.
 #include <unistd.h>
 
 #include <cerrno>
@@ -14,6 +12,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
+
+#include "tools/malloc_tunables.h"
 
 int main(int /*argc*/, char** argv) {
   char self[PATH_MAX];
@@ -28,12 +28,8 @@ int main(int /*argc*/, char** argv) {
   const std::string program = path.substr(0, slash) + "/libexec/" + path.substr(slash + 1);
   const char* choice = std::getenv("OOC_HUGE_PAGES");
   if (!(choice && std::strcmp(choice, "0") == 0)) {
-    const char* tunables = std::getenv("GLIBC_TUNABLES");
-    const std::string current = tunables ? tunables : "";
-    if (current.find("glibc.malloc.hugetlb") == std::string::npos) {
-      const std::string wanted = current.empty() ? "glibc.malloc.hugetlb=1" : current + ":glibc.malloc.hugetlb=1";
-      setenv("GLIBC_TUNABLES", wanted.c_str(), 1);
-    }
+    const std::string wanted = ooc::tools::viewer_malloc_tunables(std::getenv("GLIBC_TUNABLES"));
+    setenv("GLIBC_TUNABLES", wanted.c_str(), 1);
   }
   execv(program.c_str(), argv);
   std::fprintf(stderr, "%s: cannot start %s: %s\n", argv[0], program.c_str(), std::strerror(errno));

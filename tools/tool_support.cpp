@@ -7,6 +7,7 @@
 #include "ooc/error.h"
 #include "ooc/io.h"
 #include "ooc/memory.h"
+#include "tools/malloc_tunables.h"
 
 namespace ooc::tools {
 
@@ -95,12 +96,12 @@ void prefer_huge_pages(char** argv) {
   if (choice && std::string(choice) == "0") return;
   const char* tunables = std::getenv("GLIBC_TUNABLES");
   const std::string current = tunables ? tunables : "";
-  if (current.find("glibc.malloc.hugetlb") != std::string::npos) return;  // already chosen (or restarted)
-  const std::string wanted = current.empty() ? "glibc.malloc.hugetlb=1" : current + ":glibc.malloc.hugetlb=1";
+  const std::string wanted = viewer_malloc_tunables(tunables);
+  if (wanted == current) return;  // already chosen (or restarted)
   if (setenv("GLIBC_TUNABLES", wanted.c_str(), 1) != 0) return;
   execv("/proc/self/exe", argv);
   unsetenv("GLIBC_TUNABLES");  // the restart failed: go on as we are
-  if (tunables) setenv("GLIBC_TUNABLES", tunables, 1);
+  if (tunables) setenv("GLIBC_TUNABLES", current.c_str(), 1);
 }
 
 Vec3d parse_vec3(const std::string& text, const std::string& what) {

@@ -25,14 +25,14 @@ namespace ooc::tools {
 // Parses a count such as 2000000, 2M, 1.5G or 1e9 (decimal units). Throws invalid_argument naming `what`.
 uint64_t parse_count(const std::string& text, const std::string& what);
 
-// Restarts the program (same arguments) with glibc's malloc asking for transparent huge pages
-// (GLIBC_TUNABLES=glibc.malloc.hugetlb=1) unless the environment already says how, or sets
-// OOC_HUGE_PAGES=0. First touches of memory cost a page fault per 4 KiB page, and on this machine's
-// virtualised kernel faults dominate a fresh process's first frame (decode tables, llvmpipe's
-// buffers): 2 MiB pages take 512 times fewer. For the viewing programs, whose memory is the caches'
-// budgets plus a frame; call it first in main(). Returns when no restart is needed or possible. The
-// installed programs start through tools/launcher.cpp, which sets the tunable first, so that this
-// restart (a second load of the large libraries, ~0.1 s) only happens when libexec/ is run directly.
+// Restarts the program (same arguments) with glibc's malloc tuned for the viewing programs
+// (tools/malloc_tunables.h: transparent huge pages, freed large blocks kept in the heap) unless the
+// environment already sets those tunables, or sets OOC_HUGE_PAGES=0. First touches of memory cost a
+// page fault and the kernel's zeroing, and on this machine's virtualised kernel they dominate a fresh
+// process's first frame (decode tables, llvmpipe's buffers). Call it first in main(). Returns when no
+// restart is needed or possible. The installed programs start through tools/launcher.cpp, which sets
+// the tunables first, so that this restart (a second load of the large libraries, ~0.1 s) only
+// happens when libexec/ is run directly.
 void prefer_huge_pages(char** argv);
 
 // Parses "x,y,z" (three finite numbers); throws invalid_argument naming `what`.

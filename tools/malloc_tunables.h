@@ -1,0 +1,24 @@
+// glibc malloc's tunables for the viewing programs (header-only: tools/launcher.cpp has no other
+// dependency). Transparent huge pages (hugetlb=1), and large blocks taken from and freed back to the
+// heap instead of mapped and unmapped each time (mmap_threshold and trim_threshold at 1 GiB), so that
+// one batch's freed tables serve the next batch's without new page faults. First touches of memory
+// cost a fault and the kernel's zeroing, which on this project's virtualised machine dominate a decode.
+#pragma once
+
+#include <cstring>
+#include <string>
+
+namespace ooc::tools {
+
+// GLIBC_TUNABLES with these added to `current` (null: unset); a tunable `current` sets is kept.
+inline std::string viewer_malloc_tunables(const char* current) {
+  std::string out = current ? current : "";
+  for (const char* tunable : {"glibc.malloc.hugetlb=1", "glibc.malloc.mmap_threshold=1073741824", "glibc.malloc.trim_threshold=1073741824"}) {
+    const std::string name(tunable, std::strchr(tunable, '=') + 1);
+    if (out.find(name) != std::string::npos) continue;
+    out += (out.empty() ? "" : ":") + std::string(tunable);
+  }
+  return out;
+}
+
+}  // namespace ooc::tools
