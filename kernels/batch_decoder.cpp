@@ -355,7 +355,9 @@ void for_range(uint32_t begin, uint32_t end, F&& f) {
   if (end > begin) tbb::parallel_for(begin, end, f);
 }
 
-std::vector<TileGeometry> split_geometry(const BatchPlan& plan, const Table<float>& positions, const Table<float>& normals) {
+// Every tile's output with its triangles (local indices) and its positions and normals sized, for
+// the decoders to write into: no batch-wide copy of them is kept.
+std::vector<TileGeometry> tile_outputs(const BatchPlan& plan) {
   const size_t n = plan.tile_ids.size();
   std::vector<TileGeometry> out(n);
   tbb::parallel_for(size_t{0}, n, [&](size_t t) {
@@ -364,8 +366,8 @@ std::vector<TileGeometry> split_geometry(const BatchPlan& plan, const Table<floa
     g.shown_level = plan.shown_level[t];
     g.complete_levels = plan.complete_levels[t];
     const size_t v0 = plan.vertex_begin[t], v1 = plan.vertex_begin[t + 1];
-    g.positions.assign(positions.begin() + static_cast<std::ptrdiff_t>(3 * v0), positions.begin() + static_cast<std::ptrdiff_t>(3 * v1));
-    g.normals.assign(normals.begin() + static_cast<std::ptrdiff_t>(3 * v0), normals.begin() + static_cast<std::ptrdiff_t>(3 * v1));
+    g.positions.resize(3 * (v1 - v0));
+    g.normals.resize(3 * (v1 - v0));
     const size_t t0 = plan.triangle_begin[t], t1 = plan.triangle_begin[t + 1];
     g.triangles.resize(3 * (t1 - t0));
     for (size_t i = 0; i < g.triangles.size(); ++i) g.triangles[i] = plan.triangles[3 * t0 + i] - static_cast<uint32_t>(v0);
@@ -446,35 +448,42 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
     });
     snapshot(k);
   }
-  Table<float> positions(3 * size_t{vertices});
-  for_range(0, vertices, [&](uint32_t v) {
-    for (uint32_t c = 0; c < 3; ++c) positions[3 * v + c] = static_cast<float>(x[3 * v + c]);
-  });
-  for_range(0, static_cast<uint32_t>(plan.tile_ids.size()), [&](uint32_t t) {
+  // Per tile (a tile's seams and triangles use only its own vertices): float positions, the seam
+  // fixes in vertex order, then the normals; straight into the tile's output.
+  std::vector<TileGeometry> out = tile_outputs(plan);
+  tbb::parallel_for(size_t{0}, out.size(), [&](size_t t) {
+    const uint32_t v0 = plan.vertex_begin[t], v1 = plan.vertex_begin[t + 1];
+    float* positions = out[t].positions.data();
+    for_range(0, v1 - v0, [&](uint32_t v) {
+      for (uint32_t c = 0; c < 3; ++c) positions[3 * v + c] = static_cast<float>(x[3 * size_t{v0 + v} + c]);
+    });
     for (uint32_t s = plan.seam_begin[t]; s < plan.seam_begin[t + 1]; ++s) {
       const uint32_t* e = plan.seams.data() + 4 * size_t{s};
+      const uint32_t v = e[0] - v0;
       for (uint32_t c = 0; c < 3; ++c)
-        positions[3 * e[0] + c] = e[1] == 0 ? static_cast<float>(snap[3 * e[2] + c])
-                                            : static_cast<float>((double(positions[3 * e[2] + c]) + double(positions[3 * e[3] + c])) * 0.5);
+        positions[3 * v + c] = e[1] == 0 ? static_cast<float>(snap[3 * e[2] + c])
+                                         : static_cast<float>((double(positions[3 * (e[2] - v0) + c]) + double(positions[3 * (e[3] - v0) + c])) * 0.5);
     }
+    float* normals = out[t].normals.data();
+    for_range(0, v1 - v0, [&](uint32_t v) {
+      Vec3f n{};
+      for (uint32_t j = plan.vertex_triangles_begin[v0 + v]; j < plan.vertex_triangles_begin[v0 + v + 1]; ++j) {
+        const uint32_t* tri = plan.triangles.data() + 3 * size_t{plan.vertex_triangles[j]};
+        auto at_local = [&](uint32_t global) {
+          const float* p = positions + 3 * size_t{global - v0};
+          return Vec3f{p[0], p[1], p[2]};
+        };
+        const Vec3f p0 = at_local(tri[0]), p1 = at_local(tri[1]), p2 = at_local(tri[2]);
+        n = n + cross(p1 - p0, p2 - p0);
+      }
+      const float len = std::sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
+      if (len > 0) n = n / len;
+      normals[3 * v] = n.x;
+      normals[3 * v + 1] = n.y;
+      normals[3 * v + 2] = n.z;
+    });
   });
-  Table<float> normals(3 * size_t{vertices});
-  for_range(0, vertices, [&](uint32_t v) {
-    Vec3f n{};
-    for (uint32_t j = plan.vertex_triangles_begin[v]; j < plan.vertex_triangles_begin[v + 1]; ++j) {
-      const uint32_t* t = plan.triangles.data() + 3 * size_t{plan.vertex_triangles[j]};
-      const Vec3f p0{positions[3 * t[0]], positions[3 * t[0] + 1], positions[3 * t[0] + 2]};
-      const Vec3f p1{positions[3 * t[1]], positions[3 * t[1] + 1], positions[3 * t[1] + 2]};
-      const Vec3f p2{positions[3 * t[2]], positions[3 * t[2] + 1], positions[3 * t[2] + 2]};
-      n = n + cross(p1 - p0, p2 - p0);
-    }
-    const float len = std::sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
-    if (len > 0) n = n / len;
-    normals[3 * v] = n.x;
-    normals[3 * v + 1] = n.y;
-    normals[3 * v + 2] = n.z;
-  });
-  return split_geometry(plan, positions, normals);
+  return out;
 }
 
 }  // namespace ooc::kernels
@@ -635,15 +644,16 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   run(kernels_->fix_seams, tiles);
   set_args(kernels_->vertex_normals, 0, positions, triangles, vt_begin, vt, vertices, normals);
   run(kernels_->vertex_normals, vertices);
-  Table<float> host_positions(3 * size_t{vertices}), host_normals(3 * size_t{vertices});
-  if (vertices > 0) {
-    check(clEnqueueReadBuffer(queue, positions.get(), CL_TRUE, 0, host_positions.size() * sizeof(float), host_positions.data(), 0, nullptr, nullptr),
-          "clEnqueueReadBuffer");
-    check(clEnqueueReadBuffer(queue, normals.get(), CL_TRUE, 0, host_normals.size() * sizeof(float), host_normals.data(), 0, nullptr, nullptr),
-          "clEnqueueReadBuffer");
+  // Each tile's vertices straight into its output (reads queued in order, then one wait).
+  std::vector<TileGeometry> out = tile_outputs(plan);
+  for (size_t t = 0; t < out.size(); ++t) {
+    const size_t offset = 3 * size_t{plan.vertex_begin[t]} * sizeof(float), size = out[t].positions.size() * sizeof(float);
+    if (size == 0) continue;
+    check(clEnqueueReadBuffer(queue, positions.get(), CL_FALSE, offset, size, out[t].positions.data(), 0, nullptr, nullptr), "clEnqueueReadBuffer");
+    check(clEnqueueReadBuffer(queue, normals.get(), CL_FALSE, offset, size, out[t].normals.data(), 0, nullptr, nullptr), "clEnqueueReadBuffer");
   }
   check(clFinish(queue), "clFinish");
-  return split_geometry(plan, host_positions, host_normals);
+  return out;
 }
 
 }  // namespace ooc::kernels
