@@ -22,7 +22,7 @@ printf "| mesh | input tri | clients | requests | req/s | p50 | p99 | errors | R
 printf "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
 for mesh in "${inputs[@]}"; do
   name=$(basename "$mesh" .ply)
-  [[ -f "$serve/$name.ooc" && "$serve/$name.ooc" -nt "$mesh" ]] || "$build/tools/ooc-build" "$mesh" -o "$serve/$name.ooc" -q
+  [[ -f "$serve/$name.ooc" && "$serve/$name.ooc" -nt "$mesh" && "$serve/$name.ooc" -nt "$build/tools/ooc-build" ]] || "$build/tools/ooc-build" "$mesh" -o "$serve/$name.ooc" -q
   "$build/tools/ooc-view" "$serve/$name.ooc" -o "$serve/$name-warm.png" -q  # warms PoCL's and llvmpipe's caches
   timed "serve-view-$name" "$build/tools/ooc-view" "$serve/$name.ooc" -o "$serve/$name-view.png" -q
   view_wall=$WALL

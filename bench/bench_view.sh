@@ -5,7 +5,7 @@
 # and the steady frames of an 8-frame orbit around the container (the page cache already warm).
 # Usage: bench/bench_view.sh [MESH.ply...]  (default: igea.ply, the largest public mesh, and a 2M-face
 # synthetic sphere). The container is built with ooc-build's defaults (and reused while newer than
-# the mesh).
+# both the mesh and ooc-build).
 source "$(dirname "$0")/common.sh"
 view="$work/view"
 mkdir -p "$view"
@@ -20,7 +20,7 @@ printf "| mesh | input tri | container first frame (median of 5) | its peak RSS 
 printf "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
 for mesh in "${inputs[@]}"; do
   name=$(basename "$mesh" .ply)
-  [[ -f "$view/$name.ooc" && "$view/$name.ooc" -nt "$mesh" ]] || "$build/tools/ooc-build" "$mesh" -o "$view/$name.ooc" -q
+  [[ -f "$view/$name.ooc" && "$view/$name.ooc" -nt "$mesh" && "$view/$name.ooc" -nt "$build/tools/ooc-build" ]] || "$build/tools/ooc-build" "$mesh" -o "$view/$name.ooc" -q
   "$build/tools/ooc-view" "$view/$name.ooc" -o "$view/$name-warm.png" -q  # warms PoCL's and llvmpipe's caches
   # Five runs of each path, alternated (this machine is shared and noisy): the medians of the wall
   # times and of the peak RSS.

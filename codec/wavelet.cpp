@@ -174,7 +174,8 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
         const bool interior = !cm.boundary(a) && !cm.boundary(b);
         bool done = false;
         if (both && interior && va == 6 && vb == 6) {
-          const uint32_t w1 = cm.opposite(b, cv), w2 = cm.opposite(cv, a), w3 = cm.opposite(a, dv), w4 = cm.opposite(dv, b);
+          // The wings: the apexes of the triangles across the four outer edges of (a, b, c) and (b, a, d).
+          const uint32_t w1 = cm.opposite(cv, b), w2 = cm.opposite(a, cv), w3 = cm.opposite(dv, a), w4 = cm.opposite(b, dv);
           if (w1 != UINT32_MAX && w2 != UINT32_MAX && w3 != UINT32_MAX && w4 != UINT32_MAX) {
             for (uint32_t t : {a, b, cv, dv, w1, w2, w3, w4}) term(t);
             o.weights = rule(kButterfly, {0.5, 0.5, 0.125, 0.125, -1.0 / 16, -1.0 / 16, -1.0 / 16, -1.0 / 16});

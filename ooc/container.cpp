@@ -20,8 +20,10 @@ namespace ooc {
 namespace {
 
 constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
-constexpr uint16_t kMajor = 2;
-constexpr uint16_t kMinor = 1;  // 2.1: kFlagCodecExtension
+// 3.0: the butterfly's wing vertices (2.x tiles were coded with a predictor that took the edge's own
+// triangles for its wings); 2.1 had defined kFlagCodecExtension, which 3.0 keeps.
+constexpr uint16_t kMajor = 3;
+constexpr uint16_t kMinor = 0;
 constexpr uint32_t kByteOrderMark = 0x01020304;  // 04 03 02 01 in a little-endian file
 constexpr uint32_t kKnownFlags = kFlagCodecExtension;
 constexpr uint32_t kHeaderBytes = 168;
@@ -393,7 +395,8 @@ std::unique_ptr<Container> Container::open(const std::string& path, std::shared_
   // The version first: another major version may lay its header out differently.
   if (h.major != kMajor)
     fail(ErrorKind::unsupported, path + ": container version " + std::to_string(h.major) + "." + std::to_string(h.minor) + " (this build reads " +
-                                     std::to_string(kMajor) + ".x)");
+                                     std::to_string(kMajor) + ".x" + (h.major < kMajor ? "; rebuild it from its mesh with this ooc-build" : "") +
+                                     ")");
   if (c->file_bytes_ < kHeaderBytes) fail(ErrorKind::corrupt, path + ": truncated inside the header (" + std::to_string(c->file_bytes_) + " bytes)");
   if (h.byte_order != kByteOrderMark) fail(ErrorKind::corrupt, path + ": bad byte-order mark (not a little-endian container, or a corrupt header)");
   if (h.header_bytes < kHeaderBytes || h.header_bytes > kMaxHeaderBytes || h.header_bytes > c->file_bytes_)

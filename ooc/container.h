@@ -64,8 +64,8 @@ struct TreeEntry {
 };
 
 // Header flags. A reader refuses a file with a flag it does not know, so a feature that older readers
-// would misread sets one. kFlagCodecExtension: the codec parameters use a field added after container
-// 2.0 (the lattice quantizer), which a 2.0 reader must not take for corruption or decode wrongly.
+// would misread sets one. kFlagCodecExtension: the codec parameters carry the quantizer's byte (the
+// lattice quantizer, added in container 2.1), which a reader without it must not take for corruption.
 constexpr uint32_t kFlagCodecExtension = 1u;
 
 struct ContainerIndex {

@@ -1,9 +1,11 @@
 // The butterfly lifting wavelet: exact reconstruction, energy in the normal component, seams that
 // both patches code and reconstruct identically.
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
 #include "codec/model_remesh.h"
+#include "codec/subdivision.h"
 #include "codec/wavelet.h"
 #include "tests/test_support.h"
 
@@ -56,6 +58,46 @@ TEST_P(WaveletShared, ForwardThenInverseReconstructs) {
 
 INSTANTIATE_TEST_SUITE_P(Readme, WaveletShared, ::testing::ValuesIn(shared_mesh_names()),
                          [](const auto& param_info) { return param_info.param.substr(0, param_info.param.find('.')); });
+
+// The regular 8-point butterfly reproduces cubic polynomials on a regular grid: over a plane
+// subdivided at edge midpoints, a cubic height field's details vanish at every vertex whose stencil
+// is the full butterfly (the 3/8-3/8-1/8-1/8 rule that 2.x containers used by mistake, its wings
+// taken from the edge's own triangles, misses even a quadratic).
+TEST(Wavelet, TheButterflyReproducesCubicsOnARegularGrid) {
+  // A hexagon of six triangles around vertex 0, subdivided three times: the interior becomes a
+  // regular grid in (u, v) with valence-6 vertices away from the rim and the centre.
+  codec::BaseTopology base;
+  base.vertices = 7;
+  for (uint32_t i = 0; i < 6; ++i) base.triangles.push_back({0, 1 + i, 1 + (i + 1) % 6});
+  base.corner.assign(7, 0);
+  base.curve_edges.clear();
+  for (uint32_t i = 0; i < 6; ++i) base.curve_edges.push_back({codec::edge_key(1 + i, 1 + (i + 1) % 6), 0});
+  std::sort(base.curve_edges.begin(), base.curve_edges.end());
+  const codec::SemiRegularMesh mesh = codec::subdivide(base, 3);
+  std::vector<std::array<double, 2>> uv(mesh.parents.size());
+  uv[0] = {0, 0};
+  for (uint32_t i = 0; i < 6; ++i) uv[1 + i] = {std::cos(i * 3.14159265358979323846 / 3), std::sin(i * 3.14159265358979323846 / 3)};
+  for (uint32_t v = 7; v < mesh.parents.size(); ++v)
+    for (int c = 0; c < 2; ++c) uv[v][c] = 0.5 * (uv[mesh.parents[v][0]][c] + uv[mesh.parents[v][1]][c]);
+  std::vector<Vec3d> x(uv.size());
+  for (size_t v = 0; v < uv.size(); ++v) {
+    const double u = uv[v][0], w = uv[v][1];
+    x[v] = {u, w, 0.3 * u * u * u - 0.7 * u * w * w + 0.5 * u * u - 0.25 * u * w + 0.1 * w};
+  }
+  codec::ButterflyWavelet tables(mesh);
+  const auto levels = tables.release_tables();
+  const codec::ButterflyWavelet wavelet(mesh, 0.0);  // no update: the finest details are predictions' errors
+  const codec::WaveletCoefficients c = wavelet.forward(x);
+  const auto& finest = levels.back();
+  size_t full = 0;
+  for (size_t i = 0; i < finest.odd.size(); ++i) {
+    if (finest.odd[i].count != 8) continue;
+    ++full;
+    const Vec3d d = c.details.back()[i];
+    EXPECT_LT(length(d), 1e-12) << "vertex " << finest.odd[i].vertex;
+  }
+  EXPECT_GT(full, 50u) << "the grid has full butterfly stencils to check";
+}
 
 TEST(Wavelet, DetailsAreSmallAndShrinkFromLevelToLevel) {
   OOC_SHARED_MESH(path, "horse.ply");

@@ -193,11 +193,13 @@ TEST(Container, OtherVersionsAndFlagsAreRefusedClearly) {
     }
     return std::string("opened");
   };
-  EXPECT_NE(patched(8, 3, 4).find("container version 3.0 (this build reads 2.x)"), std::string::npos);  // major 3, minor 0
+  EXPECT_NE(patched(8, 4, 4).find("container version 4.0 (this build reads 3.x)"), std::string::npos);  // major 4, minor 0
+  // 2.x: an older wavelet predictor, refused with the way out.
+  EXPECT_NE(patched(8, 2 | (1u << 16), 4).find("container version 2.1 (this build reads 3.x; rebuild it from its mesh"), std::string::npos);
   EXPECT_NE(patched(8, 1, 4).find("container version 1.0"), std::string::npos);
-  EXPECT_EQ(patched(10, 7, 2), "opened");  // a later minor version of 2 reads
+  EXPECT_EQ(patched(10, 7, 2), "opened");  // a later minor version of 3 reads
   EXPECT_NE(patched(12, 4, 4).find("unknown header flags 4"), std::string::npos);
-  EXPECT_EQ(patched(12, kFlagCodecExtension, 4), "opened");  // defined in 2.1
+  EXPECT_EQ(patched(12, kFlagCodecExtension, 4), "opened");  // defined in 2.1, kept by 3.0
   EXPECT_NE(patched(16, 0x04030201, 4).find("bad byte-order mark"), std::string::npos);
   EXPECT_NE(patched(24, 65536, 4).find("page size 65536"), std::string::npos);
   write_bytes(dir.file("v.ooc"), good.substr(0, 100));
