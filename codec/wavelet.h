@@ -41,7 +41,8 @@ std::array<Vec3d, 3> detail_frame(bool curve, const Vec3d& a, const Vec3d& b, co
 class ButterflyWavelet {
  public:
   // update_weight: the share of its new neighbours' mean detail a coarse vertex moves by. 0.25 (container
-  // 3.0) codes 1-5% smaller than 0.125 at equal PSNR on four of the five public meshes (BENCHMARKS.md).
+  // 3.0) codes 0-5% smaller than 0.125 at equal PSNR on the public meshes, all but horse at 75 dB
+  // (BENCHMARKS.md).
   ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight = 0.25);
 
   int levels() const { return static_cast<int>(levels_.size()); }
