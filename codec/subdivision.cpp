@@ -66,6 +66,13 @@ bool simple_triangles(const std::vector<Triangle>& triangles) {
   return std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end();
 }
 
+// Positions and curve parameters of every vertex, zero, unless the caller keeps them elsewhere.
+void zero_positions(SemiRegularMesh& m, Positions positions) {
+  if (positions == Positions::none) return;
+  m.positions.assign(m.parents.size(), Vec3f{});
+  m.param.assign(m.parents.size(), 0.0);
+}
+
 // subdivide() for simple triangles: the same numbering, slots and faces, with the edges of a level
 // numbered instead of hashed. Level 0's edges by sorting; a coarse edge e with ends lo < hi splits
 // into 2e (lo's half) and 2e + 1 (hi's), and triangle t adds the inner edges 2E + 3t + {0, 1, 2}
@@ -154,10 +161,7 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
     m.faces.push_back(std::move(fine));
     m.level_end.push_back(static_cast<uint32_t>(m.parents.size()));
   }
-  if (positions == Positions::zero) {
-    m.positions.assign(m.parents.size(), Vec3f{});
-    m.param.assign(m.parents.size(), 0.0);
-  }
+  zero_positions(m, positions);
   return m;
 }
 
@@ -216,10 +220,7 @@ SemiRegularMesh subdivide(const BaseTopology& base, int levels, Positions positi
     m.faces.push_back(std::move(fine));
     m.level_end.push_back(static_cast<uint32_t>(m.parents.size()));
   }
-  if (positions == Positions::zero) {
-    m.positions.assign(m.parents.size(), Vec3f{});
-    m.param.assign(m.parents.size(), 0.0);
-  }
+  zero_positions(m, positions);
   return m;
 }
 

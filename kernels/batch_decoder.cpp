@@ -465,14 +465,14 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
                                          : static_cast<float>((double(positions[3 * (e[2] - v0) + c]) + double(positions[3 * (e[3] - v0) + c])) * 0.5);
     }
     float* normals = out[t].normals.data();
+    auto at_local = [&](uint32_t global) {
+      const float* p = positions + 3 * size_t{global - v0};
+      return Vec3f{p[0], p[1], p[2]};
+    };
     for_range(0, v1 - v0, [&](uint32_t v) {
       Vec3f n{};
       for (uint32_t j = plan.vertex_triangles_begin[v0 + v]; j < plan.vertex_triangles_begin[v0 + v + 1]; ++j) {
         const uint32_t* tri = plan.triangles.data() + 3 * size_t{plan.vertex_triangles[j]};
-        auto at_local = [&](uint32_t global) {
-          const float* p = positions + 3 * size_t{global - v0};
-          return Vec3f{p[0], p[1], p[2]};
-        };
         const Vec3f p0 = at_local(tri[0]), p1 = at_local(tri[1]), p2 = at_local(tri[2]);
         n = n + cross(p1 - p0, p2 - p0);
       }
