@@ -7,6 +7,7 @@ pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)             # PkgConfig::
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)       # PkgConfig::XXHASH
 find_package(CLI11 CONFIG REQUIRED)                                # CLI11::CLI11
 find_package(nlohmann_json CONFIG REQUIRED)                        # nlohmann_json::nlohmann_json
+find_package(tsl-robin-map CONFIG REQUIRED)                        # tsl::robin_map (open addressing: edge maps)
 if(OOC_BUILD_TESTS)
   find_package(GTest REQUIRED)                                     # GTest::gtest_main
 endif()

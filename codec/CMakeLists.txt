@@ -16,5 +16,5 @@ add_library(ooc_codec
 )
 add_library(ooc::codec ALIAS ooc_codec)
 target_include_directories(ooc_codec PUBLIC ${OOC_INCLUDE_ROOT})
-target_link_libraries(ooc_codec PUBLIC ooc::core ooc::partition)
+target_link_libraries(ooc_codec PUBLIC ooc::core ooc::partition PRIVATE tsl::robin_map)
 ooc_set_warnings(ooc_codec)

@@ -4,6 +4,8 @@
 #include <array>
 #include <unordered_map>
 
+#include "codec/edge_map.h"
+
 namespace ooc::codec {
 
 int32_t BaseTopology::slot_of(uint32_t a, uint32_t b) const {
@@ -188,7 +190,7 @@ SemiRegularMesh subdivide(const BaseTopology& base, int levels, Positions positi
   std::unordered_map<uint64_t, int32_t> slots(base.curve_edges.begin(), base.curve_edges.end());
   for (int level = 1; level <= levels; ++level) {
     const std::vector<Triangle>& coarse = m.faces.back();
-    std::unordered_map<uint64_t, uint32_t> mid;
+    EdgeMap<uint32_t> mid;
     mid.reserve(coarse.size() * 2);
     std::unordered_map<uint64_t, int32_t> next_slots;
     auto split = [&](uint32_t a, uint32_t b) {
@@ -235,7 +237,7 @@ bool canonical_mesh(const SemiRegularMesh& mesh, const BaseTopology& base, const
   if (levels < 0 || old_of_base.size() != base.vertices || mesh.level_end[0] != base.vertices) return fail("base vertex counts differ");
   out = subdivide(base, levels);
   if (out.level_end != mesh.level_end) return fail("level sizes differ");
-  std::unordered_map<uint64_t, uint32_t> by_parents;
+  EdgeMap<uint32_t> by_parents;
   by_parents.reserve(mesh.positions.size());
   for (uint32_t v = mesh.level_end[0]; v < mesh.positions.size(); ++v) by_parents.emplace(edge_key(mesh.parents[v][0], mesh.parents[v][1]), v);
   std::vector<uint32_t> old_of(out.parents.size());

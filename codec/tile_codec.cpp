@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
-#include <unordered_map>
 
 #include "codec/coefficient_coder.h"
+#include "codec/edge_map.h"
 #include "codec/quantizer.h"
 #include "codec/subdivision.h"
 #include "codec/wavelet.h"
@@ -89,7 +89,7 @@ TileCoefficients analyse_patch(const SemiRegularMesh& mesh, const std::vector<in
   input.triangles = mesh.base;
   input.corner.assign(mesh.corner.begin(), mesh.corner.begin() + input.vertices);
   // A base boundary edge's curve is that of the vertex splitting it at level 1 (its ends may be corners).
-  std::unordered_map<uint64_t, uint32_t> split;
+  EdgeMap<uint32_t> split;
   if (levels >= 1)
     for (uint32_t v = mesh.level_end[0]; v < mesh.level_end[1]; ++v) split.emplace(edge_key(mesh.parents[v][0], mesh.parents[v][1]), v);
   auto slot = [&](int32_t curve) {

@@ -10,7 +10,7 @@ packages=(
   pocl-opencl-icd ocl-icd-opencl-dev opencl-headers clinfo
   libosmesa6-dev libpng-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libcli11-dev nlohmann-json3-dev libcpp-httplib-dev libxxhash-dev
+  libcli11-dev nlohmann-json3-dev libcpp-httplib-dev libxxhash-dev robin-map-dev
 )
 # Reference tools for side-by-side benchmarks (not needed to build or test).
 if [[ "${OOC_BENCH_DEPS:-0}" == 1 ]]; then
