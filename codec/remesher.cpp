@@ -13,6 +13,7 @@
 #include <unordered_map>
 
 #include "codec/base_mesh.h"
+#include "codec/edge_map.h"
 #include "codec/lloyd.h"
 #include "codec/patch_surface.h"
 #include "ooc/surface_distance.h"
@@ -118,6 +119,12 @@ class Remesher {
         params.clear();
         for (int i = 0; i <= 3; ++i) params.push_back(curve.total() * i / 3.0);
       }
+      // A piece of the input's boundary between two seam corners (a small hole that seams cut) needs
+      // a vertex inside: as one base edge it may join the same two corners as the hole's other piece
+      // in the neighbouring patch, and the welded level 0 then closes the hole (two boundary edges
+      // become one interior edge). Such a piece belongs to this patch alone, so no neighbour must agree.
+      const bool input_boundary = (curve.key >> 63) != 0;
+      if (!curve.closed && !curve.raw && input_boundary && params.size() == 2) params.insert(params.begin() + 1, 0.5 * curve.total());
       std::vector<uint32_t> ids;
       for (size_t i = 0; i < params.size(); ++i) {
         const bool end = !curve.closed && (i == 0 || i + 1 == params.size());
@@ -240,7 +247,7 @@ class Remesher {
 
   // The vertex that splits edge (a, b) at this level, created on first use: on its boundary curve by
   // the curve's rule, otherwise the edge's midpoint projected onto the surface.
-  uint32_t split_edge(SemiRegularMesh& m, uint32_t a, uint32_t b, std::unordered_map<uint64_t, uint32_t>& mid,
+  uint32_t split_edge(SemiRegularMesh& m, uint32_t a, uint32_t b, EdgeMap<uint32_t>& mid,
                       std::map<Edge, CurveEdge>& next_edges) {
     {
       auto [it, fresh] = mid.emplace(edge_key(a, b), static_cast<uint32_t>(m.positions.size()));
@@ -287,7 +294,7 @@ class Remesher {
   void refine(SemiRegularMesh& m, int level) {
     const std::vector<Triangle>& coarse = m.faces.back();
     const auto first_new = static_cast<uint32_t>(m.positions.size());
-    std::unordered_map<uint64_t, uint32_t> mid;
+    EdgeMap<uint32_t> mid;
     mid.reserve(coarse.size() * 2);
     std::map<Edge, CurveEdge> next_edges;
     auto midpoint = [&](uint32_t a, uint32_t b) { return split_edge(m, a, b, mid, next_edges); };
@@ -364,7 +371,7 @@ class Remesher {
       const bool forced = std::min({ring[t[0]], ring[t[1]], ring[t[2]]}) <= rings;
       marked[i] = free && (forced || g >= opt_.adaptive);
     }
-    std::unordered_map<uint64_t, uint32_t> mid;
+    EdgeMap<uint32_t> mid;
     std::map<Edge, CurveEdge> next_edges;
     std::vector<Triangle> children, closure;
     for (size_t i = 0; i < active_.size(); ++i) {

@@ -26,6 +26,11 @@ constexpr size_t kSampleSize = size_t{1} << 18;     // 1000 points per bucket at
 constexpr uint64_t kBaseline = uint64_t{24} << 20;   // code, libraries, thread stacks, reader window (~15 MiB measured)
 constexpr uint64_t kBytesPerBucketFace = 160;        // working set of build_bucket per face (~115 measured)
 constexpr uint32_t kMaxChunk = 64 << 10, kMinChunk = 16 << 10;  // spill chunks (smaller with many streams)
+// Buckets are the unit of parallel work of the patches phase: besides the memory's limit, a bucket
+// holds at most this many patches' faces, so that a model of a few million faces is cut on every
+// core, not in one bucket on one (the 2M sphere: 1.42 s on one or two threads). Not derived from the
+// thread count, so that the partition does not depend on it.
+constexpr uint64_t kPatchesPerBucket = 8;
 
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
@@ -453,6 +458,7 @@ std::unique_ptr<Partition> Partition::build(const std::string& input, const Opti
                           std::to_string(vertices) + " vertices in " + std::to_string(buckets) + " buckets"));
     per_task = (options.memory_bytes - fixed) / static_cast<uint64_t>(threads);
     uint64_t cap = per_task / kBytesPerBucketFace;
+    cap = std::min(cap, kPatchesPerBucket * options.patch_faces);
     if (options.max_bucket_faces > 0) cap = std::min(cap, options.max_bucket_faces);
     const auto wanted = static_cast<uint32_t>(std::min<uint64_t>(65535, (triangles_estimate * 5 / 4 + cap - 1) / std::max<uint64_t>(cap, 1)));
     if (wanted <= buckets) break;
