@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <limits>
 
 namespace ooc::codec {
@@ -28,48 +27,26 @@ size_t BucketQueue::bucket_of(double key) const {
 void BucketQueue::clear() {
   for (size_t b : used_) buckets_[b].clear();
   used_.clear();
-  overflow_.clear();
   current_ = next_ = 0;
-  active_ = false;
   size_ = 0;
 }
 
 void BucketQueue::push(double key, uint32_t value) {
   ++size_;
   const size_t b = std::max(bucket_of(key), current_);
-  if (active_ && b == current_) {
-    overflow_.push_back({key, value});
-    std::push_heap(overflow_.begin(), overflow_.end(), std::greater<>());
-    return;
-  }
   if (b >= buckets_.size()) buckets_.resize(std::min(limit_, std::max(b + 1, 2 * buckets_.size())));
   if (buckets_[b].empty()) used_.push_back(b);
   buckets_[b].push_back({key, value});
 }
 
 std::pair<double, uint32_t> BucketQueue::pop() {
-  for (;;) {
-    if (active_) {
-      const std::vector<Entry>& bucket = buckets_[current_];
-      const bool from_bucket = next_ < bucket.size() && (overflow_.empty() || bucket[next_] < overflow_.front());
-      if (from_bucket) {
-        --size_;
-        return bucket[next_++];
-      }
-      if (!overflow_.empty()) {
-        std::pop_heap(overflow_.begin(), overflow_.end(), std::greater<>());
-        const Entry e = overflow_.back();
-        overflow_.pop_back();
-        --size_;
-        return e;
-      }
-      ++current_;  // this bucket is done; its entries stay until clear()
-    }
-    while (buckets_[current_].empty()) ++current_;
-    std::sort(buckets_[current_].begin(), buckets_[current_].end());
+  // Entries pushed into the current bucket are appended and reached by the same index.
+  while (next_ == buckets_[current_].size()) {
+    ++current_;
     next_ = 0;
-    active_ = true;
   }
+  --size_;
+  return buckets_[current_][next_++];
 }
 
 Voronoi::Voronoi(const PatchSurface& surface, double curvature_weight) : surface_(surface) {

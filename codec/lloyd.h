@@ -25,10 +25,13 @@ struct BoundaryBinding {
   double distance;  // arc length to the seed's sample
 };
 
-// A monotone priority queue for Dijkstra's non-negative distances: buckets of a fixed key width,
-// each sorted when the queue reaches it; keys pushed into the bucket being popped go to a small heap
-// beside it. With a width near the typical edge cost most pushes are an append. Keys must be at least
-// the last key popped; ties pop in any order (the tessellation does not depend on it).
+// The work list of a label-correcting shortest-path search (Voronoi): buckets of a fixed key width,
+// popped in bucket order; inside a bucket in no particular order (push order), which saves Dijkstra's
+// sort. A search that pushes every vertex it improves still ends at the exact distances (the
+// smallest sum of edge costs over all paths, bit for bit: a vertex improved inside the bucket being
+// popped goes back into it and is popped again), so the result does not depend on the order. With a
+// width near the typical edge cost, few vertices are popped twice. Keys below the bucket being popped
+// go into it.
 class BucketQueue {
  public:
   // Keys up to `largest` get their own buckets (larger ones share the last); `width` > 0.
@@ -36,18 +39,18 @@ class BucketQueue {
   bool empty() const { return size_ == 0; }
   void clear();
   void push(double key, uint32_t value);
-  std::pair<double, uint32_t> pop();  // the smallest key; not empty
+  // An entry of the lowest bucket that holds any; not empty.
+  std::pair<double, uint32_t> pop();
+  // The lowest key the bucket of the last pop admits (every later pop's key is at least this).
+  double bucket_floor() const { return double(current_) / inverse_width_; }
 
  private:
   using Entry = std::pair<double, uint32_t>;
   size_t bucket_of(double key) const;
-
   double inverse_width_ = 1;
   size_t limit_ = 2;  // buckets at most (the last holds every larger key)
   std::vector<std::vector<Entry>> buckets_;  // grown on demand
-  size_t current_ = 0, next_ = 0;  // the bucket being popped (sorted) and its next entry
-  bool active_ = false;            // whether buckets_[current_] is sorted and being popped
-  std::vector<Entry> overflow_;    // a min-heap of the keys pushed into the current bucket
+  size_t current_ = 0, next_ = 0;  // the bucket being popped and its next entry
   size_t size_ = 0;
   std::vector<size_t> used_;       // buckets that hold entries (cleared by clear())
 };
