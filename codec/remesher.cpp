@@ -12,6 +12,9 @@
 #include <set>
 #include <unordered_map>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "codec/base_mesh.h"
 #include "codec/edge_map.h"
 #include "codec/lloyd.h"
@@ -271,6 +274,26 @@ class Remesher {
         next_edges[undirected(e.first, v)] = CurveEdge{ce->second.curve, ce->second.lo, t};
         next_edges[undirected(e.second, v)] = CurveEdge{ce->second.curve, ce->second.hi, t};
       } else {
+        // Projected by project_midpoints(), once the level's topology is known.
+        unprojected_.push_back({v, a, b});
+        exact_.push_back(Vec3d{});
+        m.positions.push_back(Vec3f{});
+        m.corner.push_back(0);
+        m.curve.push_back(-1);
+        m.param.push_back(0.0);
+        foot_.push_back(0);
+      }
+      return v;
+    }
+  }
+
+  // The interior midpoints split_edge() created: each edge's midpoint projected onto the surface, from
+  // the foot of the parent the edge was first met from. Independent of each other (the parents are on
+  // the previous level), so in parallel, with the same result as one after the other.
+  void project_midpoints(SemiRegularMesh& m) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, unprojected_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        const auto [v, a, b] = unprojected_[i];
         const Vec3d p = (exact_[a] + exact_[b]) * 0.5;
         FootPoint f = surface_.project(p, foot_[a]);
         // From the other parent too when the walk may have stopped on another sheet: when the foot is
@@ -280,15 +303,12 @@ class Remesher {
           const FootPoint g = surface_.project(p, foot_[b]);
           if (g.distance2 < f.distance2) f = g;
         }
-        exact_.push_back(f.point);
-        m.positions.push_back(Vec3f(f.point));
-        m.corner.push_back(0);
-        m.curve.push_back(-1);
-        m.param.push_back(0.0);
-        foot_.push_back(f.triangle);
+        exact_[v] = f.point;
+        m.positions[v] = Vec3f(f.point);
+        foot_[v] = f.triangle;
       }
-      return v;
-    }
+    });
+    unprojected_.clear();
   }
 
   void refine(SemiRegularMesh& m, int level) {
@@ -307,6 +327,7 @@ class Remesher {
       fine.push_back({ca, bc, t[2]});
       fine.push_back({ab, bc, ca});
     }
+    project_midpoints(m);
     edges_.swap(next_edges);
     m.faces.push_back(std::move(fine));
     m.level_end.push_back(static_cast<uint32_t>(m.positions.size()));
@@ -381,6 +402,7 @@ class Remesher {
                      ca = split_edge(m, t[2], t[0], mid, next_edges);
       children.insert(children.end(), {{t[0], ab, ca}, {ab, t[1], bc}, {ca, bc, t[2]}, {ab, bc, ca}});
     }
+    project_midpoints(m);
     // Close the active triangles that stop here, along the edges their refined neighbours split.
     for (size_t i = 0; i < active_.size(); ++i) {
       if (marked[i]) continue;
@@ -473,9 +495,15 @@ class Remesher {
         for (uint32_t v : tris[t]) list[fill[v]++] = t;
     }
     std::vector<Vec3d> target(n);
+    // Jacobi sweeps: every target from the previous sweep's positions, so each vertex is independent.
+    auto sweep = [&](auto&& body) {
+      tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 1024), [&](const tbb::blocked_range<uint32_t>& r) {
+        for (uint32_t v = r.begin(); v != r.end(); ++v)
+          if (movable[v]) body(v);
+      });
+    };
     for (int it = 0; it < opt_.refine_iterations; ++it) {
-      for (uint32_t v = 0; v < n; ++v) {
-        if (!movable[v]) continue;
+      sweep([&](uint32_t v) {
         Vec3d sum{};
         double area = 0;
         for (uint32_t i = first[v]; i < first[v + 1]; ++i) {
@@ -486,14 +514,13 @@ class Remesher {
           area += w;
         }
         target[v] = area > 0 ? sum / area : exact_[v];
-      }
-      for (uint32_t v = 0; v < n; ++v) {
-        if (!movable[v]) continue;
+      });
+      sweep([&](uint32_t v) {
         const FootPoint f = surface_.project(target[v], foot_[v]);
         exact_[v] = f.point;
         foot_[v] = f.triangle;
         m.positions[v] = Vec3f(f.point);
-      }
+      });
     }
   }
 
@@ -553,6 +580,7 @@ class Remesher {
   std::vector<Triangle> active_, frozen_;  // adaptive refinement: still refining / closed for good
   std::vector<Vec3d> exact_;     // double positions of the semi-regular vertices
   std::vector<uint32_t> foot_;   // their foot triangles on the surface
+  std::vector<std::array<uint32_t, 3>> unprojected_;  // interior midpoints to project: (vertex, a, b)
 };
 
 }  // namespace
