@@ -652,14 +652,27 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
   TriangleMesh finest;
   finest.positions = m.positions;
   finest.triangles = m.faces.back();
-  const TriangleBvh bvh(finest);
+  // The finest faces are in subdivision order: the 16 grandchildren of each triangle two levels up are
+  // together, and make the bottom of the tree without sorting (a sixteenth of the sort; whole base
+  // triangles as blocks made the queries slower by as much as the build saved).
+  const int block_levels = m.hierarchy.empty() ? std::min(m.levels, 2) : 0;
+  const TriangleBvh bvh(finest, uint32_t{1} << (2 * block_levels));
+  // The distances in parallel (each chunk's queries start from the previous answer, which only
+  // prunes), summed in vertex order: the same error bit for bit as one query after the other.
+  const auto n = static_cast<uint32_t>(input.positions.size());
+  std::vector<double> distance2(n);
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 512), [&](const tbb::blocked_range<uint32_t>& chunk) {
+    uint32_t hint = kNoTriangle;
+    for (uint32_t v = chunk.begin(); v != chunk.end(); ++v) {
+      const ClosestHit h = bvh.closest(Vec3d(input.positions[v]), hint);
+      hint = h.triangle;
+      distance2[v] = h.distance2;
+    }
+  });
   std::vector<std::pair<double, uint32_t>> far;
-  uint32_t hint = kNoTriangle;
-  for (uint32_t v = 0; v < input.positions.size(); ++v) {
-    const ClosestHit h = bvh.closest(Vec3d(input.positions[v]), hint);
-    hint = h.triangle;
-    error += h.distance2;
-    const double d = std::sqrt(h.distance2);
+  for (uint32_t v = 0; v < n; ++v) {
+    error += distance2[v];
+    const double d = std::sqrt(distance2[v]);
     if (d > kFidelityMiss * finest_edge && !on_curve[v]) far.push_back({d, v});
   }
   std::sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first || (a.first == b.first && a.second < b.second); });

@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
-#include <numeric>
 #include <string>
 #include <utility>
 
@@ -127,9 +126,19 @@ struct FloatBox {
 
 // Subtrees are built into their own arrays, indices relative to their root, so that the two halves of
 // a large node can be built in parallel and the result is the same array as a sequential build.
+// The build permutes the triangles' references themselves (box and index side by side), so that every
+// pass over a node's range reads memory in order; the permutation is the same as permuting indices.
+struct TriangleRef {
+  FloatBox box;
+  uint32_t triangle;
+};
+
 struct Builder {
-  const std::vector<FloatBox>& boxes;  // per triangle
-  std::vector<uint32_t>& order;        // slot -> triangle, permuted by the build
+  std::vector<TriangleRef>& refs;  // slot -> triangle (or block), permuted by the build
+  // Block mode (block > 1): refs are blocks of `block` consecutive triangles, each a 1:4 subdivision
+  // hierarchy in order; a node of one block becomes that block's tree, split by halving its range.
+  uint32_t block = 1;
+  const std::vector<FloatBox>* triangle_boxes = nullptr;
 
   // Appends the subtree over slots [begin, end) to `out` (its root at out.size()); returns its depth.
   int build(uint32_t begin, uint32_t end, int depth, std::vector<TriangleBvh::Node>& out) {
@@ -137,18 +146,19 @@ struct Builder {
     FloatBox box;
     double clo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, chi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
     for (uint32_t i = begin; i < end; ++i) {
-      const FloatBox& b = boxes[order[i]];
+      const FloatBox& b = refs[i].box;
       box.add(b);
       for (int k = 0; k < 3; ++k) {
         clo[k] = std::min(clo[k], b.center(k));
         chi[k] = std::max(chi[k], b.center(k));
       }
     }
+    if (block > 1 && n == 1) return build_block(refs[begin].triangle * block, begin * block, block, out);
     const size_t self = out.size();
     TriangleBvh::Node node{};
     std::copy(box.lo, box.lo + 3, node.lo);
     std::copy(box.hi, box.hi + 3, node.hi);
-    if (n <= kLeafTriangles) {
+    if (block == 1 && n <= kLeafTriangles) {
       node.offset = begin;
       node.count = n;
       out.push_back(node);
@@ -175,6 +185,35 @@ struct Builder {
     return 1 + std::max(dl, dr);
   }
 
+  // The tree over `n` triangles from `first` on, at slots from `slot` on: halves of the range down to
+  // leaves of four (the four children of one triangle), boxes from the children up. Returns its depth.
+  int build_block(uint32_t first, uint32_t slot, uint32_t n, std::vector<TriangleBvh::Node>& out) {
+    const size_t self = out.size();
+    out.push_back(TriangleBvh::Node{});
+    FloatBox box;
+    int depth = 1;
+    if (n <= kLeafTriangles) {
+      for (uint32_t i = 0; i < n; ++i) box.add((*triangle_boxes)[first + i]);
+      out[self].offset = slot;
+      out[self].count = n;
+    } else {
+      const uint32_t half = n / 2;
+      const int dl = build_block(first, slot, half, out);
+      out[self].offset = static_cast<uint32_t>(out.size());
+      const int dr = build_block(first + half, slot + half, n - half, out);
+      depth = 1 + std::max(dl, dr);
+      const TriangleBvh::Node& left = out[self + 1];
+      const TriangleBvh::Node& right = out[out[self].offset];
+      for (int k = 0; k < 3; ++k) {
+        box.lo[k] = std::min(left.lo[k], right.lo[k]);
+        box.hi[k] = std::max(left.hi[k], right.hi[k]);
+      }
+    }
+    std::copy(box.lo, box.lo + 3, out[self].lo);
+    std::copy(box.hi, box.hi + 3, out[self].hi);
+    return depth;
+  }
+
   static void append(const std::vector<TriangleBvh::Node>& sub, std::vector<TriangleBvh::Node>& out) {
     const uint32_t base = static_cast<uint32_t>(out.size());
     for (TriangleBvh::Node node : sub) {
@@ -188,14 +227,14 @@ struct Builder {
   uint32_t split(uint32_t begin, uint32_t end, int axis, double c0, double extent, int depth) {
     const double scale = kSahBins / extent;
     if (depth < kSahDepth && extent > 0 && std::isfinite(scale)) {
-      auto bin_of = [&](uint32_t t) {
-        return std::min(kSahBins - 1, static_cast<int>((boxes[t].center(axis) - c0) * scale));
+      auto bin_of = [&](const TriangleRef& t) {
+        return std::min(kSahBins - 1, static_cast<int>((t.box.center(axis) - c0) * scale));
       };
       FloatBox bin_box[kSahBins];
       uint32_t bin_count[kSahBins] = {};
       for (uint32_t i = begin; i < end; ++i) {
-        const int k = bin_of(order[i]);
-        bin_box[k].add(boxes[order[i]]);
+        const int k = bin_of(refs[i]);
+        bin_box[k].add(refs[i].box);
         ++bin_count[k];
       }
       double right_cost[kSahBins] = {};
@@ -217,16 +256,16 @@ struct Builder {
         if (acc_count > 0 && acc_count < end - begin && cost < best) best = cost, best_k = k;
       }
       if (best_k > 0) {
-        const auto it = std::partition(order.begin() + begin, order.begin() + end,
-                                       [&](uint32_t t) { return bin_of(t) < best_k; });
-        return static_cast<uint32_t>(it - order.begin());
+        const auto it = std::partition(refs.begin() + begin, refs.begin() + end,
+                                       [&](const TriangleRef& t) { return bin_of(t) < best_k; });
+        return static_cast<uint32_t>(it - refs.begin());
       }
     }
     const uint32_t mid = begin + (end - begin) / 2;
     // Ties broken by index: the tree is a function of the mesh alone.
-    std::nth_element(order.begin() + begin, order.begin() + mid, order.begin() + end, [&](uint32_t x, uint32_t y) {
-      const double cx = boxes[x].center(axis), cy = boxes[y].center(axis);
-      return cx < cy || (cx == cy && x < y);
+    std::nth_element(refs.begin() + begin, refs.begin() + mid, refs.begin() + end, [&](const TriangleRef& x, const TriangleRef& y) {
+      const double cx = x.box.center(axis), cy = y.box.center(axis);
+      return cx < cy || (cx == cy && x.triangle < y.triangle);
     });
     return mid;
   }
@@ -245,7 +284,7 @@ inline double box_distance2(const TriangleBvh::Node& node, const Vec3d& p) {
 
 }  // namespace
 
-TriangleBvh::TriangleBvh(const TriangleMesh& mesh) {
+TriangleBvh::TriangleBvh(const TriangleMesh& mesh, uint32_t block) {
   const size_t count = mesh.triangles.size();
   if (count >= kNoTriangle)
     fail(ErrorKind::resource, "TriangleBvh: " + std::to_string(count) + " triangles: at most 2^32 - 2 are supported");
@@ -254,9 +293,11 @@ TriangleBvh::TriangleBvh(const TriangleMesh& mesh) {
       fail(ErrorKind::invalid_argument, "TriangleBvh: a vertex has a NaN or infinite coordinate");
   }
   check_indices(mesh, "TriangleBvh");
+  if (block == 0 || count % block != 0)
+    fail(ErrorKind::invalid_argument, "TriangleBvh: " + std::to_string(count) + " triangles are not blocks of " + std::to_string(block));
   std::vector<FloatBox> boxes(count);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096), [&](const tbb::blocked_range<size_t>& r) {
-    for (size_t t = r.begin(); t != r.end(); ++t) {
+    for (size_t t = r.begin(); t != r.end(); ++t)
       for (uint32_t v : mesh.triangles[t]) {
         const Vec3f& q = mesh.positions[v];
         for (int k = 0; k < 3; ++k) {
@@ -264,16 +305,22 @@ TriangleBvh::TriangleBvh(const TriangleMesh& mesh) {
           boxes[t].hi[k] = std::max(boxes[t].hi[k], q[k]);
         }
       }
-    }
   });
-  order_.resize(count);
-  std::iota(order_.begin(), order_.end(), 0u);
+  // The references the top of the tree sorts: triangles, or blocks with the box of their triangles.
+  std::vector<TriangleRef> refs(count / block);
+  for (size_t i = 0; i < refs.size(); ++i) {
+    refs[i].triangle = static_cast<uint32_t>(i);
+    for (size_t t = i * block; t < (i + 1) * block; ++t) refs[i].box.add(boxes[t]);
+  }
   if (count > 0) {
     nodes_.reserve(count);  // about 2 n / 3 nodes with leaves of 3 on average
-    Builder builder{boxes, order_};
-    depth_ = builder.build(0, static_cast<uint32_t>(count), 0, nodes_);
+    Builder builder{refs, block, &boxes};
+    depth_ = builder.build(0, static_cast<uint32_t>(refs.size()), 0, nodes_);
     nodes_.shrink_to_fit();
   }
+  order_.resize(count);
+  for (size_t slot = 0; slot < count; ++slot) order_[slot] = refs[slot / block].triangle * block + static_cast<uint32_t>(slot % block);
+  std::vector<TriangleRef>().swap(refs);
   corners_.resize(count * 9);
   slot_of_.resize(count);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096), [&](const tbb::blocked_range<size_t>& r) {

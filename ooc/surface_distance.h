@@ -57,9 +57,15 @@ struct ClosestHit {
 // flat node array in depth-first order. The triangles' corners are copied in leaf order (locality; the
 // mesh may go away). The tree is a function of the mesh alone, whatever the thread count. Memory: about
 // 60 bytes per triangle, and 30 more while building.
+//
+// With block > 1 the triangles come in blocks of `block` consecutive ones, each the finest level of a
+// 1:4 subdivision of one triangle in its order (the four children of a triangle together, recursively:
+// SemiRegularMesh's finest faces, block = 4^levels): the tree's top sorts the blocks as above, and
+// each block's subtree is its subdivision hierarchy (halves of its range), built in linear time. The
+// answers are the same (exact); only the pruning differs.
 class TriangleBvh {
  public:
-  explicit TriangleBvh(const TriangleMesh& mesh);
+  explicit TriangleBvh(const TriangleMesh& mesh, uint32_t block = 1);
 
   // The closest point of the mesh to p: distance2 is the minimum over all triangles of the squared
   // distance that closest_point_on_triangle gives (ties may name either triangle). hint, when it is a

@@ -261,6 +261,58 @@ TEST(SurfaceDistance, BvhBuiltInParallelMatchesBruteForce) {
   }
 }
 
+// Blocks (consecutive triangles taken as one subdivision hierarchy) change the tree, never an answer:
+// on a soup, where the blocks are not compact at all, and on a 1:4 subdivided grid, where they are.
+TEST(SurfaceDistance, BvhOverBlocksMatchesBruteForce) {
+  TriangleMesh grid;
+  {
+    // Two levels of 1:4 subdivision of a strip of 30 triangles, in subdivision order (the four
+    // children of a triangle together).
+    std::vector<Vec3f> p;
+    std::vector<Triangle> tris;
+    for (uint32_t i = 0; i < 31; ++i) {
+      p.push_back({float(i), 0, 0.1f * float(i % 3)});
+      p.push_back({float(i) + 0.5f, 1, 0});
+    }
+    for (uint32_t i = 0; i < 30; ++i) tris.push_back(i % 2 ? Triangle{i, i + 2, i + 1} : Triangle{i, i + 1, i + 2});
+    for (int level = 0; level < 2; ++level) {
+      std::vector<Triangle> fine;
+      for (const Triangle& t : tris) {
+        uint32_t m[3];
+        for (int k = 0; k < 3; ++k) {
+          const Vec3f a = p[t[k]], b = p[t[(k + 1) % 3]];
+          m[k] = static_cast<uint32_t>(p.size());
+          p.push_back({(a.x + b.x) / 2, (a.y + b.y) / 2, (a.z + b.z) / 2 + 0.01f});
+        }
+        fine.insert(fine.end(), {{t[0], m[0], m[2]}, {m[0], t[1], m[1]}, {m[2], m[1], t[2]}, {m[0], m[1], m[2]}});
+      }
+      tris = std::move(fine);
+    }
+    grid.positions = p;
+    grid.triangles = tris;
+  }
+  const TriangleMesh soup = random_soup(4096, 21);
+  std::mt19937 rng(22);
+  std::uniform_real_distribution<double> u(-0.5, 1.5);
+  const std::vector<std::pair<const TriangleMesh*, uint32_t>> cases{{&grid, 16}, {&grid, 4}, {&soup, 16}, {&soup, 4096}};
+  for (const auto& [m, block] : cases) {
+    const TriangleBvh blocks(*m, block), plain(*m);
+    EXPECT_EQ(blocks.triangle_count(), m->triangles.size());
+    EXPECT_EQ(blocks.bounds().lo, plain.bounds().lo);
+    EXPECT_EQ(blocks.bounds().hi, plain.bounds().hi);
+    const double scale = m == &grid ? 31.0 : 1.0;
+    for (int i = 0; i < 500; ++i) {
+      const Vec3d p{u(rng) * scale, u(rng), u(rng)};
+      const ClosestHit got = blocks.closest(p, i % 2 ? kNoTriangle : static_cast<uint32_t>(i % m->triangles.size()));
+      EXPECT_EQ(got.distance2, brute_force(*m, p).distance2) << "block " << block << " query " << i;
+      const Vec3d q = closest_point_on_triangle(p, corner(*m, got.triangle, 0), corner(*m, got.triangle, 1), corner(*m, got.triangle, 2));
+      EXPECT_EQ(squared_length(p - q), got.distance2);
+    }
+  }
+  EXPECT_THROW(TriangleBvh(soup, 3), Error);  // 4096 triangles are not blocks of 3
+  EXPECT_THROW(TriangleBvh(soup, 0), Error);
+}
+
 TEST(SurfaceDistance, BvhOnDegenerateLayouts) {
   // Every centroid equal (no split plane separates anything), then sizes in geometric progression
   // (a heuristic that peels one triangle per level): the tree stays shallow and exact.
