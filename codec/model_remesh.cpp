@@ -42,15 +42,18 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
   ro.adaptive = options.adaptive;
   ro.curvature_weight = options.curvature_weight;
   ro.fidelity_rounds = options.fidelity_rounds;
+  ro.snap_distance = options.snap_distance;
   const auto n = static_cast<uint32_t>(infos.size());
   std::vector<uint8_t> fallback(n, 0);
   std::vector<std::string> reason(n);
+  std::vector<uint32_t> snapped(n, 0);
   std::vector<std::vector<uint64_t>> verts(n), tris(n);
   auto run = [&](uint32_t p, const std::set<uint32_t>& raw) {
     PatchRemesh r = remesh_one(part, p, ro, raw);
     const auto& m = r.result.mesh;
     fallback[p] = r.result.fallback;
     reason[p] = r.result.fallback_reason;
+    snapped[p] = r.result.snapped;
     verts[p].assign(m.level_end.begin(), m.level_end.end());
     tris[p].clear();
     for (const auto& f : m.faces) tris[p].push_back(f.size());
@@ -81,6 +84,7 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
   summary.triangles.assign(static_cast<size_t>(options.levels) + 1, 0);
   for (uint32_t p = 0; p < n; ++p) {
     summary.fallbacks += fallback[p];
+    summary.snapped += snapped[p];
     if (fallback[p]) summary.fallback_reasons.push_back("patch " + std::to_string(p) + ": " + reason[p]);
     for (size_t k = 0; k < summary.vertices.size() && k < verts[p].size(); ++k) {
       summary.vertices[k] += verts[p][k];

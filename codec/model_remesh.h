@@ -23,6 +23,7 @@ struct ModelRemeshOptions {
   double adaptive = 0;
   double curvature_weight = 1.0;
   int fidelity_rounds = 2;     // RemeshOptions::fidelity_rounds
+  double snap_distance = 0.1;  // RemeshOptions::snap_distance (finest edges; 0: off)
 };
 
 struct PatchRemesh {
@@ -43,6 +44,7 @@ struct RemeshSummary {
   uint32_t fallbacks = 0;        // patches kept as their input triangles
   uint32_t raw_seams = 0;        // seams that keep every vertex because of them
   uint32_t remeshed_again = 0;   // neighbours remeshed a second time with raw seams
+  uint64_t snapped = 0;          // vertices snapped onto input vertices (RemeshOptions::snap_distance)
   std::vector<uint64_t> vertices, triangles;  // per level, summed over patches (seam vertices counted per side)
   std::vector<std::string> fallback_reasons;
 };

@@ -686,6 +686,85 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
   return chosen;
 }
 
+// Feature snapping (RemeshOptions::snap_distance): the input vertices that lie farther than `threshold`
+// from the finished mesh (the crests of ridges and creases that the triangles cut across), farthest
+// first, each pull a free vertex onto themselves: of the vertices of the triangles around the nearest
+// triangle's corners, the nearest whose move turns none of its triangles by more than 75 degrees. A
+// vertex moves once, onto an input vertex (so it stays on the surface); none on a boundary curve (the
+// seam rule places those). Deterministic. Returns the vertices moved.
+uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double threshold) {
+  constexpr double kSnapCosine = 0.25;  // a triangle may turn by up to 75 degrees
+  SemiRegularMesh& m = r.mesh;
+  if (r.fallback || m.faces.empty() || m.faces.back().empty() || !m.hierarchy.empty()) return 0;
+  const std::vector<Triangle>& tris = m.faces.back();
+  TriangleMesh finest;
+  finest.positions = m.positions;
+  finest.triangles = tris;
+  const TriangleBvh bvh(finest, uint32_t{1} << (2 * std::min(m.levels, 2)));
+  const auto n = static_cast<uint32_t>(input.positions.size());
+  std::vector<ClosestHit> hit(n);
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 512), [&](const tbb::blocked_range<uint32_t>& chunk) {
+    uint32_t hint = kNoTriangle;
+    for (uint32_t v = chunk.begin(); v != chunk.end(); ++v) {
+      hit[v] = bvh.closest(Vec3d(input.positions[v]), hint);
+      hint = hit[v].triangle;
+    }
+  });
+  std::vector<uint8_t> on_curve(n, 0);
+  for (const BoundaryCurve& c : input.curves)
+    for (uint32_t v : c.local_vertices)
+      if (v < n) on_curve[v] = 1;
+  std::vector<std::pair<double, uint32_t>> far;
+  for (uint32_t v = 0; v < n; ++v)
+    if (!on_curve[v] && hit[v].distance2 > threshold * threshold) far.push_back({hit[v].distance2, v});
+  std::sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first || (a.first == b.first && a.second < b.second); });
+  if (far.empty()) return 0;
+  // Triangles around each vertex of the finest mesh.
+  const auto nv = static_cast<uint32_t>(m.positions.size());
+  std::vector<uint32_t> first(size_t{nv} + 1, 0), around(3 * tris.size());
+  for (const Triangle& t : tris)
+    for (uint32_t v : t) ++first[v + 1];
+  for (uint32_t v = 0; v < nv; ++v) first[v + 1] += first[v];
+  {
+    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
+    for (uint32_t t = 0; t < tris.size(); ++t)
+      for (uint32_t v : tris[t]) around[fill[v]++] = t;
+  }
+  auto normal = [&](const Triangle& t, uint32_t moved, const Vec3d& at) {
+    auto p = [&](uint32_t v) { return v == moved ? at : Vec3d(m.positions[v]); };
+    return cross(p(t[1]) - p(t[0]), p(t[2]) - p(t[0]));
+  };
+  std::vector<uint8_t> claimed(nv, 0);
+  uint32_t moved = 0;
+  for (const auto& [d2, iv] : far) {
+    const Vec3d target(input.positions[iv]);
+    const Triangle& t = tris[hit[iv].triangle];
+    // Candidates: the nearest triangle's corners, then the vertices of the triangles around them,
+    // nearest first; the first free one whose move turns no triangle over.
+    std::vector<std::pair<double, uint32_t>> candidates;
+    for (uint32_t c : t)
+      for (uint32_t i = first[c]; i < first[c + 1]; ++i)
+        for (uint32_t v : tris[around[i]])
+          if (!claimed[v] && m.curve[v] < 0) candidates.push_back({squared_length(Vec3d(m.positions[v]) - target), v});
+    std::sort(candidates.begin(), candidates.end());
+    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+    for (const auto& [unused, v] : candidates) {
+      bool folds = false;
+      for (uint32_t i = first[v]; i < first[v + 1] && !folds; ++i) {
+        const Triangle& f = tris[around[i]];
+        const Vec3d before = normal(f, UINT32_MAX, {}), after = normal(f, v, target);
+        folds = !(dot(before, after) > kSnapCosine * length(before) * length(after));
+      }
+      if (folds) continue;
+      claimed[v] = 1;
+      m.positions[v] = input.positions[iv];
+      ++moved;
+      break;
+    }
+  }
+  return moved;
+}
+
 }  // namespace
 
 RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options) {
@@ -706,6 +785,8 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     error = next_error;
     missed = std::move(next_missed);
   }
+  if (options.snap_distance > 0 && options.base_edge > 0)
+    r.snapped = snap_features(input, r, options.snap_distance * options.base_edge / std::pow(2.0, r.mesh.levels));
   return r;
 }
 

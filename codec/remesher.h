@@ -47,6 +47,13 @@ struct RemeshOptions {
   // the worst of them (one per base edge), up to this many times; a new mesh is kept only when the
   // input vertices' summed squared distance to it is smaller.
   int fidelity_rounds = 2;
+  // Feature snapping, last (uniform meshes): an input vertex farther than this many finest edges from
+  // the finished mesh pulls the nearest free vertex onto itself (along the surface: onto an input
+  // vertex), farthest first, each vertex moved once, none on a boundary curve, none where a triangle
+  // around it would turn by more than 75 degrees. The crests of ridges and creases, which the
+  // triangles otherwise cut across, hold most of the remeshing error (armadillo: the farthest 1% of
+  // the input vertices, 75% of the squared distance). 0: off.
+  double snap_distance = 0.1;
   std::vector<uint32_t> extra_seeds;  // input vertices seeded at the base besides the farthest-point ones
 };
 
@@ -84,6 +91,7 @@ struct RemeshResult {
   uint32_t ears_flipped = 0;            // base triangles over three samples of one curve, flipped (base_mesh.h)
   uint32_t ears_left = 0;               // and those kept because flipping would fold
   int lloyd_iterations = 0;
+  uint32_t snapped = 0;                 // vertices moved onto input vertices (RemeshOptions::snap_distance)
   double max_move = 0;                  // of the last Lloyd iteration, relative to base_edge
 };
 

@@ -113,8 +113,8 @@ std::string summary(const Partition& part, uint32_t patch_faces, double seconds)
 void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_vertices, uint64_t input_triangles,
                         double partition_seconds, const std::string& output) {
   const auto& rs = cs.remesh;
-  std::printf("remesh: %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g\n", rs.fallbacks,
-              rs.raw_seams, rs.remeshed_again, rs.base_edge);
+  std::printf("remesh: %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features\n",
+              rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped));
   for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
   std::printf("coding: quality %d, %s quantizer, estimated %.2f dB against the semi-regular surface\n", cs.quality,
               cs.quantizer == ooc::codec::Quantizer::lattice ? "lattice" : "scalar", cs.estimated_psnr);
@@ -161,6 +161,11 @@ int main(int argc, char** argv) {
   app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
       ->capture_default_str()->check(CLI::Range(0.01, 16.0))->excludes("--base-vertices");
   app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(CLI::NonNegativeNumber);
+  double snap_distance = ooc::codec::ModelRemeshOptions{}.snap_distance;
+  app.add_option("--snap", snap_distance,
+                 "Feature snapping: input vertices farther than this many finest edges from the remeshed surface pull a vertex onto them (0: off)")
+      ->check(CLI::Range(0.0, 100.0))
+      ->capture_default_str();
   double psnr = 0, rate = 0;
   int quality = -1;
   auto* psnr_option = app.add_option("--psnr", psnr, "Target PSNR of the coded surface against the semi-regular one, dB (default 70)")
@@ -210,6 +215,7 @@ int main(int argc, char** argv) {
     mo.base_vertices = base_vertices;
     mo.vertex_ratio = vertex_ratio;
     mo.adaptive = adaptive;
+    mo.snap_distance = snap_distance;
     if (stop_after.empty()) {
       // Stages 2 and 3: remeshing and coding in the pool, then the container.
       ooc::codec::ModelCodeOptions co;
@@ -233,8 +239,8 @@ int main(int argc, char** argv) {
     progress.end_stage();
     const double remesh_seconds = ooc::tools::now_seconds() - t1;
     if (!quiet) {
-      std::printf("remesh: %zu patches, %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g\n",
-                  part->patches().size(), rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge);
+      std::printf("remesh: %zu patches, %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features\n",
+                  part->patches().size(), rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped));
       for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
       for (size_t k = 0; k < rs.vertices.size(); ++k)
         std::printf("  level %zu: %llu vertices, %llu triangles (patches summed)\n", k,

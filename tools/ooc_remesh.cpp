@@ -59,6 +59,11 @@ int main(int argc, char** argv) {
   app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
       ->capture_default_str()->check(CLI::Range(0.01, 16.0))->excludes("--base-vertices");
   app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(CLI::NonNegativeNumber);
+  double snap_distance = ooc::codec::ModelRemeshOptions{}.snap_distance;
+  app.add_option("--snap", snap_distance,
+                 "Feature snapping: input vertices farther than this many finest edges from the remeshed surface pull a vertex onto them (0: off)")
+      ->check(CLI::Range(0.0, 100.0))
+      ->capture_default_str();
   app.add_option("--patch-faces", patch_faces, "Most faces per patch")->capture_default_str();
   app.add_option("--memory", memory, "Memory budget of the partition")->check(ooc::tools::byte_size_validator())->capture_default_str();
   app.add_option("--tmp", tmp, "Directory for temporary files (default: beside the output)");
@@ -90,6 +95,7 @@ int main(int argc, char** argv) {
     mo.base_vertices = base_vertices;
     mo.vertex_ratio = vertex_ratio;
     mo.adaptive = adaptive;
+    mo.snap_distance = snap_distance;
     progress.stage("remesh", part->patches().size(), "patches");
     const auto model = ooc::codec::remesh_model(*part, mo, [&](uint32_t) { progress.advance(1); });
     progress.end_stage();
@@ -102,9 +108,10 @@ int main(int argc, char** argv) {
     std::printf("patches: %zu (%u kept as input triangles, %u raw seams), base edge %.6g\n", model.patches.size(),
                 model.fallbacks, model.raw_seams, model.base_edge);
     int lloyd = 0, repairs = 0;
-    uint64_t ears_flipped = 0, ears_left = 0;
+    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0;
     for (const auto& p : model.patches) {
       lloyd += p.result.lloyd_iterations;
+      snapped += p.result.snapped;
       repairs += p.result.repair_rounds;
       ears_flipped += p.result.ears_flipped;
       ears_left += p.result.ears_left;
@@ -112,6 +119,8 @@ int main(int argc, char** argv) {
     }
     std::printf("base meshes: %d Lloyd iterations and %d repair rounds over all patches; %llu ears on seams flipped, %llu kept\n",
                 lloyd, repairs, static_cast<unsigned long long>(ears_flipped), static_cast<unsigned long long>(ears_left));
+    std::printf("features: %llu vertices snapped onto input vertices (--snap %g finest edges)\n", static_cast<unsigned long long>(snapped),
+                snap_distance);
     // The remeshing error against the input, measured after the timing above (it is not part of the
     // remesher's cost). The input is read again in memory: the partition has welded and dropped faces.
     const double t1 = ooc::tools::now_seconds();

@@ -140,10 +140,10 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   EXPECT_GT(one.size(), 1000u);
   EXPECT_TRUE(one == two);
   // Golden: the whole container (remesher, coder, index). Update only with a format change or an
-  // intended change of the encoder's output (last: buckets of at most eight patches, so this
-  // sphere is cut in two buckets, 2026-12-18; before: container 3.0, the butterfly's wings and update weight 0.25).
+  // intended change of the encoder's output (last: feature snapping, 2026-12-18; before: buckets
+  // of at most eight patches, so this sphere is cut in two; container 3.0, the butterfly's wings).
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 8178679825878413507ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 16351967253473753262ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {

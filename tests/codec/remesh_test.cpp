@@ -326,6 +326,7 @@ TEST(Remesh, FidelityRoundsReachThinExtremities) {
     codec::ModelRemeshOptions mo;
     mo.levels = 4;
     mo.fidelity_rounds = rounds;
+    mo.snap_distance = 0;  // the rounds' own effect
     const ModelRemesh model = codec::remesh_model(*part, mo);
     CompareOptions co;
     co.samples = 200000;
@@ -400,6 +401,84 @@ TEST(Remesh, TheVertexRatioSetsTheFinestLevelsSize) {
     EXPECT_GT(got, 0.8 * ratio) << ratio;
     EXPECT_LT(got, 1.25 * ratio) << ratio;
   }
+}
+
+}  // namespace
+}  // namespace ooc::test
+
+namespace ooc::test {
+namespace {
+
+// Feature snapping (RemeshOptions::snap_distance) on a height field of sharp ridges (a triangle wave,
+// crests one input edge wide), which the relaxed triangles cut across: with it, the input's vertices
+// come much nearer the remeshed surface, every moved vertex sits on an input vertex, no triangle turns
+// over against the unsnapped mesh, and the seams still agree.
+TEST(Remesh, FeatureSnappingBringsTheCrestsOfRidgesBack) {
+  ScratchDir dir;
+  TriangleMesh ridges;
+  const int n = 120;
+  auto at = [&](int i, int j) { return static_cast<uint32_t>(j * (n + 1) + i); };
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) {
+      const int phase = i % 20;  // crests at i = 10, 30, ...: slopes of 0.05 per input edge
+      ridges.positions.push_back({float(i) * 0.1f, float(j) * 0.1f, 0.05f * float(phase <= 10 ? phase : 20 - phase)});
+    }
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      ridges.triangles.push_back({at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+      ridges.triangles.push_back({at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+    }
+  write_ply(dir.file("ridges.ply"), ridges);
+  const auto part = partition_of(dir.file("ridges.ply"), dir, 8000);
+  codec::ModelRemeshOptions o;
+  o.levels = 3;
+  o.snap_distance = 0;
+  const ModelRemesh plain = codec::remesh_model(*part, o);
+  o.snap_distance = 0.1;
+  const ModelRemesh snapped = codec::remesh_model(*part, o);
+  expect_seams_agree(*part, snapped, o.levels);
+  // Distances of the input's vertices to each remeshed surface.
+  auto distances = [&](const ModelRemesh& model) {
+    const TriangleBvh bvh(codec::weld_level(model, o.levels));
+    double sum = 0, most = 0;
+    for (const Vec3f& p : ridges.positions) {
+      const double d2 = bvh.closest(Vec3d(p)).distance2;
+      sum += d2;
+      most = std::max(most, d2);
+    }
+    return std::make_pair(std::sqrt(sum / double(ridges.positions.size())), std::sqrt(most));
+  };
+  const auto [plain_rms, plain_max] = distances(plain);
+  const auto [snapped_rms, snapped_max] = distances(snapped);
+  EXPECT_LT(snapped_rms, 0.6 * plain_rms) << plain_rms << " -> " << snapped_rms;
+  EXPECT_LE(snapped_max, plain_max);
+  std::set<std::array<float, 3>> input_vertices;
+  for (const Vec3f& p : ridges.positions) input_vertices.insert({p.x, p.y, p.z});
+  uint64_t moved = 0;
+  ASSERT_EQ(plain.patches.size(), snapped.patches.size());
+  for (size_t k = 0; k < plain.patches.size(); ++k) {
+    const codec::SemiRegularMesh& a = plain.patches[k].result.mesh;
+    const codec::SemiRegularMesh& b = snapped.patches[k].result.mesh;
+    ASSERT_EQ(a.positions.size(), b.positions.size());
+    ASSERT_EQ(a.faces.back(), b.faces.back());  // the connectivity does not change
+    uint32_t here = 0;
+    for (size_t v = 0; v < a.positions.size(); ++v) {
+      if (a.positions[v] == b.positions[v]) continue;
+      ++here;
+      EXPECT_LT(a.curve[v], 0) << "a boundary vertex moved";
+      EXPECT_TRUE(input_vertices.count({b.positions[v].x, b.positions[v].y, b.positions[v].z})) << "vertex " << v;
+    }
+    EXPECT_EQ(here, snapped.patches[k].result.snapped);
+    moved += here;
+    for (const Triangle& t : b.faces.back()) {
+      auto normal = [&](const codec::SemiRegularMesh& m) {
+        const Vec3d p0(m.positions[t[0]]), p1(m.positions[t[1]]), p2(m.positions[t[2]]);
+        return cross(p1 - p0, p2 - p0);
+      };
+      EXPECT_GT(dot(normal(a), normal(b)), 0.0) << "a triangle turned over";
+    }
+  }
+  EXPECT_GT(moved, 100u);
 }
 
 }  // namespace
