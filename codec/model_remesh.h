@@ -23,7 +23,7 @@ struct ModelRemeshOptions {
   double adaptive = 0;
   double curvature_weight = 1.0;
   int fidelity_rounds = 2;     // RemeshOptions::fidelity_rounds
-  double snap_distance = 0.1;  // RemeshOptions::snap_distance (finest edges; 0: off)
+  double snap_distance = 0.25;  // RemeshOptions::snap_distance (finest edges; 0: off)
 };
 
 struct PatchRemesh {

@@ -632,6 +632,38 @@ bool all_near_vertices(const std::vector<Vec3f>& points, const std::vector<uint8
   return true;
 }
 
+// Per input vertex, whether it lies on a boundary curve (the curves place the boundary's vertices).
+std::vector<uint8_t> curve_vertices(const RemeshInput& input) {
+  std::vector<uint8_t> on_curve(input.positions.size(), 0);
+  for (const BoundaryCurve& c : input.curves)
+    for (uint32_t v : c.local_vertices)
+      if (v < on_curve.size()) on_curve[v] = 1;
+  return on_curve;
+}
+
+// The point of the finished mesh's finest level nearest each input vertex, exact. The finest faces are
+// in subdivision order: the 16 grandchildren of each triangle two levels up are together and make the
+// bottom of the tree without sorting (whole base triangles as blocks made the queries slower by as
+// much as the build saved). In parallel; each chunk's queries start from the previous answer, which
+// only prunes.
+std::vector<ClosestHit> nearest_on_finest(const RemeshInput& input, const SemiRegularMesh& m) {
+  TriangleMesh finest;
+  finest.positions = m.positions;
+  finest.triangles = m.faces.back();
+  const int block_levels = m.hierarchy.empty() ? std::min(m.levels, 2) : 0;
+  const TriangleBvh bvh(finest, uint32_t{1} << (2 * block_levels));
+  const auto n = static_cast<uint32_t>(input.positions.size());
+  std::vector<ClosestHit> hit(n);
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 512), [&](const tbb::blocked_range<uint32_t>& chunk) {
+    uint32_t hint = kNoTriangle;
+    for (uint32_t v = chunk.begin(); v != chunk.end(); ++v) {
+      hit[v] = bvh.closest(Vec3d(input.positions[v]), hint);
+      hint = hit[v].triangle;
+    }
+  });
+  return hit;
+}
+
 // Input vertices far from the finished mesh, worst first, at most one per base edge of each other;
 // `error` gets the sum of the squared distances of all input vertices to it. Without `need_error`, a
 // mesh that misses no vertex may return at once (error then +infinity): a vertex near a mesh vertex is
@@ -643,36 +675,16 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
   if (r.fallback || m.faces.empty() || m.faces.back().empty() || !(options.base_edge > 0)) return {};
   const double finest_edge = options.base_edge / std::pow(2.0, m.levels);
   // Boundary vertices cannot become interior seeds (the curves place the boundary's).
-  std::vector<uint8_t> on_curve(input.positions.size(), 0);
-  for (const BoundaryCurve& c : input.curves)
-    for (uint32_t v : c.local_vertices)
-      if (v < on_curve.size()) on_curve[v] = 1;
+  const std::vector<uint8_t> on_curve = curve_vertices(input);
   if (!need_error && all_near_vertices(input.positions, on_curve, m.positions, kFidelityMiss * finest_edge)) return {};
   error = 0;
-  TriangleMesh finest;
-  finest.positions = m.positions;
-  finest.triangles = m.faces.back();
-  // The finest faces are in subdivision order: the 16 grandchildren of each triangle two levels up are
-  // together, and make the bottom of the tree without sorting (a sixteenth of the sort; whole base
-  // triangles as blocks made the queries slower by as much as the build saved).
-  const int block_levels = m.hierarchy.empty() ? std::min(m.levels, 2) : 0;
-  const TriangleBvh bvh(finest, uint32_t{1} << (2 * block_levels));
-  // The distances in parallel (each chunk's queries start from the previous answer, which only
-  // prunes), summed in vertex order: the same error bit for bit as one query after the other.
+  const std::vector<ClosestHit> hit = nearest_on_finest(input, m);
   const auto n = static_cast<uint32_t>(input.positions.size());
-  std::vector<double> distance2(n);
-  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 512), [&](const tbb::blocked_range<uint32_t>& chunk) {
-    uint32_t hint = kNoTriangle;
-    for (uint32_t v = chunk.begin(); v != chunk.end(); ++v) {
-      const ClosestHit h = bvh.closest(Vec3d(input.positions[v]), hint);
-      hint = h.triangle;
-      distance2[v] = h.distance2;
-    }
-  });
+  // Summed in vertex order: the same error bit for bit whatever the thread count.
   std::vector<std::pair<double, uint32_t>> far;
   for (uint32_t v = 0; v < n; ++v) {
-    error += distance2[v];
-    const double d = std::sqrt(distance2[v]);
+    error += hit[v].distance2;
+    const double d = std::sqrt(hit[v].distance2);
     if (d > kFidelityMiss * finest_edge && !on_curve[v]) far.push_back({d, v});
   }
   std::sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first || (a.first == b.first && a.second < b.second); });
@@ -689,31 +701,18 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
 // Feature snapping (RemeshOptions::snap_distance): the input vertices that lie farther than `threshold`
 // from the finished mesh (the crests of ridges and creases that the triangles cut across), farthest
 // first, each pull a free vertex onto themselves: of the vertices of the triangles around the nearest
-// triangle's corners, the nearest whose move turns none of its triangles by more than 75 degrees. A
-// vertex moves once, onto an input vertex (so it stays on the surface); none on a boundary curve (the
-// seam rule places those). Deterministic. Returns the vertices moved.
+// triangle's corners, the nearest whose move leaves none of its triangles turned by more than 75
+// degrees from the unsnapped mesh. A vertex moves once, onto an input vertex (so it stays on the
+// surface); none on a boundary curve (the seam rule places those). Deterministic. Returns the vertices
+// moved.
 uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double threshold) {
   constexpr double kSnapCosine = 0.25;  // a triangle may turn by up to 75 degrees
   SemiRegularMesh& m = r.mesh;
   if (r.fallback || m.faces.empty() || m.faces.back().empty() || !m.hierarchy.empty()) return 0;
   const std::vector<Triangle>& tris = m.faces.back();
-  TriangleMesh finest;
-  finest.positions = m.positions;
-  finest.triangles = tris;
-  const TriangleBvh bvh(finest, uint32_t{1} << (2 * std::min(m.levels, 2)));
+  const std::vector<ClosestHit> hit = nearest_on_finest(input, m);
+  const std::vector<uint8_t> on_curve = curve_vertices(input);
   const auto n = static_cast<uint32_t>(input.positions.size());
-  std::vector<ClosestHit> hit(n);
-  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 512), [&](const tbb::blocked_range<uint32_t>& chunk) {
-    uint32_t hint = kNoTriangle;
-    for (uint32_t v = chunk.begin(); v != chunk.end(); ++v) {
-      hit[v] = bvh.closest(Vec3d(input.positions[v]), hint);
-      hint = hit[v].triangle;
-    }
-  });
-  std::vector<uint8_t> on_curve(n, 0);
-  for (const BoundaryCurve& c : input.curves)
-    for (uint32_t v : c.local_vertices)
-      if (v < n) on_curve[v] = 1;
   std::vector<std::pair<double, uint32_t>> far;
   for (uint32_t v = 0; v < n; ++v)
     if (!on_curve[v] && hit[v].distance2 > threshold * threshold) far.push_back({hit[v].distance2, v});
@@ -730,8 +729,10 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
     for (uint32_t t = 0; t < tris.size(); ++t)
       for (uint32_t v : tris[t]) around[fill[v]++] = t;
   }
-  auto normal = [&](const Triangle& t, uint32_t moved, const Vec3d& at) {
-    auto p = [&](uint32_t v) { return v == moved ? at : Vec3d(m.positions[v]); };
+  // Turns are measured against the unsnapped mesh, so that moves of neighbouring vertices do not add up.
+  const std::vector<Vec3f> unsnapped = m.positions;
+  auto normal = [&](const Triangle& t, const std::vector<Vec3f>& positions, uint32_t moved, const Vec3d& at) {
+    auto p = [&](uint32_t v) { return v == moved ? at : Vec3d(positions[v]); };
     return cross(p(t[1]) - p(t[0]), p(t[2]) - p(t[0]));
   };
   std::vector<uint8_t> claimed(nv, 0);
@@ -752,7 +753,7 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
       bool folds = false;
       for (uint32_t i = first[v]; i < first[v + 1] && !folds; ++i) {
         const Triangle& f = tris[around[i]];
-        const Vec3d before = normal(f, UINT32_MAX, {}), after = normal(f, v, target);
+        const Vec3d before = normal(f, unsnapped, UINT32_MAX, {}), after = normal(f, m.positions, v, target);
         folds = !(dot(before, after) > kSnapCosine * length(before) * length(after));
       }
       if (folds) continue;

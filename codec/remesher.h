@@ -48,12 +48,14 @@ struct RemeshOptions {
   // input vertices' summed squared distance to it is smaller.
   int fidelity_rounds = 2;
   // Feature snapping, last (uniform meshes): an input vertex farther than this many finest edges from
-  // the finished mesh pulls the nearest free vertex onto itself (along the surface: onto an input
-  // vertex), farthest first, each vertex moved once, none on a boundary curve, none where a triangle
-  // around it would turn by more than 75 degrees. The crests of ridges and creases, which the
-  // triangles otherwise cut across, hold most of the remeshing error (armadillo: the farthest 1% of
-  // the input vertices, 75% of the squared distance). 0: off.
-  double snap_distance = 0.1;
+  // the finished mesh pulls a nearby free vertex onto itself (along the surface: onto an input vertex),
+  // farthest first, each vertex moved once, none on a boundary curve, none where a triangle around it
+  // would turn by more than 75 degrees from the unsnapped mesh. The crests of ridges and creases, which
+  // the triangles otherwise cut across, hold most of the remeshing error (armadillo: the farthest 1% of
+  // the input vertices, 75% of the squared distance). A quarter edge, not less: at 0.1 the noisy
+  // synthetic spheres kept only 87% of their triangles at a minimum angle of 30 degrees (92% unsnapped,
+  // 91.5% at 0.25), for 1 dB more. 0: off.
+  double snap_distance = 0.25;
   std::vector<uint32_t> extra_seeds;  // input vertices seeded at the base besides the farthest-point ones
 };
 

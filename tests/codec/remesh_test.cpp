@@ -420,8 +420,8 @@ TEST(Remesh, FeatureSnappingBringsTheCrestsOfRidgesBack) {
   auto at = [&](int i, int j) { return static_cast<uint32_t>(j * (n + 1) + i); };
   for (int j = 0; j <= n; ++j)
     for (int i = 0; i <= n; ++i) {
-      const int phase = i % 20;  // crests at i = 10, 30, ...: slopes of 0.05 per input edge
-      ridges.positions.push_back({float(i) * 0.1f, float(j) * 0.1f, 0.05f * float(phase <= 10 ? phase : 20 - phase)});
+      const int phase = i % 20;  // crests at i = 10, 30, ...: slopes of 0.15 per input edge (56 degrees)
+      ridges.positions.push_back({float(i) * 0.1f, float(j) * 0.1f, 0.15f * float(phase <= 10 ? phase : 20 - phase)});
     }
   for (int j = 0; j < n; ++j)
     for (int i = 0; i < n; ++i) {
@@ -434,7 +434,7 @@ TEST(Remesh, FeatureSnappingBringsTheCrestsOfRidgesBack) {
   o.levels = 3;
   o.snap_distance = 0;
   const ModelRemesh plain = codec::remesh_model(*part, o);
-  o.snap_distance = 0.1;
+  o.snap_distance = codec::ModelRemeshOptions{}.snap_distance;
   const ModelRemesh snapped = codec::remesh_model(*part, o);
   expect_seams_agree(*part, snapped, o.levels);
   // Distances of the input's vertices to each remeshed surface.
