@@ -737,12 +737,13 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
   };
   std::vector<uint8_t> claimed(nv, 0);
   uint32_t moved = 0;
+  std::vector<std::pair<double, uint32_t>> candidates;
   for (const auto& [d2, iv] : far) {
     const Vec3d target(input.positions[iv]);
     const Triangle& t = tris[hit[iv].triangle];
-    // Candidates: the nearest triangle's corners, then the vertices of the triangles around them,
-    // nearest first; the first free one whose move turns no triangle over.
-    std::vector<std::pair<double, uint32_t>> candidates;
+    // Candidates: the free interior vertices of the triangles around the nearest triangle's corners
+    // (the corners among them), nearest first; the first whose move turns no triangle too far wins.
+    candidates.clear();
     for (uint32_t c : t)
       for (uint32_t i = first[c]; i < first[c + 1]; ++i)
         for (uint32_t v : tris[around[i]])
