@@ -72,6 +72,19 @@ std::vector<BoundaryBinding> bindings_for(const std::vector<BoundaryCurve>& curv
   return out;
 }
 
+// The triangles around each vertex, as rows: triangles first[v] .. first[v + 1] - 1 of `list`.
+struct VertexFans {
+  std::vector<uint32_t> first, list;
+  VertexFans(const std::vector<Triangle>& tris, uint32_t vertices) : first(size_t{vertices} + 1, 0), list(3 * tris.size()) {
+    for (const Triangle& t : tris)
+      for (uint32_t v : t) ++first[v + 1];
+    for (uint32_t v = 0; v < vertices; ++v) first[v + 1] += first[v];
+    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
+    for (uint32_t t = 0; t < tris.size(); ++t)
+      for (uint32_t v : tris[t]) list[fill[v]++] = t;
+  }
+};
+
 class Remesher {
  public:
   Remesher(const RemeshInput& in, const RemeshOptions& opt)
@@ -485,15 +498,9 @@ class Remesher {
   void relax_dual_cells(SemiRegularMesh& m, const std::vector<uint8_t>& movable) {
     const std::vector<Triangle>& tris = m.faces.back();
     const auto n = static_cast<uint32_t>(m.positions.size());
-    std::vector<uint32_t> first(n + 1, 0), list(3 * tris.size());
-    for (const Triangle& t : tris)
-      for (uint32_t v : t) ++first[v + 1];
-    for (uint32_t v = 0; v < n; ++v) first[v + 1] += first[v];
-    {
-      std::vector<uint32_t> fill(first.begin(), first.end() - 1);
-      for (uint32_t t = 0; t < tris.size(); ++t)
-        for (uint32_t v : tris[t]) list[fill[v]++] = t;
-    }
+    const VertexFans fans(tris, n);
+    const std::vector<uint32_t>& first = fans.first;
+    const std::vector<uint32_t>& list = fans.list;
     std::vector<Vec3d> target(n);
     // Jacobi sweeps: every target from the previous sweep's positions, so each vertex is independent.
     auto sweep = [&](auto&& body) {
@@ -632,6 +639,12 @@ bool all_near_vertices(const std::vector<Vec3f>& points, const std::vector<uint8
   return true;
 }
 
+// (distance, input vertex) pairs, farthest first, ties by vertex: an order that does not depend on how
+// the distances were computed.
+void sort_farthest_first(std::vector<std::pair<double, uint32_t>>& far) {
+  std::sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first || (a.first == b.first && a.second < b.second); });
+}
+
 // Per input vertex, whether it lies on a boundary curve (the curves place the boundary's vertices).
 std::vector<uint8_t> curve_vertices(const RemeshInput& input) {
   std::vector<uint8_t> on_curve(input.positions.size(), 0);
@@ -687,7 +700,7 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
     const double d = std::sqrt(hit[v].distance2);
     if (d > kFidelityMiss * finest_edge && !on_curve[v]) far.push_back({d, v});
   }
-  std::sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first || (a.first == b.first && a.second < b.second); });
+  sort_farthest_first(far);
   std::vector<uint32_t> chosen;
   for (const auto& [d, v] : far) {
     bool apart = true;
@@ -716,19 +729,12 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
   std::vector<std::pair<double, uint32_t>> far;
   for (uint32_t v = 0; v < n; ++v)
     if (!on_curve[v] && hit[v].distance2 > threshold * threshold) far.push_back({hit[v].distance2, v});
-  std::sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first || (a.first == b.first && a.second < b.second); });
+  sort_farthest_first(far);
   if (far.empty()) return 0;
-  // Triangles around each vertex of the finest mesh.
   const auto nv = static_cast<uint32_t>(m.positions.size());
-  std::vector<uint32_t> first(size_t{nv} + 1, 0), around(3 * tris.size());
-  for (const Triangle& t : tris)
-    for (uint32_t v : t) ++first[v + 1];
-  for (uint32_t v = 0; v < nv; ++v) first[v + 1] += first[v];
-  {
-    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
-    for (uint32_t t = 0; t < tris.size(); ++t)
-      for (uint32_t v : tris[t]) around[fill[v]++] = t;
-  }
+  const VertexFans fans(tris, nv);
+  const std::vector<uint32_t>& first = fans.first;
+  const std::vector<uint32_t>& around = fans.list;
   // Turns are measured against the unsnapped mesh, so that moves of neighbouring vertices do not add up.
   const std::vector<Vec3f> unsnapped = m.positions;
   auto normal = [&](const Triangle& t, const std::vector<Vec3f>& positions, uint32_t moved, const Vec3d& at) {

@@ -28,8 +28,9 @@ constexpr uint64_t kBytesPerBucketFace = 160;        // working set of build_buc
 constexpr uint32_t kMaxChunk = 64 << 10, kMinChunk = 16 << 10;  // spill chunks (smaller with many streams)
 // Buckets are the unit of parallel work of the patches phase: besides the memory's limit, a bucket
 // holds at most this many patches' faces, so that a model of a few million faces is cut on every
-// core, not in one bucket on one (the 2M sphere: 1.42 s on one or two threads). Not derived from the
-// thread count, so that the partition does not depend on it.
+// core, not in one bucket on one (the 2M sphere: 1.42 s on one or two threads). This cap is not
+// derived from the thread count (the memory's limit is, per thread), so models that fit the budget
+// are cut the same on any machine.
 constexpr uint64_t kPatchesPerBucket = 8;
 
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
