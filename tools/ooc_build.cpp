@@ -159,18 +159,18 @@ int main(int argc, char** argv) {
   app.add_option("--levels", levels, "Semi-regular 1:4 levels")->check(CLI::Range(0, 8))->capture_default_str();
   app.add_option("--base-vertices", base_vertices, "Base mesh vertices for the whole model (default: --vertex-ratio x input / 4^levels)");
   app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
-      ->capture_default_str()->check(CLI::Range(0.01, 16.0))->excludes("--base-vertices");
-  app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(CLI::NonNegativeNumber);
+      ->capture_default_str()->check(ooc::tools::finite_range(0.01, 16.0))->excludes("--base-vertices");
+  app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(ooc::tools::finite_range(0.0));
   double snap_distance = ooc::codec::ModelRemeshOptions{}.snap_distance;
   app.add_option("--snap", snap_distance,
                  "Feature snapping: input vertices farther than this many finest edges from the remeshed surface pull a vertex onto them (0: off)")
-      ->check(CLI::Range(0.0, 100.0))
+      ->check(ooc::tools::finite_range(0.0, 100.0))
       ->capture_default_str();
   double psnr = 0, rate = 0;
   int quality = -1;
   auto* psnr_option = app.add_option("--psnr", psnr, "Target PSNR of the coded surface against the semi-regular one, dB (default 70)")
-                          ->check(CLI::Range(20.0, 160.0));
-  auto* rate_option = app.add_option("--rate", rate, "Target size in bits per input vertex (the whole file)")->check(CLI::Range(0.01, 1000.0));
+                          ->check(ooc::tools::finite_range(20.0, 160.0));
+  auto* rate_option = app.add_option("--rate", rate, "Target size in bits per input vertex (the whole file)")->check(ooc::tools::finite_range(0.01, 1000.0));
   auto* quality_option = app.add_option("--quality", quality, "A quality index of the grid instead (0 finest ... 192 coarsest)")
                              ->check(CLI::Range(0, ooc::codec::kMaxQuality));
   std::string quantizer = "scalar";

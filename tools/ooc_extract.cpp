@@ -25,7 +25,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", output, "Decoded mesh (PLY)")->required();
   auto* level_option = app.add_option("--level", level, "Level every tile shows (default: its finest)")->check(CLI::Range(0, ooc::codec::kMaxLevels));
   app.add_option("--bytes-fraction", fraction, "Decode only this fraction of every tile's bytes (a prefix)")
-      ->check(CLI::Range(0.0, 1.0))
+      ->check(ooc::tools::finite_range(0.0, 1.0))
       ->excludes(level_option);
   app.add_option("--device", device, "Decode with OpenCL (opencl), in C++ (cpu), or OpenCL when a device works (auto)")
       ->check(CLI::IsMember({"auto", "opencl", "cpu"}));

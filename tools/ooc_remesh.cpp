@@ -57,12 +57,12 @@ int main(int argc, char** argv) {
   app.add_option("--levels", levels, "1:4 subdivision levels")->check(CLI::Range(0, 8))->capture_default_str();
   app.add_option("--base-vertices", base_vertices, "Base vertices for the whole model (default: --vertex-ratio x input / 4^levels)");
   app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
-      ->capture_default_str()->check(CLI::Range(0.01, 16.0))->excludes("--base-vertices");
-  app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(CLI::NonNegativeNumber);
+      ->capture_default_str()->check(ooc::tools::finite_range(0.01, 16.0))->excludes("--base-vertices");
+  app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(ooc::tools::finite_range(0.0));
   double snap_distance = ooc::codec::ModelRemeshOptions{}.snap_distance;
   app.add_option("--snap", snap_distance,
                  "Feature snapping: input vertices farther than this many finest edges from the remeshed surface pull a vertex onto them (0: off)")
-      ->check(CLI::Range(0.0, 100.0))
+      ->check(ooc::tools::finite_range(0.0, 100.0))
       ->capture_default_str();
   app.add_option("--patch-faces", patch_faces, "Most faces per patch")->capture_default_str();
   app.add_option("--memory", memory, "Memory budget of the partition")->check(ooc::tools::byte_size_validator())->capture_default_str();

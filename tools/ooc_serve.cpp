@@ -33,10 +33,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "opencl", "cpu"}));
   app.add_option("--png-compression", options.png_compression, "zlib level of the PNG answers (0-9)")->check(CLI::Range(0, 9));
   app.add_option("--read-timeout", options.read_timeout_seconds, "Seconds a client may take to send its request")
-      ->check(CLI::Range(0.001, 3600.0));
+      ->check(ooc::tools::finite_range(0.001, 3600.0));
   app.add_option("--write-timeout", options.write_timeout_seconds, "Seconds a client may take to take the answer")
-      ->check(CLI::Range(0.001, 3600.0));
-  app.add_option("--keep-alive", options.keep_alive_seconds, "Seconds an idle connection stays open")->check(CLI::Range(1.0, 3600.0));
+      ->check(ooc::tools::finite_range(0.001, 3600.0));
+  app.add_option("--keep-alive", options.keep_alive_seconds, "Seconds an idle connection stays open")->check(ooc::tools::finite_range(1.0, 3600.0));
   return ooc::tools::run(app, argc, argv, [&] {
     // Every thread started from here on inherits the mask; one thread waits for the signals.
     sigset_t stop_signals;

@@ -1,8 +1,11 @@
 #include "tools/tool_support.h"
 
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <new>
+#include <sstream>
 
 #include "ooc/error.h"
 #include "ooc/io.h"
@@ -51,6 +54,22 @@ CLI::Validator byte_size_validator() {
         }
       },
       "SIZE", "byte size");
+}
+
+CLI::Validator finite_range(double lo, double hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& s) -> std::string {
+        char* end = nullptr;
+        const double x = std::strtod(s.c_str(), &end);
+        if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(x)) return "'" + s + "' is not a finite number";
+        if (x < lo || x > hi) {
+          std::ostringstream o;
+          o << "value " << s << " not in [" << lo << ", " << hi << "]";
+          return o.str();
+        }
+        return {};
+      },
+      "FLOAT", "finite number");
 }
 
 }  // namespace ooc::tools

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <limits>
 #include <string>
 
 #include "ooc/geometry.h"
@@ -17,6 +18,10 @@ int run(CLI::App& app, int argc, char** argv, const std::function<int()>& body);
 
 // A CLI11 validator for byte sizes such as 512M or 2G.
 CLI::Validator byte_size_validator();
+
+// A CLI11 validator for a finite number in [lo, hi] (hi may be infinite). CLI::Range and
+// CLI::NonNegativeNumber let NaN through: every comparison with it is false.
+CLI::Validator finite_range(double lo, double hi = std::numeric_limits<double>::infinity());
 
 }  // namespace ooc::tools
 

@@ -78,8 +78,11 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --psnr 70 --rate 2", "excludes", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --psnr 1000", "--psnr", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio 1000", "--vertex-ratio", 2},
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio nan", "--vertex-ratio", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio 3 --base-vertices 100", "excludes", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --quantizer vector", "--quantizer", 2},
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --snap -1", "--snap", 2},
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --snap nan", "--snap", 2},
       {dir.file("ok.ply") + " --stop-after partition --memory 8M", "too small", 1},
       {dir.file("ok.ply") + " --stop-after partition --memory lots", "--memory", 2},
       {dir.file("ok.ply") + " --stop-after partition --patch-faces 2", "--patch-faces", 2},
@@ -151,6 +154,9 @@ TEST(BuildTool, ExtractAndRemeshRefuseBadInputAndLeaveNothing) {
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --device gpu", "--device", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --error-samples 0", "--error-samples", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --vertex-ratio 0", "--vertex-ratio", 2},
+      {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --snap 1000", "--snap", 2},
+      {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --snap inf", "--snap", 2},
+      {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --bytes-fraction nan", "--bytes-fraction", 2},
   };
   for (const Case& c : cases) {
     const auto r = run_command(c.command);
