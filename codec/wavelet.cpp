@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <span>
+#include <unordered_map>
 
 namespace ooc::codec {
 
@@ -23,6 +25,28 @@ std::vector<double> zorin_weights(int k) {
       w[static_cast<size_t>(j)] = (0.25 + std::cos(2 * kPi * j / k) + 0.5 * std::cos(4 * kPi * j / k)) / k;
   }
   return w;
+}
+
+// Neighbours of a vertex in CCW order starting at s0, from its fan: (next, prev) of each CCW triangle
+// (v, next, prev), in triangle order. Empty when the fan is not a closed disk. Where several triangles
+// run v -> x (non-manifold), the last one is taken, as a map keyed by `next` would keep.
+std::vector<uint32_t> ring_of_fan(std::span<const std::pair<uint32_t, uint32_t>> fan, uint32_t s0) {
+  const auto size = static_cast<uint32_t>(fan.size());
+  auto next_of = [&](uint32_t x) {
+    uint32_t found = UINT32_MAX;
+    for (const auto& [next, prev] : fan)
+      if (next == x) found = prev;
+    return found;
+  };
+  std::vector<uint32_t> out{s0};
+  uint32_t cur = s0;
+  for (uint32_t i = 0; i < size; ++i) {
+    cur = next_of(cur);
+    if (cur == UINT32_MAX) return {};
+    if (cur == s0) return out.size() == size ? out : std::vector<uint32_t>{};
+    out.push_back(cur);
+  }
+  return {};
 }
 
 // The coarse mesh of a level: vertex fans (CSR), from which the opposite vertices of an edge, valences
@@ -84,36 +108,176 @@ struct Coarse {
   }
   // Neighbours of v in CCW order starting at s0 (empty when the fan is not a closed disk).
   std::vector<uint32_t> ring(uint32_t v, uint32_t s0) const {
-    const uint32_t begin = fan_begin[v], end = fan_begin[v + 1], size = end - begin;
-    auto next_of = [&](uint32_t x) {
-      uint32_t found = UINT32_MAX;
-      for (uint32_t i = begin; i < end; ++i)
-        if (fan[i].first == x) found = fan[i].second;  // the last, as a map keyed by `next` would keep
-      return found;
-    };
-    std::vector<uint32_t> out{s0};
-    uint32_t cur = s0;
-    for (uint32_t i = 0; i < size; ++i) {
-      cur = next_of(cur);
-      if (cur == UINT32_MAX) return {};
-      if (cur == s0) return out.size() == size ? out : std::vector<uint32_t>{};
-      out.push_back(cur);
-    }
-    return {};
+    return ring_of_fan(std::span(fan.data() + fan_begin[v], fan_begin[v + 1] - fan_begin[v]), s0);
+  }
+  const std::vector<uint32_t>& boundary_neighbours(uint32_t v) const { return boundary_nbrs[v]; }
+  // The butterfly's vertices across the edge of odd vertex `odd` (parents a < b): c, d and, on request,
+  // the four wings (the apexes across the outer edges of (a, b, c) and (b, a, d)).
+  void across(uint32_t /*odd*/, uint32_t a, uint32_t b, uint32_t& c, uint32_t& d) const {
+    c = opposite(a, b);
+    d = opposite(b, a);
+  }
+  void wings(uint32_t a, uint32_t b, uint32_t c, uint32_t d, uint32_t w[4]) const {
+    w[0] = opposite(c, b), w[1] = opposite(a, c), w[2] = opposite(d, a), w[3] = opposite(b, d);
   }
 };
 
-}  // namespace
+// The coarse mesh of a level read off its 1:4 split, in subdivide()'s layout: the children of coarse
+// triangle t are fine triangles 4t..4t+3, (c0, ab, ca), (ab, c1, bc), (ca, bc, c2), (ab, bc, ca), where
+// ab is the vertex that splits edge (c0, c1). Each coarse edge has one vertex that splits it, so the
+// triangles of an edge are those whose middle child names that vertex, a vertex's valence is the
+// number of edges split around it and an edge is on the boundary when one triangle has it: no fans,
+// no sorting, no hashing. Answers exactly what Coarse answers (tested against it); build() refuses a
+// level in another layout, or with an edge of more than two triangles, and Coarse then serves it.
+class SplitAdjacency {
+ public:
+  bool build(const SemiRegularMesh& mesh, const std::vector<Triangle>& coarse, const std::vector<Triangle>& fine, uint32_t coarse_n, uint32_t fine_n) {
+    coarse_ = &coarse;
+    fine_ = &fine;
+    coarse_n_ = coarse_n;
+    const size_t faces = coarse.size();
+    if (fine.size() != 4 * faces || fine_n < coarse_n || faces >= UINT32_MAX) return false;
+    const uint32_t odd = fine_n - coarse_n;
+    edge_tri_.assign(2 * size_t{odd}, UINT32_MAX);
+    valence_.assign(coarse_n, 0);
+    for (size_t t = 0; t < faces; ++t) {
+      const Triangle& c = coarse[t];
+      const Triangle& mid = fine[4 * t + 3];
+      if (c[0] == c[1] || c[1] == c[2] || c[2] == c[0] || c[0] >= coarse_n || c[1] >= coarse_n || c[2] >= coarse_n) return false;
+      auto is = [](const Triangle& f, uint32_t x, uint32_t y, uint32_t z) { return f[0] == x && f[1] == y && f[2] == z; };
+      if (!is(fine[4 * t], c[0], mid[0], mid[2]) || !is(fine[4 * t + 1], mid[0], c[1], mid[1]) || !is(fine[4 * t + 2], mid[2], mid[1], c[2]))
+        return false;
+      for (int j = 0; j < 3; ++j) {
+        const uint32_t m = mid[static_cast<size_t>(j)];
+        const uint32_t x = c[static_cast<size_t>(j)], y = c[static_cast<size_t>((j + 1) % 3)];
+        if (m < coarse_n || m >= fine_n || mesh.parents[m][0] != std::min(x, y) || mesh.parents[m][1] != std::max(x, y)) return false;
+        uint32_t* slot = &edge_tri_[2 * size_t{m - coarse_n}];
+        if (slot[0] == UINT32_MAX) slot[0] = static_cast<uint32_t>(t);
+        else if (slot[1] == UINT32_MAX) slot[1] = static_cast<uint32_t>(t);
+        else return false;  // a third triangle on one edge: Coarse's rule for it is the last fan entry
+      }
+    }
+    // Every vertex of the level splits an edge of a triangle (else Coarse would see no edge for it).
+    on_boundary_.assign(coarse_n, 0);
+    boundary_edges_.clear();
+    for (uint32_t i = 0; i < odd; ++i) {
+      const uint32_t t = edge_tri_[2 * size_t{i}];
+      if (t == UINT32_MAX) return false;
+      const auto& [a, b] = mesh.parents[coarse_n + i];
+      ++valence_[a];
+      ++valence_[b];
+      if (edge_tri_[2 * size_t{i} + 1] != UINT32_MAX) continue;
+      on_boundary_[a] = on_boundary_[b] = 1;
+      // Coarse lists boundary neighbours from vertex x = the edge's start in its triangle, fans in
+      // triangle order: sorted by (x, triangle).
+      const bool forward = runs(t, a, b);
+      boundary_edges_.push_back({forward ? a : b, t, forward ? b : a});
+    }
+    std::sort(boundary_edges_.begin(), boundary_edges_.end());
+    boundary_slot_.clear();
+    boundary_lists_.clear();
+    for (const auto& [x, t, y] : boundary_edges_) {
+      list_of(x).push_back(y);
+      list_of(y).push_back(x);
+    }
+    // Fans (in triangle order) of the vertices whose rings Zorin's stencils read: interior, valence not 6.
+    fan_slot_.clear();
+    fans_.clear();
+    bool any = false;
+    for (uint32_t v = 0; v < coarse_n && !any; ++v) any = valence_[v] != 6 && !on_boundary_[v];
+    if (any)
+      for (size_t t = 0; t < faces; ++t) {
+        const Triangle& c = coarse[t];
+        for (int k = 0; k < 3; ++k) {
+          const uint32_t v = c[static_cast<size_t>(k)];
+          if (valence_[v] == 6 || on_boundary_[v]) continue;
+          auto [it, fresh] = fan_slot_.emplace(v, static_cast<uint32_t>(fans_.size()));
+          if (fresh) fans_.emplace_back();
+          fans_[it->second].push_back({c[static_cast<size_t>((k + 1) % 3)], c[static_cast<size_t>((k + 2) % 3)]});
+        }
+      }
+    return true;
+  }
 
-ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight) : mesh_(mesh) {
-  const int levels = static_cast<int>(mesh.level_end.size()) - 1;
-  levels_.resize(static_cast<size_t>(std::max(0, levels)));
-  for (int k = 1; k <= levels; ++k) {
-    Level& L = levels_[static_cast<size_t>(k - 1)];
-    const std::vector<Triangle>& tris = mesh.hierarchy.empty() ? mesh.faces[static_cast<size_t>(k - 1)] : mesh.hierarchy[static_cast<size_t>(k - 1)];
+  uint32_t valence(uint32_t v) const { return valence_[v]; }
+  bool boundary(uint32_t v) const { return on_boundary_[v] != 0; }
+  const std::vector<uint32_t>& boundary_neighbours(uint32_t v) const {
+    static const std::vector<uint32_t> none;
+    auto it = boundary_slot_.find(v);
+    return it == boundary_slot_.end() ? none : boundary_lists_[it->second];
+  }
+  std::vector<uint32_t> ring(uint32_t v, uint32_t s0) const {
+    auto it = fan_slot_.find(v);
+    if (it == fan_slot_.end()) return {};
+    const auto& fan = fans_[it->second];
+    return ring_of_fan(std::span(fan.data(), fan.size()), s0);
+  }
+  void across(uint32_t odd, uint32_t a, uint32_t b, uint32_t& c, uint32_t& d) {
+    c = opposite(odd, a, b, &tri_c_);
+    d = opposite(odd, b, a, &tri_d_);
+  }
+  // After across(): the wings of its edge.
+  void wings(uint32_t a, uint32_t b, uint32_t c, uint32_t d, uint32_t w[4]) const {
+    w[0] = opposite(split(tri_c_, b, c), c, b), w[1] = opposite(split(tri_c_, c, a), a, c);
+    w[2] = opposite(split(tri_d_, a, d), d, a), w[3] = opposite(split(tri_d_, d, b), b, d);
+  }
+
+ private:
+  // Whether coarse triangle t runs x -> y.
+  bool runs(uint32_t t, uint32_t x, uint32_t y) const {
+    const Triangle& c = (*coarse_)[t];
+    return (c[0] == x && c[1] == y) || (c[1] == x && c[2] == y) || (c[2] == x && c[0] == y);
+  }
+  // The vertex that splits edge (x, y) of coarse triangle t (which has it).
+  uint32_t split(uint32_t t, uint32_t x, uint32_t y) const {
+    const Triangle& c = (*coarse_)[t];
+    const Triangle& mid = (*fine_)[4 * size_t{t} + 3];
+    for (size_t j = 0; j < 3; ++j)
+      if ((c[j] == x && c[(j + 1) % 3] == y) || (c[j] == y && c[(j + 1) % 3] == x)) return mid[j];
+    return UINT32_MAX;
+  }
+  // The third vertex of the last triangle (in triangle order) of the edge split by `odd` that runs
+  // x -> y (as Coarse::opposite); its triangle in *tri.
+  uint32_t opposite(uint32_t odd, uint32_t x, uint32_t y, uint32_t* tri = nullptr) const {
+    uint32_t found = UINT32_MAX;
+    if (odd == UINT32_MAX) return found;
+    const uint32_t* slot = &edge_tri_[2 * size_t{odd - coarse_n_}];
+    for (int i = 0; i < 2; ++i) {
+      const uint32_t t = slot[i];
+      if (t == UINT32_MAX || !runs(t, x, y)) continue;
+      const Triangle& c = (*coarse_)[t];
+      found = c[0] != x && c[0] != y ? c[0] : c[1] != x && c[1] != y ? c[1] : c[2];
+      if (tri) *tri = t;
+    }
+    return found;
+  }
+  std::vector<uint32_t>& list_of(uint32_t v) {
+    auto [it, fresh] = boundary_slot_.emplace(v, static_cast<uint32_t>(boundary_lists_.size()));
+    if (fresh) boundary_lists_.emplace_back();
+    return boundary_lists_[it->second];
+  }
+
+  const std::vector<Triangle>* coarse_ = nullptr;
+  const std::vector<Triangle>* fine_ = nullptr;
+  uint32_t coarse_n_ = 0;
+  std::vector<uint32_t> edge_tri_;  // per vertex of the level: the (up to two) triangles of its edge, ascending
+  std::vector<uint32_t> valence_;
+  std::vector<uint8_t> on_boundary_;
+  std::vector<std::array<uint32_t, 3>> boundary_edges_;  // (start, triangle, end)
+  std::unordered_map<uint32_t, uint32_t> boundary_slot_, fan_slot_;
+  std::vector<std::vector<uint32_t>> boundary_lists_;
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> fans_;
+  uint32_t tri_c_ = UINT32_MAX, tri_d_ = UINT32_MAX;
+};
+
+// The prediction stencils and update sets of one level, from its coarse mesh's adjacency `cm`
+// (Coarse or SplitAdjacency, which answer alike).
+template <class Adjacency>
+void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjacency& cm, ButterflyWavelet::Level& L) {
+  using Odd = ButterflyWavelet::Odd;
+  {
     const uint32_t coarse_n = mesh.level_end[static_cast<size_t>(k - 1)];
     const uint32_t fine_n = mesh.level_end[static_cast<size_t>(k)];
-    const Coarse cm(tris, coarse_n);
     // Is vertex x an end of curve c (a corner, which may be listed under another curve)?
     auto curve_end = [&](uint32_t x, int c) { return mesh.corner[x] != 0 || mesh.curve[x] != c; };
     // Weight lists: each fixed rule's stored on first use, Zorin's per (valence of the first centre, of
@@ -129,7 +293,9 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
       }
       return static_cast<uint32_t>(rule_at[r]);
     };
-    auto term = [&](uint32_t v) { L.term_vertex.push_back(v); };
+    // Terms are appended a stencil at a time (one capacity check per stencil, not per term).
+  auto terms = [&](std::initializer_list<uint32_t> list) { L.term_vertex.insert(L.term_vertex.end(), list); };
+  auto term = [&](uint32_t v) { L.term_vertex.push_back(v); };
     L.odd.reserve(fine_n - coarse_n);
     L.term_vertex.reserve(8 * size_t{fine_n - coarse_n});  // the regular butterfly's count
     for (uint32_t v = coarse_n; v < fine_n; ++v) {
@@ -145,28 +311,29 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
         o.curve = true;
         uint32_t prev = UINT32_MAX, next = UINT32_MAX;
         if (!curve_end(a, c))
-          for (uint32_t n : cm.boundary_nbrs[a])
+          for (uint32_t n : cm.boundary_neighbours(a))
             if (n != b && mesh.curve[n] >= 0) prev = n;
         if (!curve_end(b, c))
-          for (uint32_t n : cm.boundary_nbrs[b])
+          for (uint32_t n : cm.boundary_neighbours(b))
             if (n != a && mesh.curve[n] >= 0) next = n;
         if (prev != UINT32_MAX && next != UINT32_MAX) {
-          for (uint32_t t : {a, b, prev, next}) term(t);
+          terms({a, b, prev, next});
           o.weights = rule(kCurve4, {9.0 / 16, 9.0 / 16, -1.0 / 16, -1.0 / 16});
         } else if (prev != UINT32_MAX || next != UINT32_MAX) {
           // Terms in the order of their roles (the parent inside the curve, the end, the one beyond),
           // which both patches of a seam agree on whatever their vertex numbering.
           if (prev != UINT32_MAX)
-            for (uint32_t t : {a, b, prev}) term(t);
+            terms({a, b, prev});
           else
-            for (uint32_t t : {b, a, next}) term(t);
+            terms({b, a, next});
           o.weights = rule(kCurve3, {3.0 / 4, 3.0 / 8, -1.0 / 8});
         } else {
-          for (uint32_t t : {a, b}) term(t);
+          terms({a, b});
           o.weights = rule(kMidpoint, {0.5, 0.5});
         }
       } else {
-        const uint32_t cv = cm.opposite(a, b), dv = cm.opposite(b, a);
+        uint32_t cv = UINT32_MAX, dv = UINT32_MAX;
+        cm.across(v, a, b, cv, dv);
         o.c = cv == UINT32_MAX ? -1 : static_cast<int32_t>(cv);
         o.d = dv == UINT32_MAX ? -1 : static_cast<int32_t>(dv);
         const bool both = cv != UINT32_MAX && dv != UINT32_MAX;
@@ -175,9 +342,10 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
         bool done = false;
         if (both && interior && va == 6 && vb == 6) {
           // The wings: the apexes of the triangles across the four outer edges of (a, b, c) and (b, a, d).
-          const uint32_t w1 = cm.opposite(cv, b), w2 = cm.opposite(a, cv), w3 = cm.opposite(dv, a), w4 = cm.opposite(b, dv);
-          if (w1 != UINT32_MAX && w2 != UINT32_MAX && w3 != UINT32_MAX && w4 != UINT32_MAX) {
-            for (uint32_t t : {a, b, cv, dv, w1, w2, w3, w4}) term(t);
+          uint32_t w[4];
+          cm.wings(a, b, cv, dv, w);
+          if (w[0] != UINT32_MAX && w[1] != UINT32_MAX && w[2] != UINT32_MAX && w[3] != UINT32_MAX) {
+            terms({a, b, cv, dv, w[0], w[1], w[2], w[3]});
             o.weights = rule(kButterfly, {0.5, 0.5, 0.125, 0.125, -1.0 / 16, -1.0 / 16, -1.0 / 16, -1.0 / 16});
             done = true;
           }
@@ -200,7 +368,7 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
             const double share = 1.0 / static_cast<double>(stencils);
             for (size_t s = 0; s < stencils; ++s) {
               term(centres[s]);
-              for (uint32_t r : rings[s]) term(r);
+              L.term_vertex.insert(L.term_vertex.end(), rings[s].begin(), rings[s].end());
               if (!added) continue;
               L.weights.push_back(0.75 * share);
               for (double w : zorin_weights(static_cast<int>(rings[s].size()))) L.weights.push_back(w * share);
@@ -210,12 +378,12 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
           }
         }
         if (!done && both) {
-          for (uint32_t t : {a, b, cv, dv}) term(t);
+          terms({a, b, cv, dv});
           o.weights = rule(kBoundary, {3.0 / 8, 3.0 / 8, 1.0 / 8, 1.0 / 8});
           done = true;
         }
         if (!done) {
-          for (uint32_t t : {a, b}) term(t);
+          terms({a, b});
           o.weights = rule(kMidpoint, {0.5, 0.5});
         }
       }
@@ -254,6 +422,28 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
         i = j;
       }
     }
+  }
+}
+
+}  // namespace
+
+ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight, Stencils stencils) : mesh_(mesh) {
+  const int levels = static_cast<int>(mesh.level_end.size()) - 1;
+  levels_.resize(static_cast<size_t>(std::max(0, levels)));
+  SplitAdjacency split;
+  for (int k = 1; k <= levels; ++k) {
+    Level& L = levels_[static_cast<size_t>(k - 1)];
+    const uint32_t coarse_n = mesh.level_end[static_cast<size_t>(k - 1)];
+    const uint32_t fine_n = mesh.level_end[static_cast<size_t>(k)];
+    if (stencils == Stencils::from_split && mesh.hierarchy.empty() && mesh.faces.size() > static_cast<size_t>(k) &&
+        split.build(mesh, mesh.faces[static_cast<size_t>(k - 1)], mesh.faces[static_cast<size_t>(k)], coarse_n, fine_n)) {
+      build_level(mesh, k, update_weight, split, L);
+      ++levels_from_split_;
+      continue;
+    }
+    const std::vector<Triangle>& tris = mesh.hierarchy.empty() ? mesh.faces[static_cast<size_t>(k - 1)] : mesh.hierarchy[static_cast<size_t>(k - 1)];
+    Coarse cm(tris, coarse_n);
+    build_level(mesh, k, update_weight, cm, L);
   }
 }
 

@@ -43,9 +43,18 @@ class ButterflyWavelet {
   // update_weight: the share of its new neighbours' mean detail a coarse vertex moves by. 0.25 (container
   // 3.0) codes 0-5% smaller than 0.125 at equal PSNR on the public meshes, all but horse at 75 dB
   // (BENCHMARKS.md).
-  ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight = 0.25);
+  //
+  // Stencils: from_split reads each level's coarse adjacency off the 1:4 split (subdivide()'s layout of
+  // the faces, which every uniform mesh here has) and falls back to from_fans, which builds vertex fans
+  // of the coarse level, where a level is laid out otherwise (adaptive meshes) or an edge has more than
+  // two triangles. Both give the same tables when the levels' vertices split distinct coarse edges, as
+  // subdivide() and the remesher make them (tested); from_fans is the reference.
+  enum class Stencils { from_split, from_fans };
+  ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight = 0.25, Stencils stencils = Stencils::from_split);
 
   int levels() const { return static_cast<int>(levels_.size()); }
+  // How many levels took their stencils from the split (Stencils::from_split); the others from fans.
+  int levels_from_split() const { return levels_from_split_; }
   // Coefficients of the mesh positions (all levels present in the mesh).
   WaveletCoefficients forward(const std::vector<Vec3d>& positions) const;
   // Positions of all vertices up to `level` (details of higher levels ignored; details[k-1] may be
@@ -87,6 +96,7 @@ class ButterflyWavelet {
 
   const SemiRegularMesh& mesh_;
   std::vector<Level> levels_;
+  int levels_from_split_ = 0;
 };
 
 }  // namespace ooc::codec

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <set>
+#include <tuple>
 
 #include "codec/model_remesh.h"
 #include "codec/subdivision.h"
@@ -154,6 +157,95 @@ TEST(Wavelet, SeamCoefficientsAndReconstructionsAgreeOnBothSides) {
       }
   }
   EXPECT_GT(compared, 500u);
+}
+
+// The stencils read off the 1:4 split (the default) are the tables the vertex fans give, field for field,
+// on every kind of level: closed and open, with seams (curves and corners), extraordinary vertices,
+// and on meshes the split cannot read (an edge of three triangles, a bow-tie vertex, a flipped
+// triangle), where it falls back to the fans for the levels it refuses.
+// Returns how many levels the split served.
+int expect_same_stencils(const codec::SemiRegularMesh& m, const std::string& what) {
+  codec::ButterflyWavelet split(m, 0.25, codec::ButterflyWavelet::Stencils::from_split);
+  codec::ButterflyWavelet fans(m, 0.25, codec::ButterflyWavelet::Stencils::from_fans);
+  EXPECT_EQ(fans.levels_from_split(), 0);
+  const int served = split.levels_from_split();
+  const auto a = split.release_tables(), b = fans.release_tables();
+  EXPECT_EQ(a.size(), b.size()) << what;
+  if (a.size() != b.size()) return served;
+  for (size_t k = 0; k < a.size(); ++k) {
+    const auto& x = a[k];
+    const auto& y = b[k];
+    EXPECT_EQ(x.odd.size(), y.odd.size()) << what << " level " << k + 1;
+    for (size_t i = 0; i < std::min(x.odd.size(), y.odd.size()); ++i) {
+      const auto& p = x.odd[i];
+      const auto& q = y.odd[i];
+      EXPECT_TRUE(p.vertex == q.vertex && p.first == q.first && p.count == q.count && p.weights == q.weights && p.curve == q.curve &&
+                  p.a == q.a && p.b == q.b && p.c == q.c && p.d == q.d)
+          << what << " level " << k + 1 << " vertex " << p.vertex;
+    }
+    EXPECT_EQ(x.term_vertex, y.term_vertex) << what << " level " << k + 1;
+    EXPECT_EQ(x.weights, y.weights) << what << " level " << k + 1;
+    EXPECT_EQ(x.update_vertex, y.update_vertex) << what << " level " << k + 1;
+    EXPECT_EQ(x.update_weight, y.update_weight) << what << " level " << k + 1;
+    EXPECT_EQ(x.update_begin, y.update_begin) << what << " level " << k + 1;
+    EXPECT_EQ(x.update_odd, y.update_odd) << what << " level " << k + 1;
+  }
+  return served;
+}
+
+// Boundary edges on `slots` curve slots in turn; corners where the slot changes.
+codec::BaseTopology topology(uint32_t vertices, std::vector<Triangle> triangles, int32_t slots = 3) {
+  codec::BaseTopology base;
+  base.vertices = vertices;
+  base.triangles = std::move(triangles);
+  base.corner.assign(vertices, 0);
+  int32_t slot = 0;
+  for (uint64_t key : codec::boundary_edges(base.triangles)) base.curve_edges.push_back({key, slot++ % slots});
+  // Corners: boundary vertices where the slot changes.
+  std::map<uint32_t, std::set<int32_t>> slots_at;
+  for (const auto& [key, s] : base.curve_edges) {
+    slots_at[static_cast<uint32_t>(key >> 32)].insert(s);
+    slots_at[static_cast<uint32_t>(key)].insert(s);
+  }
+  for (const auto& [v, set] : slots_at)
+    if (set.size() > 1) base.corner[v] = 1;
+  return base;
+}
+
+TEST(Wavelet, StencilsFromTheSplitAreTheStencilsFromTheFans) {
+  // An octahedron (closed, valence 4 everywhere), the hexagon of the butterfly test (open, one curve),
+  // a strip of two hexagons with three curve slots, and meshes the split cannot read or that have odd
+  // vertices: three triangles on one edge, a bow-tie (two fans at one vertex), a flipped triangle.
+  // The last field: whether the split serves every level (else none).
+  const std::vector<std::tuple<std::string, codec::BaseTopology, bool>> bases = {
+      {"octahedron", topology(6, {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}}), true},
+      {"hexagon", topology(7, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 5}, {0, 5, 6}, {0, 6, 1}}), true},
+      {"strip", topology(10, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 5}, {0, 5, 6}, {0, 6, 1}, {7, 3, 2}, {7, 4, 3}, {7, 8, 4}, {7, 9, 8}, {7, 2, 9}}), true},
+      {"three triangles on an edge", topology(5, {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}}), false},
+      {"bow-tie", topology(5, {{0, 1, 2}, {0, 3, 4}}), true},
+      // One curve through the bow-tie's centre, which is then no corner: it has four curve neighbours.
+      {"bow-tie on one curve", topology(5, {{0, 1, 2}, {0, 3, 4}}, 1), true},
+      {"flipped triangle", topology(4, {{0, 1, 2}, {0, 1, 3}}), true},
+  };
+  for (const auto& [name, base, split] : bases)
+    for (int levels : {1, 2, 4}) {
+      const std::string what = name + " at " + std::to_string(levels) + " levels";
+      EXPECT_EQ(expect_same_stencils(codec::subdivide(base, levels), what), split ? levels : 0) << what;
+    }
+}
+
+TEST(Wavelet, StencilsFromTheSplitAreTheStencilsFromTheFansOnRemeshedScans) {
+  OOC_SHARED_MESH(path, "bunny.ply");
+  ScratchDir dir;
+  for (double adaptive : {0.0, 1e-7}) {
+    const auto model = remesh(path, dir, 12000, 4, adaptive);
+    for (size_t i = 0; i < model.patches.size(); ++i) {
+      const auto& m = model.patches[i].result.mesh;
+      const std::string what = "patch " + std::to_string(i) + (adaptive > 0 ? " (adaptive)" : "");
+      // Uniform levels are in the split's layout; adaptive ones (their hierarchy) are not.
+      EXPECT_EQ(expect_same_stencils(m, what), adaptive > 0 ? 0 : m.levels) << what;
+    }
+  }
 }
 
 }  // namespace
