@@ -294,8 +294,8 @@ void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjac
       return static_cast<uint32_t>(rule_at[r]);
     };
     // Terms are appended a stencil at a time (one capacity check per stencil, not per term).
-  auto terms = [&](std::initializer_list<uint32_t> list) { L.term_vertex.insert(L.term_vertex.end(), list); };
-  auto term = [&](uint32_t v) { L.term_vertex.push_back(v); };
+    auto terms = [&](std::initializer_list<uint32_t> list) { L.term_vertex.insert(L.term_vertex.end(), list); };
+    auto term = [&](uint32_t v) { L.term_vertex.push_back(v); };
     L.odd.reserve(fine_n - coarse_n);
     L.term_vertex.reserve(8 * size_t{fine_n - coarse_n});  // the regular butterfly's count
     for (uint32_t v = coarse_n; v < fine_n; ++v) {
@@ -407,20 +407,31 @@ void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjac
         for (uint32_t e : {o.a, o.b})
           if (updates(o, e)) around[first[e]++] = {e, i};
       }
-      L.update_begin.push_back(0);
+      // Filled through indices into tables sized for the most they can hold, then cut to size: no
+      // capacity checks in the loop.
+      L.update_vertex.resize(coarse_n);
+      L.update_weight.resize(coarse_n);
+      L.update_begin.resize(size_t{coarse_n} + 1);
+      L.update_odd.resize(around.size());
+      size_t groups = 0, terms_used = 0;
+      L.update_begin[0] = 0;
       for (size_t i = 0; i < around.size();) {
         const uint32_t e = around[i].first;
         size_t j = i;
         while (j < around.size() && around[j].first == e) ++j;
         const size_t count = j - i;
         if (!(mesh.curve[e] >= 0 && (mesh.corner[e] || count != 2))) {  // curve ends are not updated
-          L.update_vertex.push_back(e);
-          L.update_weight.push_back(update_weight / static_cast<double>(count));
-          for (size_t m = i; m < j; ++m) L.update_odd.push_back(around[m].second);
-          L.update_begin.push_back(static_cast<uint32_t>(L.update_odd.size()));
+          L.update_vertex[groups] = e;
+          L.update_weight[groups] = update_weight / static_cast<double>(count);
+          for (size_t m = i; m < j; ++m) L.update_odd[terms_used++] = around[m].second;
+          L.update_begin[++groups] = static_cast<uint32_t>(terms_used);
         }
         i = j;
       }
+      L.update_vertex.resize(groups);
+      L.update_weight.resize(groups);
+      L.update_begin.resize(groups + 1);
+      L.update_odd.resize(terms_used);
     }
   }
 }

@@ -1,5 +1,6 @@
 #include "kernels/batch_decoder.h"
 
+#include <sys/resource.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -29,19 +30,28 @@ struct ParsedTile {
 // With OOC_PROFILE_PLAN set, prints the time of each stage of a step to stderr.
 class StageClock {
  public:
-  explicit StageClock(const char* what) : what_(what), on_(std::getenv("OOC_PROFILE_PLAN") != nullptr), t_(now()) {}
+  explicit StageClock(const char* what) : what_(what), on_(std::getenv("OOC_PROFILE_PLAN") != nullptr), t_(now()), faults_(faults()) {}
   void lap(const char* stage) {
     if (!on_) return;
     const double t = now();
-    std::fprintf(stderr, "%s: %s %.3f s\n", what_, stage, t - t_);
+    const long f = faults();
+    std::fprintf(stderr, "%s: %s %.3f s (%ld page faults)\n", what_, stage, t - t_, f - faults_);
     t_ = t;
+    faults_ = f;
   }
 
  private:
   static double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+  // The process's minor page faults so far (first touches of memory: most of the plan's cost here).
+  static long faults() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return u.ru_minflt;
+  }
   const char* what_;
   bool on_;
   double t_;
+  long faults_;
 };
 
 // The level of every vertex of a mesh (level_end is ascending).
