@@ -28,6 +28,42 @@ struct Models {
 
 int bits_for(uint64_t n) { return n <= 1 ? 0 : static_cast<int>(std::bit_width(n - 1)); }
 
+// A vertex's neighbours in the order they were met, each with the number of triangles on the edge to
+// it: a handful inline (base vertices have 4-8), more in a vector, so that a tile's base costs no
+// allocation per vertex and no hashing per edge. Both ends of an edge hold its count.
+class Neighbours {
+ public:
+  struct Entry {
+    uint32_t vertex;
+    int triangles;
+  };
+  // The entry of neighbour v, added (with no triangles) when absent.
+  Entry& at(uint32_t v) {
+    for (uint32_t i = 0; i < n_; ++i) {
+      Entry& e = mutable_entry(i);
+      if (e.vertex == v) return e;
+    }
+    if (n_ < kInline) inline_[n_] = {v, 0};
+    else more_.push_back({v, 0});
+    return mutable_entry(n_++);
+  }
+  // Triangles on the edge to v (0 when v is no neighbour).
+  int triangles(uint32_t v) const {
+    for (uint32_t i = 0; i < n_; ++i)
+      if (entry(i).vertex == v) return entry(i).triangles;
+    return 0;
+  }
+  uint32_t size() const { return n_; }
+  const Entry& entry(uint32_t i) const { return i < kInline ? inline_[i] : more_[i - kInline]; }
+
+ private:
+  Entry& mutable_entry(uint32_t i) { return i < kInline ? inline_[i] : more_[i - kInline]; }
+  static constexpr uint32_t kInline = 8;
+  uint32_t n_ = 0;
+  Entry inline_[kInline];
+  std::vector<Entry> more_;
+};
+
 // Encoder and decoder share the traversal; Encode selects who knows the symbols.
 template <bool Encode>
 class Traversal {
@@ -70,6 +106,9 @@ class Traversal {
     if constexpr (Encode) enc_->finish();
     out.topology.vertices = nv_;
     out.topology.triangles = tris_;
+    out.edges = 0;
+    for (const Neighbours& n : nbrs_) out.edges += n.size();
+    out.edges /= 2;
     out.lattice = lattice_;
     if (old_of_new) *old_of_new = old_of_new_;
     return true;
@@ -175,23 +214,21 @@ class Traversal {
     if (t[0] == t[1] || t[1] == t[2] || t[2] == t[0] || tris_.size() >= max_triangles_) return false;
     for (int k = 0; k < 3; ++k) {
       const uint32_t a = t[k], b = t[(k + 1) % 3];
-      if (edge_count_[edge_key(a, b)]++ == 0) {
-        nbrs_[a].push_back(b);
-        nbrs_[b].push_back(a);
-      }
+      ++nbrs_[a].at(b).triangles;
+      ++nbrs_[b].at(a).triangles;
     }
     tris_.push_back(t);
     return true;
   }
 
   // The candidates for an existing third vertex across (a, b): front neighbours of a and b.
-  std::vector<uint32_t> candidates(uint32_t a, uint32_t b) const {
-    std::vector<uint32_t> out;
+  const std::vector<uint32_t>& candidates(uint32_t a, uint32_t b) {
+    std::vector<uint32_t>& out = candidates_;
+    out.clear();
     for (uint32_t end : {a, b})
-      for (uint32_t x : nbrs_[end]) {
-        if (x == a || x == b) continue;
-        auto it = edge_count_.find(edge_key(end, x));
-        if (it != edge_count_.end() && it->second == 1) out.push_back(x);
+      for (uint32_t i = 0; i < nbrs_[end].size(); ++i) {
+        const Neighbours::Entry& e = nbrs_[end].entry(i);
+        if (e.vertex != a && e.vertex != b && e.triangles == 1) out.push_back(e.vertex);
       }
     std::sort(out.begin(), out.end());
     out.erase(std::unique(out.begin(), out.end()), out.end());
@@ -200,7 +237,7 @@ class Traversal {
 
   // New triangles across edge (a, b) of a decoded triangle whose third vertex is c.
   bool grow(uint32_t a, uint32_t b, uint32_t c) {
-    const int ctx = edge_count_[edge_key(a, b)] >= 2 ? 1 : 0;
+    const int ctx = nbrs_[a].triangles(b) >= 2 ? 1 : 0;
     std::vector<uint32_t> across;  // old triangles not yet decoded
     if constexpr (Encode) {
       for (uint32_t t : old_edges_[edge_key(old_of_new_[a], old_of_new_[b])])
@@ -223,7 +260,7 @@ class Traversal {
         }
       }
       same = bit(m_->orientation, same);
-      const std::vector<uint32_t> cand = candidates(a, b);
+      const std::vector<uint32_t>& cand = candidates(a, b);  // valid until the next call
       int fresh = 0;
       if constexpr (Encode) fresh = new_of_old_[old_w] == UINT32_MAX;
       fresh = bit(m_->fresh[cand.empty() ? 0 : 1], fresh);
@@ -262,8 +299,11 @@ class Traversal {
   // Corner flags on boundary vertices, one slot per boundary chain (edges joined at non-corners).
   bool boundary(CodedBase& out) {
     std::vector<uint64_t> edges;
-    for (const auto& [k, n] : edge_count_)
-      if (n == 1) edges.push_back(k);
+    for (uint32_t v = 0; v < nbrs_.size(); ++v)
+      for (uint32_t i = 0; i < nbrs_[v].size(); ++i) {
+        const Neighbours::Entry& e = nbrs_[v].entry(i);
+        if (e.vertex > v && e.triangles == 1) edges.push_back(edge_key(v, e.vertex));
+      }
     std::sort(edges.begin(), edges.end());
     std::vector<uint32_t> verts;
     for (uint64_t k : edges) {
@@ -330,8 +370,8 @@ class Traversal {
   size_t head_ = 0;
   std::vector<Triangle> tris_;
   std::vector<LatticePoint> lattice_;
-  std::unordered_map<uint64_t, int> edge_count_;
-  std::vector<std::vector<uint32_t>> nbrs_;
+  std::vector<Neighbours> nbrs_;  // per vertex, with the triangles per edge
+  std::vector<uint32_t> candidates_;  // scratch of candidates()
 };
 
 }  // namespace

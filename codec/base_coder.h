@@ -32,6 +32,7 @@ using LatticePoint = std::array<int64_t, 3>;
 struct CodedBase {
   BaseTopology topology;               // in decoding order
   std::vector<LatticePoint> lattice;   // per vertex
+  uint64_t edges = 0;                  // distinct undirected edges of the triangles
 };
 
 // `curve_edges` in the input numbering; every vertex must be used by a triangle. Appends to `out`;

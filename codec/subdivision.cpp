@@ -39,7 +39,11 @@ std::vector<uint32_t> level_sizes(uint32_t vertices, const std::vector<Triangle>
     for (int k = 0; k < 3; ++k) keys.push_back(edge_key(t[k], t[(k + 1) % 3]));
   std::sort(keys.begin(), keys.end());
   const uint64_t edges = static_cast<uint64_t>(std::unique(keys.begin(), keys.end()) - keys.begin());
-  uint64_t v = vertices, e = edges, f = triangles.size();
+  return level_sizes(vertices, edges, triangles.size(), levels);
+}
+
+std::vector<uint32_t> level_sizes(uint64_t vertices, uint64_t edges, uint64_t triangles, int levels) {
+  uint64_t v = vertices, e = edges, f = triangles;
   std::vector<uint32_t> end{static_cast<uint32_t>(v)};
   for (int k = 1; k <= levels; ++k) {
     v += e;

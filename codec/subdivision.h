@@ -50,6 +50,8 @@ SemiRegularMesh subdivide(const BaseTopology& base, int levels, Positions positi
 // The vertex counts subdivide() gives (level_end), from the base alone and without building the levels
 // (saturating at UINT32_MAX).
 std::vector<uint32_t> level_sizes(uint32_t vertices, const std::vector<Triangle>& triangles, int levels);
+// The same from the counts alone: `edges` distinct undirected edges (a non-manifold edge once).
+std::vector<uint32_t> level_sizes(uint64_t vertices, uint64_t edges, uint64_t triangles, int levels);
 
 // `mesh` (a remesher's uniform result) in the numbering of subdivide(base): base vertex i is
 // mesh vertex old_of_base[i]; every later vertex is found by its parents. Returns false (with the

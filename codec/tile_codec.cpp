@@ -548,7 +548,7 @@ bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int 
   std::string base_why;
   if (!decode_base(r.rest().first(base_size), static_cast<uint32_t>(n0), static_cast<uint32_t>(t0), base, &base_why)) return fail(base_why);
   r.skip(base_size);
-  const std::vector<uint32_t> sizes = level_sizes(static_cast<uint32_t>(n0), base.topology.triangles, static_cast<int>(levels));
+  const std::vector<uint32_t> sizes = level_sizes(n0, base.edges, t0, static_cast<int>(levels));
   if (sizes.back() >= (1u << 30)) return fail("tile levels too large");
   StepAdjustments adjust(levels);
   std::vector<std::vector<uint64_t>> chunk_sizes(levels);

@@ -108,6 +108,9 @@ TEST(BaseCoder, RoundTripsRemeshedBasesAndMessyTriangleSets) {
     EXPECT_EQ(decoded.topology.triangles, coded.topology.triangles);
     EXPECT_EQ(decoded.topology.curve_edges, coded.topology.curve_edges);
     EXPECT_EQ(decoded.lattice, coded.lattice);
+    // The edge count the decoder reports gives the level sizes that sorting the edges gives.
+    EXPECT_EQ(codec::level_sizes(decoded.topology.vertices, decoded.edges, decoded.topology.triangles.size(), 4),
+              codec::level_sizes(decoded.topology.vertices, decoded.topology.triangles, 4));
     // Cut or wrong counts: a clean failure or some mesh, never a crash or a hang.
     for (size_t keep = 0; keep < bytes.size(); keep += 1 + bytes.size() / 50) {
       codec::CodedBase cut;
