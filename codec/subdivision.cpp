@@ -57,15 +57,16 @@ std::vector<uint32_t> level_sizes(uint64_t vertices, uint64_t edges, uint64_t tr
 
 namespace {
 
-// Whether no triangle repeats a vertex and no two triangles have the same three vertices: then every
-// edge of every level is found structurally (an edge's two halves, a triangle's three inner edges)
-// and no two of them share their ends, which is what lets subdivide() go without hashing.
-bool simple_triangles(const std::vector<Triangle>& triangles) {
+// Whether no triangle repeats a vertex or names one past `vertices` and no two triangles have the same
+// three vertices: then every edge of every level is found structurally (an edge's two halves, a
+// triangle's three inner edges) and no two of them share their ends, which is what lets subdivide()
+// go without hashing.
+bool simple_triangles(const std::vector<Triangle>& triangles, uint32_t vertices) {
   std::vector<std::array<uint32_t, 3>> sorted(triangles.size());
   for (size_t i = 0; i < triangles.size(); ++i) {
     std::array<uint32_t, 3> t = triangles[i];
     std::sort(t.begin(), t.end());
-    if (t[0] == t[1] || t[1] == t[2]) return false;
+    if (t[0] == t[1] || t[1] == t[2] || t[2] >= vertices) return false;
     sorted[i] = t;
   }
   std::sort(sorted.begin(), sorted.end());
@@ -106,10 +107,21 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
   std::vector<uint32_t> edge_lo;
   std::vector<int32_t> edge_slot;
   {
+    // (edge key, corner) in key then corner order: a counting sort by the low vertex, then each low
+    // vertex's few edges by the high one (stable: corners stay ascending). A tile's base has a few
+    // hundred edges, and std::sort of them was a tenth of parsing a tile.
+    std::vector<uint32_t> first(size_t{n0} + 1, 0);
+    for (const Triangle& t : base.triangles)
+      for (int k = 0; k < 3; ++k) ++first[std::min(t[size_t(k)], t[size_t((k + 1) % 3)]) + 1];
+    for (uint32_t v = 0; v < n0; ++v) first[v + 1] += first[v];
     std::vector<std::pair<uint64_t, uint32_t>> keys(3 * f0);
     for (size_t t = 0; t < f0; ++t)
-      for (int k = 0; k < 3; ++k) keys[3 * t + size_t(k)] = {edge_key(base.triangles[t][size_t(k)], base.triangles[t][size_t((k + 1) % 3)]), uint32_t(3 * t + size_t(k))};
-    std::sort(keys.begin(), keys.end());
+      for (int k = 0; k < 3; ++k) {
+        const uint64_t key = edge_key(base.triangles[t][size_t(k)], base.triangles[t][size_t((k + 1) % 3)]);
+        keys[first[key >> 32]++] = {key, uint32_t(3 * t + size_t(k))};
+      }
+    for (size_t i = 1; i < keys.size(); ++i)  // insertion sort: only runs of one low vertex move
+      for (size_t j = i; j > 0 && keys[j - 1].first > keys[j].first; --j) std::swap(keys[j - 1], keys[j]);
     for (size_t i = 0; i < keys.size(); ++i) {
       if (i == 0 || keys[i].first != keys[i - 1].first) {
         edge_lo.push_back(static_cast<uint32_t>(keys[i].first >> 32));
@@ -174,7 +186,7 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
 }  // namespace
 
 SemiRegularMesh subdivide(const BaseTopology& base, int levels, Positions positions) {
-  if (simple_triangles(base.triangles)) return subdivide_simple(base, levels, positions);
+  if (simple_triangles(base.triangles, base.vertices)) return subdivide_simple(base, levels, positions);
   SemiRegularMesh m;
   const uint32_t n0 = base.vertices;
   m.levels = levels;
