@@ -84,7 +84,8 @@ class Traversal {
       for (uint32_t t = 0; t < in_->triangles.size(); ++t)
         for (int k = 0; k < 3; ++k) old_edges_[edge_key(in_->triangles[t][k], in_->triangles[t][(k + 1) % 3])].push_back(t);
     }
-    nbrs_.reserve(max_vertices_);
+    // A hint only (the count comes from the file, which may lie): the lists grow as vertices come.
+    nbrs_.reserve(std::min<size_t>(max_vertices_, size_t{1} << 16));
     size_t next_free = 0;
     while (true) {
       bool more = false;
