@@ -8,6 +8,8 @@
 #include <stdexcept>
 #include <unordered_map>
 
+#include <tsl/robin_map.h>
+
 #include "codec/range_coder.h"
 
 namespace ooc::codec {
@@ -29,39 +31,65 @@ struct Models {
 int bits_for(uint64_t n) { return n <= 1 ? 0 : static_cast<int>(std::bit_width(n - 1)); }
 
 // A vertex's neighbours in the order they were met, each with the number of triangles on the edge to
-// it: a handful inline (base vertices have 4-8), more in a vector, so that a tile's base costs no
-// allocation per vertex and no hashing per edge. Both ends of an edge hold its count.
+// it, and apart the "open" ones (edges of one triangle: the front the traversal grows across). A
+// handful inline (base vertices have 4-8), more in a vector, so that a tile's base costs no allocation
+// per vertex; past kIndexed neighbours an index keeps the lookups constant-time, so that a vertex with
+// thousands of triangles around it (a fan, from a CAD model or a hostile file) does not make decoding
+// quadratic. Both ends of an edge hold its count.
 class Neighbours {
  public:
   struct Entry {
     uint32_t vertex;
     int triangles;
   };
-  // The entry of neighbour v, added (with no triangles) when absent.
-  Entry& at(uint32_t v) {
-    for (uint32_t i = 0; i < n_; ++i) {
-      Entry& e = mutable_entry(i);
-      if (e.vertex == v) return e;
-    }
-    if (n_ < kInline) inline_[n_] = {v, 0};
-    else more_.push_back({v, 0});
-    return mutable_entry(n_++);
+  // Adds a triangle on the edge to v (v becomes a neighbour if it was not); returns the new count.
+  int add_triangle(uint32_t v) {
+    Entry& e = at(v);
+    ++e.triangles;
+    if (e.triangles == 1) open_.push_back(v);
+    if (e.triangles == 2) open_.erase(std::find(open_.begin(), open_.end(), v));
+    return e.triangles;
   }
   // Triangles on the edge to v (0 when v is no neighbour).
   int triangles(uint32_t v) const {
-    for (uint32_t i = 0; i < n_; ++i)
-      if (entry(i).vertex == v) return entry(i).triangles;
-    return 0;
+    const uint32_t i = find(v);
+    return i == kNone ? 0 : entry(i).triangles;
   }
   uint32_t size() const { return n_; }
   const Entry& entry(uint32_t i) const { return i < kInline ? inline_[i] : more_[i - kInline]; }
+  // The neighbours across edges of one triangle, in no particular order.
+  const std::vector<uint32_t>& open() const { return open_; }
 
  private:
-  Entry& mutable_entry(uint32_t i) { return i < kInline ? inline_[i] : more_[i - kInline]; }
-  static constexpr uint32_t kInline = 8;
+  static constexpr uint32_t kInline = 8, kIndexed = 32, kNone = UINT32_MAX;
+  uint32_t find(uint32_t v) const {
+    if (index_) {
+      auto it = index_->find(v);
+      return it == index_->end() ? kNone : it->second;
+    }
+    for (uint32_t i = 0; i < n_; ++i)
+      if (entry(i).vertex == v) return i;
+    return kNone;
+  }
+  Entry& at(uint32_t v) {
+    const uint32_t i = find(v);
+    if (i != kNone) return i < kInline ? inline_[i] : more_[i - kInline];
+    if (n_ < kInline) inline_[n_] = {v, 0};
+    else more_.push_back({v, 0});
+    if (index_) {
+      index_->emplace(v, n_);
+    } else if (n_ + 1 == kIndexed) {
+      index_ = std::make_unique<tsl::robin_map<uint32_t, uint32_t>>();
+      for (uint32_t j = 0; j <= n_; ++j) index_->emplace(entry(j).vertex, j);
+    }
+    ++n_;
+    return n_ - 1 < kInline ? inline_[n_ - 1] : more_[n_ - 1 - kInline];
+  }
   uint32_t n_ = 0;
   Entry inline_[kInline];
   std::vector<Entry> more_;
+  std::vector<uint32_t> open_;
+  std::unique_ptr<tsl::robin_map<uint32_t, uint32_t>> index_;
 };
 
 // Encoder and decoder share the traversal; Encode selects who knows the symbols.
@@ -215,8 +243,8 @@ class Traversal {
     if (t[0] == t[1] || t[1] == t[2] || t[2] == t[0] || tris_.size() >= max_triangles_) return false;
     for (int k = 0; k < 3; ++k) {
       const uint32_t a = t[k], b = t[(k + 1) % 3];
-      ++nbrs_[a].at(b).triangles;
-      ++nbrs_[b].at(a).triangles;
+      nbrs_[a].add_triangle(b);
+      nbrs_[b].add_triangle(a);
     }
     tris_.push_back(t);
     return true;
@@ -227,10 +255,8 @@ class Traversal {
     std::vector<uint32_t>& out = candidates_;
     out.clear();
     for (uint32_t end : {a, b})
-      for (uint32_t i = 0; i < nbrs_[end].size(); ++i) {
-        const Neighbours::Entry& e = nbrs_[end].entry(i);
-        if (e.vertex != a && e.vertex != b && e.triangles == 1) out.push_back(e.vertex);
-      }
+      for (uint32_t x : nbrs_[end].open())
+        if (x != a && x != b) out.push_back(x);
     std::sort(out.begin(), out.end());
     out.erase(std::unique(out.begin(), out.end()), out.end());
     return out;

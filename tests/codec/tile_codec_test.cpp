@@ -126,6 +126,37 @@ TEST(BaseCoder, RoundTripsRemeshedBasesAndMessyTriangleSets) {
   EXPECT_LT(bytes.size() * 8.0 / b.vertices, 12.0) << "bits per base vertex for the connectivity";
 }
 
+// A vertex with tens of thousands of triangles around it (a fan: a CAD model's cap, or a hostile file)
+// round-trips, and so do many fans around one vertex (sectors): the neighbour lists switch to an index
+// past a few dozen entries, which this is the case that reaches (before the index, a fan of 40k
+// triangles took 3 s to encode and 3 s to decode, quadratically).
+TEST(BaseCoder, RoundTripsAVertexOfManyTriangles) {
+  for (const bool sectors : {false, true}) {
+    codec::BaseTopology b;
+    const uint32_t n = 60000;
+    b.vertices = n + 1;
+    for (uint32_t i = 0; i < n; ++i) {
+      if (sectors && i % 100 == 99) continue;  // a gap every 100 triangles: 600 separate sectors
+      b.triangles.push_back({0, 1 + i, 1 + (i + 1) % n});
+    }
+    b.corner.assign(b.vertices, 0);
+    for (uint64_t key : codec::boundary_edges(b.triangles)) b.curve_edges.push_back({key, 0});
+    std::vector<codec::LatticePoint> lattice(b.vertices);
+    for (uint32_t v = 0; v < b.vertices; ++v) lattice[v] = {int64_t(v % 1000), int64_t(v / 1000), int64_t(v % 7)};
+    std::vector<uint8_t> bytes;
+    std::vector<uint32_t> old_of_new;
+    const codec::CodedBase coded = codec::encode_base(b, lattice, bytes, old_of_new);
+    codec::CodedBase decoded;
+    std::string why;
+    ASSERT_TRUE(codec::decode_base(bytes, b.vertices, static_cast<uint32_t>(b.triangles.size()), decoded, &why)) << why;
+    EXPECT_EQ(decoded.topology.triangles, coded.topology.triangles) << (sectors ? "sectors" : "fan");
+    EXPECT_EQ(decoded.lattice, coded.lattice);
+    EXPECT_EQ(decoded.topology.curve_edges, coded.topology.curve_edges);
+    // n spokes and n rim edges; a gap removes one rim edge (each spoke keeps a triangle).
+    EXPECT_EQ(decoded.edges, uint64_t{2 * n} - (sectors ? 600 : 0));
+  }
+}
+
 TEST(Subdivision, ReproducesTheRemeshersNumbering) {
   OOC_SHARED_MESH(path, "bunny.ply");
   ScratchDir dir;
