@@ -108,8 +108,8 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
   std::vector<int32_t> edge_slot;
   {
     // (edge key, corner) in key then corner order: a counting sort by the low vertex, then each low
-    // vertex's few edges by the high one (stable: corners stay ascending). A tile's base has a few
-    // hundred edges, and std::sort of them was a tenth of parsing a tile.
+    // vertex's edges sorted on their own (a handful, but a fan may give one vertex thousands). A tile's
+    // base has a few hundred edges, and std::sort of them all was a tenth of parsing a tile.
     std::vector<uint32_t> first(size_t{n0} + 1, 0);
     for (const Triangle& t : base.triangles)
       for (int k = 0; k < 3; ++k) ++first[std::min(t[size_t(k)], t[size_t((k + 1) % 3)]) + 1];
@@ -120,8 +120,8 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
         const uint64_t key = edge_key(base.triangles[t][size_t(k)], base.triangles[t][size_t((k + 1) % 3)]);
         keys[first[key >> 32]++] = {key, uint32_t(3 * t + size_t(k))};
       }
-    for (size_t i = 1; i < keys.size(); ++i)  // insertion sort: only runs of one low vertex move
-      for (size_t j = i; j > 0 && keys[j - 1].first > keys[j].first; --j) std::swap(keys[j - 1], keys[j]);
+    // first[v] now ends v's run.
+    for (uint32_t v = 0; v < n0; ++v) std::sort(keys.begin() + (v == 0 ? 0 : first[v - 1]), keys.begin() + first[v]);
     for (size_t i = 0; i < keys.size(); ++i) {
       if (i == 0 || keys[i].first != keys[i - 1].first) {
         edge_lo.push_back(static_cast<uint32_t>(keys[i].first >> 32));
