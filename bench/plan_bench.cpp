@@ -54,8 +54,8 @@ int main(int argc, char** argv) {
           ooc::codec::ButterflyWavelet wavelet(l.mesh, 0.25, way);
           for (const auto& level : wavelet.release_tables()) terms += level.term_vertex.size();
         }
-        const double t = now() - t0;
-        (way == Stencils::from_split ? best_split : best_fans) = std::min(way == Stencils::from_split ? best_split : best_fans, t);
+        double& best = way == Stencils::from_split ? best_split : best_fans;
+        best = std::min(best, now() - t0);
         if (terms == 0) std::printf("(no stencil terms)\n");
       }
     // In batches of about 2^22 output triangles, as ooc-extract decodes.

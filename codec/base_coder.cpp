@@ -71,19 +71,19 @@ class Neighbours {
       if (entry(i).vertex == v) return i;
     return kNone;
   }
+  Entry& slot(uint32_t i) { return i < kInline ? inline_[i] : more_[i - kInline]; }
   Entry& at(uint32_t v) {
-    const uint32_t i = find(v);
-    if (i != kNone) return i < kInline ? inline_[i] : more_[i - kInline];
+    if (const uint32_t i = find(v); i != kNone) return slot(i);
     if (n_ < kInline) inline_[n_] = {v, 0};
     else more_.push_back({v, 0});
+    const uint32_t added = n_++;
     if (index_) {
-      index_->emplace(v, n_);
-    } else if (n_ + 1 == kIndexed) {
+      index_->emplace(v, added);
+    } else if (n_ == kIndexed) {
       index_ = std::make_unique<tsl::robin_map<uint32_t, uint32_t>>();
-      for (uint32_t j = 0; j <= n_; ++j) index_->emplace(entry(j).vertex, j);
+      for (uint32_t j = 0; j < n_; ++j) index_->emplace(entry(j).vertex, j);
     }
-    ++n_;
-    return n_ - 1 < kInline ? inline_[n_ - 1] : more_[n_ - 1 - kInline];
+    return slot(added);
   }
   uint32_t n_ = 0;
   Entry inline_[kInline];

@@ -275,164 +275,162 @@ class SplitAdjacency {
 template <class Adjacency>
 void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjacency& cm, ButterflyWavelet::Level& L) {
   using Odd = ButterflyWavelet::Odd;
-  {
-    const uint32_t coarse_n = mesh.level_end[static_cast<size_t>(k - 1)];
-    const uint32_t fine_n = mesh.level_end[static_cast<size_t>(k)];
-    // Is vertex x an end of curve c (a corner, which may be listed under another curve)?
-    auto curve_end = [&](uint32_t x, int c) { return mesh.corner[x] != 0 || mesh.curve[x] != c; };
-    // Weight lists: each fixed rule's stored on first use, Zorin's per (valence of the first centre, of
-    // the second or 0).
-    enum Rule { kButterfly, kBoundary, kMidpoint, kCurve4, kCurve3, kRules };
-    std::array<int64_t, kRules> rule_at;
-    rule_at.fill(-1);
-    std::map<std::pair<size_t, size_t>, uint32_t> zorin_at;
-    auto rule = [&](Rule r, std::initializer_list<double> w) {
-      if (rule_at[r] < 0) {
-        rule_at[r] = static_cast<int64_t>(L.weights.size());
-        L.weights.insert(L.weights.end(), w);
-      }
-      return static_cast<uint32_t>(rule_at[r]);
-    };
-    // Terms are appended a stencil at a time (one capacity check per stencil, not per term).
-    auto terms = [&](std::initializer_list<uint32_t> list) { L.term_vertex.insert(L.term_vertex.end(), list); };
-    auto term = [&](uint32_t v) { L.term_vertex.push_back(v); };
-    L.odd.reserve(fine_n - coarse_n);
-    L.term_vertex.reserve(8 * size_t{fine_n - coarse_n});  // the regular butterfly's count
-    for (uint32_t v = coarse_n; v < fine_n; ++v) {
-      Odd o;
-      o.vertex = v;
-      o.a = mesh.parents[v][0];
-      o.b = mesh.parents[v][1];
-      o.first = static_cast<uint32_t>(L.term_vertex.size());
-      const uint32_t a = o.a, b = o.b;
-      const int c = mesh.curve[v];
-      if (c >= 0) {
-        // Along the curve: the curve neighbours beyond a and b, unless a or b ends the curve.
-        o.curve = true;
-        uint32_t prev = UINT32_MAX, next = UINT32_MAX;
-        if (!curve_end(a, c))
-          for (uint32_t n : cm.boundary_neighbours(a))
-            if (n != b && mesh.curve[n] >= 0) prev = n;
-        if (!curve_end(b, c))
-          for (uint32_t n : cm.boundary_neighbours(b))
-            if (n != a && mesh.curve[n] >= 0) next = n;
-        if (prev != UINT32_MAX && next != UINT32_MAX) {
-          terms({a, b, prev, next});
-          o.weights = rule(kCurve4, {9.0 / 16, 9.0 / 16, -1.0 / 16, -1.0 / 16});
-        } else if (prev != UINT32_MAX || next != UINT32_MAX) {
-          // Terms in the order of their roles (the parent inside the curve, the end, the one beyond),
-          // which both patches of a seam agree on whatever their vertex numbering.
-          if (prev != UINT32_MAX)
-            terms({a, b, prev});
-          else
-            terms({b, a, next});
-          o.weights = rule(kCurve3, {3.0 / 4, 3.0 / 8, -1.0 / 8});
-        } else {
-          terms({a, b});
-          o.weights = rule(kMidpoint, {0.5, 0.5});
-        }
+  const uint32_t coarse_n = mesh.level_end[static_cast<size_t>(k - 1)];
+  const uint32_t fine_n = mesh.level_end[static_cast<size_t>(k)];
+  // Is vertex x an end of curve c (a corner, which may be listed under another curve)?
+  auto curve_end = [&](uint32_t x, int c) { return mesh.corner[x] != 0 || mesh.curve[x] != c; };
+  // Weight lists: each fixed rule's stored on first use, Zorin's per (valence of the first centre, of
+  // the second or 0).
+  enum Rule { kButterfly, kBoundary, kMidpoint, kCurve4, kCurve3, kRules };
+  std::array<int64_t, kRules> rule_at;
+  rule_at.fill(-1);
+  std::map<std::pair<size_t, size_t>, uint32_t> zorin_at;
+  auto rule = [&](Rule r, std::initializer_list<double> w) {
+    if (rule_at[r] < 0) {
+      rule_at[r] = static_cast<int64_t>(L.weights.size());
+      L.weights.insert(L.weights.end(), w);
+    }
+    return static_cast<uint32_t>(rule_at[r]);
+  };
+  // Terms are appended a stencil at a time (one capacity check per stencil, not per term).
+  auto terms = [&](std::initializer_list<uint32_t> list) { L.term_vertex.insert(L.term_vertex.end(), list); };
+  auto term = [&](uint32_t v) { L.term_vertex.push_back(v); };
+  L.odd.reserve(fine_n - coarse_n);
+  L.term_vertex.reserve(8 * size_t{fine_n - coarse_n});  // the regular butterfly's count
+  for (uint32_t v = coarse_n; v < fine_n; ++v) {
+    Odd o;
+    o.vertex = v;
+    o.a = mesh.parents[v][0];
+    o.b = mesh.parents[v][1];
+    o.first = static_cast<uint32_t>(L.term_vertex.size());
+    const uint32_t a = o.a, b = o.b;
+    const int c = mesh.curve[v];
+    if (c >= 0) {
+      // Along the curve: the curve neighbours beyond a and b, unless a or b ends the curve.
+      o.curve = true;
+      uint32_t prev = UINT32_MAX, next = UINT32_MAX;
+      if (!curve_end(a, c))
+        for (uint32_t n : cm.boundary_neighbours(a))
+          if (n != b && mesh.curve[n] >= 0) prev = n;
+      if (!curve_end(b, c))
+        for (uint32_t n : cm.boundary_neighbours(b))
+          if (n != a && mesh.curve[n] >= 0) next = n;
+      if (prev != UINT32_MAX && next != UINT32_MAX) {
+        terms({a, b, prev, next});
+        o.weights = rule(kCurve4, {9.0 / 16, 9.0 / 16, -1.0 / 16, -1.0 / 16});
+      } else if (prev != UINT32_MAX || next != UINT32_MAX) {
+        // Terms in the order of their roles (the parent inside the curve, the end, the one beyond),
+        // which both patches of a seam agree on whatever their vertex numbering.
+        if (prev != UINT32_MAX)
+          terms({a, b, prev});
+        else
+          terms({b, a, next});
+        o.weights = rule(kCurve3, {3.0 / 4, 3.0 / 8, -1.0 / 8});
       } else {
-        uint32_t cv = UINT32_MAX, dv = UINT32_MAX;
-        cm.across(v, a, b, cv, dv);
-        o.c = cv == UINT32_MAX ? -1 : static_cast<int32_t>(cv);
-        o.d = dv == UINT32_MAX ? -1 : static_cast<int32_t>(dv);
-        const bool both = cv != UINT32_MAX && dv != UINT32_MAX;
-        const uint32_t va = cm.valence(a), vb = cm.valence(b);
-        const bool interior = !cm.boundary(a) && !cm.boundary(b);
-        bool done = false;
-        if (both && interior && va == 6 && vb == 6) {
-          // The wings: the apexes of the triangles across the four outer edges of (a, b, c) and (b, a, d).
-          uint32_t w[4];
-          cm.wings(a, b, cv, dv, w);
-          if (w[0] != UINT32_MAX && w[1] != UINT32_MAX && w[2] != UINT32_MAX && w[3] != UINT32_MAX) {
-            terms({a, b, cv, dv, w[0], w[1], w[2], w[3]});
-            o.weights = rule(kButterfly, {0.5, 0.5, 0.125, 0.125, -1.0 / 16, -1.0 / 16, -1.0 / 16, -1.0 / 16});
-            done = true;
-          }
-        }
-        if (!done && both && interior && (va != 6 || vb != 6)) {
-          // Zorin: the stencil of the extraordinary end (the mean of both when both are).
-          std::vector<uint32_t> rings[2];
-          uint32_t centres[2];
-          size_t stencils = 0;
-          for (const auto& [centre, other] : {std::pair{a, b}, std::pair{b, a}})
-            if (cm.valence(centre) != 6) {
-              centres[stencils] = centre;
-              rings[stencils++] = cm.ring(centre, other);
-            }
-          bool ok = true;
-          for (size_t s = 0; s < stencils; ++s) ok &= rings[s].size() >= 3;
-          if (ok) {
-            const auto key = std::make_pair(rings[0].size(), stencils == 2 ? rings[1].size() : size_t{0});
-            auto [it, added] = zorin_at.emplace(key, static_cast<uint32_t>(L.weights.size()));
-            const double share = 1.0 / static_cast<double>(stencils);
-            for (size_t s = 0; s < stencils; ++s) {
-              term(centres[s]);
-              L.term_vertex.insert(L.term_vertex.end(), rings[s].begin(), rings[s].end());
-              if (!added) continue;
-              L.weights.push_back(0.75 * share);
-              for (double w : zorin_weights(static_cast<int>(rings[s].size()))) L.weights.push_back(w * share);
-            }
-            o.weights = it->second;
-            done = true;
-          }
-        }
-        if (!done && both) {
-          terms({a, b, cv, dv});
-          o.weights = rule(kBoundary, {3.0 / 8, 3.0 / 8, 1.0 / 8, 1.0 / 8});
+        terms({a, b});
+        o.weights = rule(kMidpoint, {0.5, 0.5});
+      }
+    } else {
+      uint32_t cv = UINT32_MAX, dv = UINT32_MAX;
+      cm.across(v, a, b, cv, dv);
+      o.c = cv == UINT32_MAX ? -1 : static_cast<int32_t>(cv);
+      o.d = dv == UINT32_MAX ? -1 : static_cast<int32_t>(dv);
+      const bool both = cv != UINT32_MAX && dv != UINT32_MAX;
+      const uint32_t va = cm.valence(a), vb = cm.valence(b);
+      const bool interior = !cm.boundary(a) && !cm.boundary(b);
+      bool done = false;
+      if (both && interior && va == 6 && vb == 6) {
+        // The wings: the apexes of the triangles across the four outer edges of (a, b, c) and (b, a, d).
+        uint32_t w[4];
+        cm.wings(a, b, cv, dv, w);
+        if (w[0] != UINT32_MAX && w[1] != UINT32_MAX && w[2] != UINT32_MAX && w[3] != UINT32_MAX) {
+          terms({a, b, cv, dv, w[0], w[1], w[2], w[3]});
+          o.weights = rule(kButterfly, {0.5, 0.5, 0.125, 0.125, -1.0 / 16, -1.0 / 16, -1.0 / 16, -1.0 / 16});
           done = true;
         }
-        if (!done) {
-          terms({a, b});
-          o.weights = rule(kMidpoint, {0.5, 0.5});
+      }
+      if (!done && both && interior && (va != 6 || vb != 6)) {
+        // Zorin: the stencil of the extraordinary end (the mean of both when both are).
+        std::vector<uint32_t> rings[2];
+        uint32_t centres[2];
+        size_t stencils = 0;
+        for (const auto& [centre, other] : {std::pair{a, b}, std::pair{b, a}})
+          if (cm.valence(centre) != 6) {
+            centres[stencils] = centre;
+            rings[stencils++] = cm.ring(centre, other);
+          }
+        bool ok = true;
+        for (size_t s = 0; s < stencils; ++s) ok &= rings[s].size() >= 3;
+        if (ok) {
+          const auto key = std::make_pair(rings[0].size(), stencils == 2 ? rings[1].size() : size_t{0});
+          auto [it, added] = zorin_at.emplace(key, static_cast<uint32_t>(L.weights.size()));
+          const double share = 1.0 / static_cast<double>(stencils);
+          for (size_t s = 0; s < stencils; ++s) {
+            term(centres[s]);
+            L.term_vertex.insert(L.term_vertex.end(), rings[s].begin(), rings[s].end());
+            if (!added) continue;
+            L.weights.push_back(0.75 * share);
+            for (double w : zorin_weights(static_cast<int>(rings[s].size()))) L.weights.push_back(w * share);
+          }
+          o.weights = it->second;
+          done = true;
         }
       }
-      o.count = static_cast<uint32_t>(L.term_vertex.size()) - o.first;
-      L.odd.push_back(o);
-    }
-    // Update: interior coarse vertices from all their new neighbours, curve vertices from their two
-    // curve neighbours, curve ends not at all.
-    if (update_weight != 0) {
-      // (coarse vertex, odd index) pairs, sorted: each vertex's new neighbours in level order (a counting
-      // sort by coarse vertex; odd indices come in ascending order).
-      auto updates = [&](const Odd& o, uint32_t e) { return mesh.curve[e] < 0 || (o.curve && mesh.curve[o.vertex] == mesh.curve[e]); };
-      std::vector<uint32_t> first(size_t{coarse_n} + 1, 0);
-      for (const Odd& o : L.odd)
-        for (uint32_t e : {o.a, o.b})
-          if (updates(o, e)) ++first[e + 1];
-      for (uint32_t e = 0; e < coarse_n; ++e) first[e + 1] += first[e];
-      std::vector<std::pair<uint32_t, uint32_t>> around(first[coarse_n]);
-      for (uint32_t i = 0; i < L.odd.size(); ++i) {
-        const Odd& o = L.odd[i];
-        for (uint32_t e : {o.a, o.b})
-          if (updates(o, e)) around[first[e]++] = {e, i};
+      if (!done && both) {
+        terms({a, b, cv, dv});
+        o.weights = rule(kBoundary, {3.0 / 8, 3.0 / 8, 1.0 / 8, 1.0 / 8});
+        done = true;
       }
-      // Filled through indices into tables sized for the most they can hold, then cut to size: no
-      // capacity checks in the loop.
-      L.update_vertex.resize(coarse_n);
-      L.update_weight.resize(coarse_n);
-      L.update_begin.resize(size_t{coarse_n} + 1);
-      L.update_odd.resize(around.size());
-      size_t groups = 0, terms_used = 0;
-      L.update_begin[0] = 0;
-      for (size_t i = 0; i < around.size();) {
-        const uint32_t e = around[i].first;
-        size_t j = i;
-        while (j < around.size() && around[j].first == e) ++j;
-        const size_t count = j - i;
-        if (!(mesh.curve[e] >= 0 && (mesh.corner[e] || count != 2))) {  // curve ends are not updated
-          L.update_vertex[groups] = e;
-          L.update_weight[groups] = update_weight / static_cast<double>(count);
-          for (size_t m = i; m < j; ++m) L.update_odd[terms_used++] = around[m].second;
-          L.update_begin[++groups] = static_cast<uint32_t>(terms_used);
-        }
-        i = j;
+      if (!done) {
+        terms({a, b});
+        o.weights = rule(kMidpoint, {0.5, 0.5});
       }
-      L.update_vertex.resize(groups);
-      L.update_weight.resize(groups);
-      L.update_begin.resize(groups + 1);
-      L.update_odd.resize(terms_used);
     }
+    o.count = static_cast<uint32_t>(L.term_vertex.size()) - o.first;
+    L.odd.push_back(o);
+  }
+  // Update: interior coarse vertices from all their new neighbours, curve vertices from their two
+  // curve neighbours, curve ends not at all.
+  if (update_weight != 0) {
+    // (coarse vertex, odd index) pairs, sorted: each vertex's new neighbours in level order (a counting
+    // sort by coarse vertex; odd indices come in ascending order).
+    auto updates = [&](const Odd& o, uint32_t e) { return mesh.curve[e] < 0 || (o.curve && mesh.curve[o.vertex] == mesh.curve[e]); };
+    std::vector<uint32_t> first(size_t{coarse_n} + 1, 0);
+    for (const Odd& o : L.odd)
+      for (uint32_t e : {o.a, o.b})
+        if (updates(o, e)) ++first[e + 1];
+    for (uint32_t e = 0; e < coarse_n; ++e) first[e + 1] += first[e];
+    std::vector<std::pair<uint32_t, uint32_t>> around(first[coarse_n]);
+    for (uint32_t i = 0; i < L.odd.size(); ++i) {
+      const Odd& o = L.odd[i];
+      for (uint32_t e : {o.a, o.b})
+        if (updates(o, e)) around[first[e]++] = {e, i};
+    }
+    // Filled through indices into tables sized for the most they can hold, then cut to size: no
+    // capacity checks in the loop.
+    L.update_vertex.resize(coarse_n);
+    L.update_weight.resize(coarse_n);
+    L.update_begin.resize(size_t{coarse_n} + 1);
+    L.update_odd.resize(around.size());
+    size_t groups = 0, terms_used = 0;
+    L.update_begin[0] = 0;
+    for (size_t i = 0; i < around.size();) {
+      const uint32_t e = around[i].first;
+      size_t j = i;
+      while (j < around.size() && around[j].first == e) ++j;
+      const size_t count = j - i;
+      if (!(mesh.curve[e] >= 0 && (mesh.corner[e] || count != 2))) {  // curve ends are not updated
+        L.update_vertex[groups] = e;
+        L.update_weight[groups] = update_weight / static_cast<double>(count);
+        for (size_t m = i; m < j; ++m) L.update_odd[terms_used++] = around[m].second;
+        L.update_begin[++groups] = static_cast<uint32_t>(terms_used);
+      }
+      i = j;
+    }
+    L.update_vertex.resize(groups);
+    L.update_weight.resize(groups);
+    L.update_begin.resize(groups + 1);
+    L.update_odd.resize(terms_used);
   }
 }
 

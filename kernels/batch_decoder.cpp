@@ -30,7 +30,7 @@ struct ParsedTile {
 // With OOC_PROFILE_PLAN set, prints the time of each stage of a step to stderr.
 class StageClock {
  public:
-  explicit StageClock(const char* what) : what_(what), on_(std::getenv("OOC_PROFILE_PLAN") != nullptr), t_(now()), faults_(faults()) {}
+  explicit StageClock(const char* what) : what_(what), on_(std::getenv("OOC_PROFILE_PLAN") != nullptr), t_(now()), faults_(on_ ? faults() : 0) {}
   void lap(const char* stage) {
     if (!on_) return;
     const double t = now();
