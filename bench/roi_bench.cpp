@@ -8,6 +8,9 @@
 // at a surface point along its normal; its distance is bisected until the share is within 20% of the
 // target. Views are deterministic (points spread over the tiles). Each view is then drawn as ooc-view
 // draws it (renderer::PagedModel::render_frame, C++ decoder, occlusion culling unless --no-occlusion).
+#include <array>
+#include <map>
+#include <set>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -26,9 +29,11 @@ namespace {
 struct SurfaceSample {
   ooc::Vec3d centroid, normal;  // normal: not normalized, oriented by the triangle
   double area;
+  uint32_t tile;
 };
 
-double shown_share(const std::vector<SurfaceSample>& samples, double total, const ooc::renderer::Camera& camera) {
+double shown_share(const std::vector<SurfaceSample>& samples, double total, const ooc::renderer::Camera& camera,
+                   std::map<uint32_t, double>* per_tile = nullptr) {
   const ooc::renderer::Mat4 m = camera.projection(1e-9, 1e9) * camera.view();
   constexpr int kCellsX = 384, kCellsY = 216;
   std::vector<double> nearest(kCellsX * kCellsY, INFINITY);
@@ -48,7 +53,10 @@ double shown_share(const std::vector<SurfaceSample>& samples, double total, cons
   }
   double shown = 0;
   for (size_t i = 0; i < samples.size(); ++i)
-    if (cell[i] >= 0 && depth[i] <= nearest[static_cast<size_t>(cell[i])] * 1.01) shown += samples[i].area;
+    if (cell[i] >= 0 && depth[i] <= nearest[static_cast<size_t>(cell[i])] * 1.01) {
+      shown += samples[i].area;
+      if (per_tile) (*per_tile)[samples[i].tile] += samples[i].area;
+    }
   return shown / total;
 }
 
@@ -65,7 +73,8 @@ int main(int argc, char** argv) {
   app.add_option("--width", width)->check(CLI::Range(1, 4096));
   app.add_option("--height", height)->check(CLI::Range(1, 4096));
   app.add_option("--views", views, "Number of views")->check(CLI::Range(1, 100));
-  bool occlusion = true;
+  bool occlusion = true, detail = false;
+  app.add_flag("--detail", detail, "Also print the drawn tiles by level");
   app.add_flag("!--no-occlusion", occlusion, "Read every tile the selection keeps (no occlusion culling)");
   return ooc::tools::run(app, argc, argv, [&] {
     // The finest model, once, for the shares.
@@ -87,7 +96,7 @@ int main(int argc, char** argv) {
         }
         const ooc::Vec3d n = cross(p[1] - p[0], p[2] - p[0]);
         const double area = 0.5 * length(n);
-        samples.push_back({(p[0] + p[1] + p[2]) / 3.0, n, area});
+        samples.push_back({(p[0] + p[1] + p[2]) / 3.0, n, area, g.tile});
         total += area;
       }
     const double diagonal = index.box.diagonal();
@@ -135,6 +144,32 @@ int main(int argc, char** argv) {
       const uint64_t read = model.container().bytes_read();
       const double fraction = double(read) / double(model.container().file_bytes());
       worst_fraction = std::max(worst_fraction, fraction);
+      if (detail) {
+        std::map<uint32_t, double> per_tile;
+        shown_share(samples, total, camera, &per_tile);
+        std::set<uint32_t> drawn;
+        for (const auto& d : fs.drawn) drawn.insert(d.first);
+        size_t shown_tiles = 0, shown_drawn = 0, big = 0;
+        for (const auto& [tile, area] : per_tile) {
+          ++shown_tiles;
+          shown_drawn += drawn.count(tile);
+          big += area > 0.01 * total / double(index.tiles.size());
+        }
+        std::printf("  tiles with shown triangles: %zu (%zu drawn; %zu with more than 1%% of a mean tile's area)\n", shown_tiles, shown_drawn, big);
+        // Drawn tiles by level: how many, the bytes of their streams up to that level, and of level 0 alone.
+        std::map<int, std::array<uint64_t, 3>> by_level;
+        for (const auto& [tile, level] : fs.drawn) {
+          const auto& e = index.tiles[tile];
+          const int k = std::min(level, e.levels());
+          auto& row = by_level[k];
+          ++row[0];
+          row[1] += e.level_end[static_cast<size_t>(k)];
+          row[2] += e.level_end[0];
+        }
+        for (const auto& [k, row] : by_level)
+          std::printf("  level %d: %llu tiles, %llu stream bytes (%llu in level 0)\n", k, static_cast<unsigned long long>(row[0]),
+                      static_cast<unsigned long long>(row[1]), static_cast<unsigned long long>(row[2]));
+      }
       std::printf("%d | %.3f | %llu / %llu / %zu | %llu | %llu | %.1f%% | %.1f | %.1f | %.1f | %.1f\n", view, got,
                   static_cast<unsigned long long>(fs.tiles_drawn), static_cast<unsigned long long>(fs.tiles_visible), index.tiles.size(),
                   static_cast<unsigned long long>(fs.triangles), static_cast<unsigned long long>(read), 100 * fraction, 1e3 * fs.select_seconds,

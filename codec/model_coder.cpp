@@ -279,6 +279,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
     for (uint32_t t : e.tiles) e.box.add(tile_box[t]);
   }
   index.box = index.tree.empty() ? box : index.tree[0].box;
+  index.tree = simplified_tree(index.tree);
   writer.finish(std::move(index));
   summary.seconds_pass2 = seconds_since(t2);
   summary.tiles = n;

@@ -20,15 +20,17 @@ namespace ooc {
 namespace {
 
 constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
-// 3.0: the butterfly's wing vertices (2.x tiles were coded with a predictor that took the edge's own
-// triangles for its wings); 2.1 had defined kFlagCodecExtension, which 3.0 keeps.
-constexpr uint16_t kMajor = 3;
+// 4.0: the compact index (boxes relative to their node, 16-bit level errors, triangle counts and ids
+// as differences); 3.0: the butterfly's wing vertices (2.x tiles were coded with a predictor that took
+// the edge's own triangles for its wings); 2.1 had defined kFlagCodecExtension, which 3.0 keeps.
+constexpr uint16_t kMajor = 4;
 constexpr uint16_t kMinor = 0;
 constexpr uint32_t kByteOrderMark = 0x01020304;  // 04 03 02 01 in a little-endian file
 constexpr uint32_t kKnownFlags = kFlagCodecExtension;
 constexpr uint32_t kHeaderBytes = 168;
 constexpr uint32_t kMaxHeaderBytes = 4096;
 constexpr uint32_t kMaxLevels = 16;
+constexpr uint64_t kMaxTileTriangles = uint64_t{1} << 60;  // per tile and level (the index codes 4x differences)
 
 // The 2.0 header. A later minor version may append fields (header_bytes grows); the checksum is
 // always the header's last 8 bytes.
@@ -58,20 +60,6 @@ static_assert(offsetof(Header, header_checksum) == kHeaderBytes - 8);
 
 uint64_t checksum_of_header(const uint8_t* bytes, uint32_t header_bytes) { return XXH3_64bits(bytes, header_bytes - 8); }
 
-// Boxes in the index are f32, rounded outwards so that they still hold what they bound.
-void put_box(ByteWriter& w, const Box3& b) {
-  for (int c = 0; c < 3; ++c) {
-    auto lo = static_cast<float>(b.lo[c]);
-    if (double(lo) > b.lo[c]) lo = std::nextafter(lo, -std::numeric_limits<float>::infinity());
-    w.put(lo);
-  }
-  for (int c = 0; c < 3; ++c) {
-    auto hi = static_cast<float>(b.hi[c]);
-    if (double(hi) < b.hi[c]) hi = std::nextafter(hi, std::numeric_limits<float>::infinity());
-    w.put(hi);
-  }
-}
-
 uint32_t page_checksum(std::span<const uint8_t> bytes) { return static_cast<uint32_t>(XXH3_64bits(bytes.data(), bytes.size())); }
 
 uint64_t pages_for(uint64_t data_bytes) { return (data_bytes + kPageBytes - 1) / kPageBytes; }
@@ -82,34 +70,257 @@ uint64_t checksum64(std::span<const uint8_t> bytes) { return XXH3_64bits(bytes.d
 
 // --- index
 
+namespace {
+
+// Boxes in the index are stored relative to a reference box (a node's parent, a tile's node): each
+// coordinate as a step of 1/255 of the reference's extent, lo rounded down and hi up, so that the
+// stored box still holds what it bounds. A box that its reference cannot express this way (no
+// reference, an empty or infinite one, or a box reaching outside it) is stored as f32.
+enum BoxKind : uint8_t { kBoxEmpty = 0, kBoxRelative = 1, kBoxExplicit = 2 };
+constexpr int kBoxSteps = 255;
+
+double box_step(const Box3& reference, int c, int q) {
+  return reference.lo[c] + (reference.hi[c] - reference.lo[c]) * (double(q) / kBoxSteps);
+}
+
+bool usable_reference(const Box3* reference) {
+  if (!reference || reference->empty()) return false;
+  for (int c = 0; c < 3; ++c)
+    if (!std::isfinite(reference->lo[c]) || !std::isfinite(reference->hi[c]) || !(reference->lo[c] <= reference->hi[c])) return false;
+  return true;
+}
+
+Box3 explicit_box(const Box3& b) {
+  Box3 out;
+  for (int c = 0; c < 3; ++c) {
+    auto lo = static_cast<float>(b.lo[c]);
+    if (double(lo) > b.lo[c]) lo = std::nextafter(lo, -std::numeric_limits<float>::infinity());
+    auto hi = static_cast<float>(b.hi[c]);
+    if (double(hi) < b.hi[c]) hi = std::nextafter(hi, std::numeric_limits<float>::infinity());
+    out.lo[c] = lo;
+    out.hi[c] = hi;
+  }
+  return out;
+}
+
+// Writes `b` and returns the box a reader will decode (which holds `b`).
+Box3 put_box(ByteWriter& w, const Box3& b, const Box3* reference) {
+  if (b.empty()) {
+    w.put(uint8_t{kBoxEmpty});
+    return Box3{};
+  }
+  if (usable_reference(reference)) {
+    uint8_t q[6];
+    bool fits = true;
+    for (int c = 0; c < 3 && fits; ++c) {
+      if (!(b.lo[c] <= b.hi[c])) fits = false;
+      // lo: the largest step at or below it; hi: the smallest step at or above it.
+      int lo = -1, hi = -1;
+      for (int k = kBoxSteps; k >= 0 && lo < 0; --k)
+        if (box_step(*reference, c, k) <= b.lo[c]) lo = k;
+      for (int k = 0; k <= kBoxSteps && hi < 0; ++k)
+        if (box_step(*reference, c, k) >= b.hi[c]) hi = k;
+      if (lo < 0 || hi < 0 || lo > hi) fits = false;
+      q[c] = static_cast<uint8_t>(std::max(lo, 0));
+      q[3 + c] = static_cast<uint8_t>(std::max(hi, 0));
+    }
+    if (fits) {
+      w.put(uint8_t{kBoxRelative});
+      Box3 out;
+      for (int c = 0; c < 3; ++c) {
+        w.put(q[c]);
+        out.lo[c] = box_step(*reference, c, q[c]);
+      }
+      for (int c = 0; c < 3; ++c) {
+        w.put(q[3 + c]);
+        out.hi[c] = box_step(*reference, c, q[3 + c]);
+      }
+      return out;
+    }
+  }
+  w.put(uint8_t{kBoxExplicit});
+  const Box3 out = explicit_box(b);
+  for (int c = 0; c < 3; ++c) w.put(static_cast<float>(out.lo[c]));
+  for (int c = 0; c < 3; ++c) w.put(static_cast<float>(out.hi[c]));
+  return out;
+}
+
+// A box as read, before its reference is known.
+struct StoredBox {
+  uint8_t kind = kBoxEmpty;
+  uint8_t q[6] = {};
+  float f[6] = {};
+};
+
+// Level errors as 16-bit codes of a float relative to the index's error scale s: 0 is 0, and code
+// c = (e << 10) | m stands for s * (1024 + m) * 2^(e - 73), 62 octaves below 2s in steps of 1/1024;
+// the writer takes the smallest code at or above the error, so LOD stays conservative.
+float error_of_code(float scale, uint16_t code) {
+  if (code == 0) return 0;
+  const double d = std::ldexp(double(scale) * double(1024 + (code & 1023)), int(code >> 10) - 73);
+  auto f = static_cast<float>(d);
+  if (double(f) < d) f = std::nextafter(f, std::numeric_limits<float>::infinity());
+  return f;
+}
+
+uint16_t code_of_error(float scale, float error) {
+  if (!(error > 0)) return 0;
+  uint32_t lo = 1, hi = 65535;  // error_of_code increases with the code; error <= scale < error_of_code(65535)
+  while (lo < hi) {
+    const uint32_t mid = (lo + hi) / 2;
+    if (error_of_code(scale, static_cast<uint16_t>(mid)) >= error) hi = mid;
+    else lo = mid + 1;
+  }
+  return static_cast<uint16_t>(lo);
+}
+
+// The node each tile's box is relative to: the lowest-id node that lists it (none: the root).
+std::vector<uint32_t> tile_reference_nodes(const std::vector<TreeEntry>& tree, size_t tiles) {
+  std::vector<uint32_t> node(tiles, kNoTile);
+  for (uint32_t n = 0; n < tree.size(); ++n)
+    for (uint32_t t : tree[n].tiles)
+      if (t < tiles && node[t] == kNoTile) node[t] = n;
+  if (!tree.empty())
+    for (uint32_t& n : node)
+      if (n == kNoTile) n = 0;
+  return node;
+}
+
+// Nodes parents first: from the root, then from every other node without a parent (ids ascending).
+// `parent[n]` is the node's parent or kNoTile. Nodes on a cycle are left out.
+std::vector<uint32_t> parents_first(const std::vector<TreeEntry>& tree, const std::vector<uint32_t>& parent) {
+  std::vector<uint32_t> order, stack;
+  order.reserve(tree.size());
+  std::vector<uint8_t> done(tree.size(), 0);
+  for (uint32_t root = 0; root < tree.size(); ++root) {
+    if (parent[root] != kNoTile || done[root]) continue;
+    stack.push_back(root);
+    while (!stack.empty()) {
+      const uint32_t n = stack.back();
+      stack.pop_back();
+      if (done[n]) continue;
+      done[n] = 1;
+      order.push_back(n);
+      for (uint32_t c : tree[n].children)
+        if (c < tree.size() && !done[c]) stack.push_back(c);
+    }
+  }
+  return order;
+}
+
+std::vector<uint32_t> parents_of(const std::vector<TreeEntry>& tree) {
+  std::vector<uint32_t> parent(tree.size(), kNoTile);
+  for (uint32_t n = 0; n < tree.size(); ++n)
+    for (uint32_t c : tree[n].children)
+      if (c < tree.size() && c != 0 && parent[c] == kNoTile) parent[c] = n;
+  return parent;
+}
+
+}  // namespace
+
+std::vector<TreeEntry> simplified_tree(const std::vector<TreeEntry>& tree) {
+  std::vector<TreeEntry> out;
+  if (tree.empty()) return out;
+  std::vector<uint8_t> seen(tree.size(), 0);
+  // Follows chains of tile-less single-child nodes (each node once, so a malformed tree cannot loop).
+  auto resolve = [&](uint32_t n) {
+    while (tree[n].tiles.empty() && tree[n].children.size() == 1 && tree[n].children[0] < tree.size() && !seen[tree[n].children[0]]) {
+      seen[n] = 1;
+      n = tree[n].children[0];
+    }
+    seen[n] = 1;
+    return n;
+  };
+  std::vector<std::pair<uint32_t, uint32_t>> pending;  // (node of `tree`, its id in `out`)
+  out.push_back({});
+  pending.push_back({resolve(0), 0});
+  while (!pending.empty()) {
+    const auto [from, to] = pending.back();
+    pending.pop_back();
+    out[to].box = tree[from].box;
+    out[to].tiles = tree[from].tiles;
+    for (uint32_t c : tree[from].children) {
+      if (c >= tree.size() || seen[c]) continue;
+      const uint32_t child = resolve(c);
+      if (tree[child].children.empty() && tree[child].tiles.size() == 1) {
+        out[to].tiles.push_back(tree[child].tiles[0]);
+        continue;
+      }
+      const auto id = static_cast<uint32_t>(out.size());
+      out[to].children.push_back(id);
+      out.push_back({});
+      pending.push_back({child, id});
+    }
+  }
+  return out;
+}
+
 std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
+  // The boxes as decoded, parents first, so that each is written relative to what a reader will have.
+  const std::vector<uint32_t> parent = parents_of(index.tree);
+  std::vector<Box3> node_box(index.tree.size());
+  std::vector<std::vector<uint8_t>> node_box_bytes(index.tree.size());
+  for (uint32_t n : parents_first(index.tree, parent)) {
+    const Box3* reference = n == 0 ? nullptr : parent[n] != kNoTile ? &node_box[parent[n]] : &node_box[0];
+    ByteWriter bw(node_box_bytes[n]);
+    node_box[n] = put_box(bw, index.tree[n].box, reference);
+  }
+  const std::vector<uint32_t> tile_node = tile_reference_nodes(index.tree, index.tiles.size());
+  float error_scale = 0;
+  for (const TileEntry& t : index.tiles)
+    for (float e : t.level_error) error_scale = std::max(error_scale, e);
+
   std::vector<uint8_t> out;
   ByteWriter w(out);
   w.varint(index.input_vertices);
   w.varint(index.input_triangles);
   w.varint(index.codec_params.size());
   w.bytes(index.codec_params);
+  w.put(error_scale);
   w.varint(index.tree.size());
-  for (const TreeEntry& n : index.tree) {
-    put_box(w, n.box);
-    w.varint(n.children.size());
-    for (uint32_t c : n.children) w.varint(c);
-    w.varint(n.tiles.size());
-    for (uint32_t t : n.tiles) w.varint(t);
+  int64_t previous_tile = -1;
+  for (uint32_t n = 0; n < index.tree.size(); ++n) {
+    const TreeEntry& e = index.tree[n];
+    if (node_box_bytes[n].empty()) {
+      ByteWriter bw(node_box_bytes[n]);  // on a cycle (a reader refuses it): written without a reference
+      put_box(bw, e.box, nullptr);
+    }
+    w.bytes(node_box_bytes[n]);
+    w.varint(e.children.size());
+    int64_t previous = n;
+    for (uint32_t c : e.children) {
+      w.svarint(int64_t{c} - previous - 1);
+      previous = c;
+    }
+    w.varint(e.tiles.size());
+    for (uint32_t t : e.tiles) {
+      w.svarint(int64_t{t} - previous_tile - 1);
+      previous_tile = t;
+    }
   }
   w.varint(index.tiles.size());
-  for (const TileEntry& t : index.tiles) {
+  for (size_t i = 0; i < index.tiles.size(); ++i) {
+    const TileEntry& t = index.tiles[i];
     w.varint(t.level_end.size());
     uint32_t previous = 0;
     for (uint32_t e : t.level_end) {
       w.varint(e - previous);
       previous = e;
     }
-    for (float e : t.level_error) w.put(e);
-    for (uint64_t n : t.level_triangles) w.varint(n);
-    put_box(w, t.box);
+    for (float e : t.level_error) w.put(code_of_error(error_scale, e));
+    for (size_t k = 0; k < t.level_triangles.size(); ++k)
+      if (k == 0) w.varint(t.level_triangles[0]);
+      else w.svarint(static_cast<int64_t>(t.level_triangles[k] - 4 * t.level_triangles[k - 1]));
+    put_box(w, t.box, tile_node[i] == kNoTile ? nullptr : &node_box[tile_node[i]]);
     w.varint(t.neighbours.size());
-    for (uint32_t n : t.neighbours) w.varint(n == kNoTile ? 0 : uint64_t{n} + 1);
+    for (uint32_t n : t.neighbours) {
+      if (n == kNoTile) {
+        w.varint(0);
+        continue;
+      }
+      const int64_t d = int64_t{n} - int64_t(i);
+      w.varint((d >= 0 ? uint64_t(d) << 1 : (uint64_t(-(d + 1)) << 1) | 1) + 1);
+    }
   }
   w.varint(index.page_checksum.size());
   for (uint32_t c : index.page_checksum) w.put(c);
@@ -127,64 +338,143 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
     if (n > limit || n > r.remaining() + 1) bad(std::string(what) + " out of range");
     return n;
   };
-  auto id = [&](uint64_t limit, const char* what) {
-    uint64_t n = 0;
-    if (!r.varint(n)) bad(std::string("truncated ") + what);
-    if (n > limit) bad(std::string(what) + " out of range");
-    return n;
+  // A difference, refused beyond +-limit (so that sums of it cannot overflow).
+  auto signed_value = [&](int64_t limit, const char* what) {
+    int64_t v = 0;
+    if (!r.svarint(v)) bad(std::string("truncated ") + what);
+    if (v < -limit || v > limit) bad(std::string(what) + " out of range");
+    return v;
   };
-  auto box = [&](Box3& b) {
-    float f = 0;
-    for (int c = 0; c < 3; ++c) {
-      if (!r.get(f)) bad("truncated box");
-      b.lo[c] = f;
+  auto stored_box = [&](StoredBox& b) {
+    if (!r.get(b.kind)) bad("truncated box");
+    if (b.kind == kBoxRelative) {
+      for (uint8_t& q : b.q)
+        if (!r.get(q)) bad("truncated box");
+      for (int c = 0; c < 3; ++c)
+        if (b.q[c] > b.q[3 + c]) bad("bad box (lo above hi)");
+    } else if (b.kind == kBoxExplicit) {
+      for (float& f : b.f)
+        if (!r.get(f)) bad("truncated box");
+    } else if (b.kind != kBoxEmpty) {
+      bad("bad box kind " + std::to_string(b.kind));
     }
-    for (int c = 0; c < 3; ++c) {
-      if (!r.get(f)) bad("truncated box");
-      b.hi[c] = f;
+  };
+  auto resolve = [&](const StoredBox& b, const Box3* reference, const std::string& what) {
+    Box3 out;
+    if (b.kind == kBoxExplicit) {
+      for (int c = 0; c < 3; ++c) {
+        out.lo[c] = b.f[c];
+        out.hi[c] = b.f[3 + c];
+      }
+    } else if (b.kind == kBoxRelative) {
+      if (!usable_reference(reference)) bad(what + ": a box relative to no usable box");
+      for (int c = 0; c < 3; ++c) {
+        out.lo[c] = box_step(*reference, c, b.q[c]);
+        out.hi[c] = box_step(*reference, c, b.q[3 + c]);
+      }
     }
+    return out;
   };
   ContainerIndex index;
   if (!r.varint(index.input_vertices) || !r.varint(index.input_triangles)) bad("truncated model block");
   const uint64_t params = count(1u << 24, "codec parameter size");
   index.codec_params.assign(r.rest().begin(), r.rest().begin() + static_cast<std::ptrdiff_t>(std::min<uint64_t>(params, r.remaining())));
   if (!r.skip(params)) bad("truncated codec parameters");
+  float error_scale = 0;
+  if (!r.get(error_scale)) bad("truncated error scale");
+  if (!(error_scale >= 0) || !std::isfinite(error_scale)) bad("bad error scale");
   const uint64_t nodes = count(1u << 26, "tree node count");
   index.tree.resize(nodes);
-  for (TreeEntry& n : index.tree) {
-    box(n.box);
+  std::vector<StoredBox> node_boxes(nodes);
+  int64_t previous_tile = -1;
+  for (uint32_t i = 0; i < nodes; ++i) {
+    TreeEntry& n = index.tree[i];
+    stored_box(node_boxes[i]);
     const uint64_t children = count(nodes, "child count");
-    for (uint64_t i = 0; i < children; ++i) n.children.push_back(static_cast<uint32_t>(id(nodes - 1, "child id")));
+    int64_t previous = i;
+    for (uint64_t k = 0; k < children; ++k) {
+      const int64_t c = previous + 1 + signed_value(int64_t{1} << 27, "child id");
+      if (c < 0 || uint64_t(c) >= nodes) bad("child id out of range");
+      n.children.push_back(static_cast<uint32_t>(c));
+      previous = c;
+    }
     const uint64_t tiles = count(1u << 30, "node tile count");
-    for (uint64_t i = 0; i < tiles; ++i) n.tiles.push_back(static_cast<uint32_t>(id(UINT32_MAX - 1, "node tile id")));
+    for (uint64_t k = 0; k < tiles; ++k) {
+      const int64_t t = previous_tile + 1 + signed_value(int64_t{1} << 33, "node tile id");
+      if (t < 0 || t > int64_t{UINT32_MAX} - 1) bad("node tile id out of range");
+      n.tiles.push_back(static_cast<uint32_t>(t));
+      previous_tile = t;
+    }
   }
+  // A tree: node 0 is nobody's child, every other node the child of at most one, and no cycles.
+  std::vector<uint8_t> has_parent(index.tree.size(), 0);
+  for (const TreeEntry& n : index.tree)
+    for (uint32_t c : n.children) {
+      if (c == 0 || has_parent[c]) bad("the tile tree is not a tree (node " + std::to_string(c) + ")");
+      has_parent[c] = 1;
+    }
+  const std::vector<uint32_t> parent = parents_of(index.tree);
+  const std::vector<uint32_t> order = parents_first(index.tree, parent);
+  if (order.size() != index.tree.size()) bad("the tile tree has a cycle");
+  for (uint32_t n : order) {
+    const Box3* reference = n == 0 ? nullptr : parent[n] != kNoTile ? &index.tree[parent[n]].box : &index.tree[0].box;
+    index.tree[n].box = resolve(node_boxes[n], reference, "node " + std::to_string(n));
+  }
+
   const uint64_t tiles = count(1u << 30, "tile count");
   index.tiles.resize(tiles);
+  for (const TreeEntry& n : index.tree)
+    for (uint32_t t : n.tiles)
+      if (t >= tiles) bad("a tree node names tile " + std::to_string(t) + " of " + std::to_string(tiles));
+  const std::vector<uint32_t> tile_node = tile_reference_nodes(index.tree, tiles);
   const uint64_t data_end = data_offset + data_bytes;
   if (data_end < data_offset) bad("tile data out of range");
   for (size_t i = 0; i < tiles; ++i) {
     TileEntry& t = index.tiles[i];
+    const std::string name = "tile " + std::to_string(i);
     const uint64_t levels = count(kMaxLevels + 1, "tile level count");
-    if (levels == 0) bad("tile " + std::to_string(i) + " has no levels");
+    if (levels == 0) bad(name + " has no levels");
     uint64_t end = 0;
     for (uint64_t k = 0; k < levels; ++k) {
       uint64_t size = 0;
       if (!r.varint(size)) bad("truncated level sizes");
       end += size;
-      if (end > UINT32_MAX) bad("tile " + std::to_string(i) + " is too large");
+      if (end > UINT32_MAX) bad(name + " is too large");
       t.level_end.push_back(static_cast<uint32_t>(end));
     }
     t.level_error.resize(levels);
-    for (float& e : t.level_error)
-      if (!r.get(e) || !(e >= 0) || !std::isfinite(e)) bad("tile " + std::to_string(i) + ": bad level error");
+    for (float& e : t.level_error) {
+      uint16_t code = 0;
+      if (!r.get(code)) bad("truncated level errors");
+      e = error_of_code(error_scale, code);
+      if (!std::isfinite(e)) bad(name + ": bad level error");
+    }
     t.level_triangles.resize(levels);
-    for (uint64_t& n : t.level_triangles)
-      if (!r.varint(n)) bad("truncated level triangle counts");
-    box(t.box);
+    for (size_t k = 0; k < levels; ++k) {
+      if (k == 0) {
+        if (!r.varint(t.level_triangles[0])) bad("truncated level triangle count");
+      } else {
+        const auto four = static_cast<int64_t>(4 * t.level_triangles[k - 1]);  // <= 2^62, checked below
+        t.level_triangles[k] = static_cast<uint64_t>(four + signed_value((int64_t{1} << 62) - 1, "level triangle count"));
+      }
+      if (t.level_triangles[k] > kMaxTileTriangles) bad(name + ": level triangle count out of range");
+    }
+    StoredBox b;
+    stored_box(b);
+    t.box = resolve(b, tile_node[i] == kNoTile ? nullptr : &index.tree[tile_node[i]].box, name);
     const uint64_t slots = count(1u << 20, "slot count");
     for (uint64_t s = 0; s < slots; ++s) {
-      const uint64_t n = id(tiles, "neighbour");
-      t.neighbours.push_back(n == 0 ? kNoTile : static_cast<uint32_t>(n - 1));
+      uint64_t v = 0;
+      if (!r.varint(v)) bad("truncated neighbour");
+      if (v == 0) {
+        t.neighbours.push_back(kNoTile);
+        continue;
+      }
+      const uint64_t z = v - 1;
+      const int64_t d = (z & 1) ? -int64_t(z >> 1) - 1 : int64_t(z >> 1);
+      const int64_t n = int64_t(i) + d;
+      if (n < 0 || uint64_t(n) >= tiles) bad("neighbour out of range");
+      t.neighbours.push_back(static_cast<uint32_t>(n));
     }
   }
   // Where the segments lie: level-major, tiles in id order within a level; they must fill the data.
@@ -204,16 +494,6 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
   index.page_checksum.resize(pages);
   for (uint32_t& c : index.page_checksum)
     if (!r.get(c)) bad("truncated page checksums");
-  // A tree: node 0 is nobody's child and every other node the child of at most one (so no cycles).
-  std::vector<uint8_t> has_parent(index.tree.size(), 0);
-  for (const TreeEntry& n : index.tree) {
-    for (uint32_t c : n.children) {
-      if (c == 0 || has_parent[c]) bad("the tile tree is not a tree (node " + std::to_string(c) + ")");
-      has_parent[c] = 1;
-    }
-    for (uint32_t t : n.tiles)
-      if (t >= tiles) bad("a tree node names tile " + std::to_string(t) + " of " + std::to_string(tiles));
-  }
   if (r.remaining() != 0) bad("trailing bytes");
   return index;
 }
@@ -279,6 +559,8 @@ void ContainerWriter::add_tile(uint32_t id, std::span<const uint8_t> bytes, Tile
     fail(ErrorKind::invalid_argument, where + "one error and one triangle count per level are needed");
   for (float e : entry.level_error)
     if (!(e >= 0) || !std::isfinite(e)) fail(ErrorKind::invalid_argument, where + "level errors must be finite and >= 0");
+  for (uint64_t n : entry.level_triangles)
+    if (n > kMaxTileTriangles) fail(ErrorKind::invalid_argument, where + "more than 2^60 triangles at a level");
   if (id == kNoTile) fail(ErrorKind::invalid_argument, where + "id out of range");
   std::lock_guard lock(mutex_);
   if (id < added_.size() && added_[id]) fail(ErrorKind::invalid_argument, where + "added twice");

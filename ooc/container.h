@@ -1,7 +1,7 @@
 // The container: one file holding every tile's progressive stream, an index for random access, and
 // checksums (docs/FORMAT.md gives it byte by byte).
 //
-//   header  128 bytes at offset 0: magic, major/minor version, flags, byte-order mark, page size, the
+//   header  168 bytes at offset 0: magic, major/minor version, flags, byte-order mark, page size, the
 //           model's bounding box and global quantization lattice, where the tile data and the index
 //           are, the index checksum, and the header's own checksum
 //   tiles   the tile streams, level-major: every tile's level 0 (in tile id order), then every tile's
@@ -9,10 +9,11 @@
 //           fine levels of its tiles only. A tile's stream is the concatenation of its level segments;
 //           any prefix of it that ends at a level boundary decodes. The tile data is cut into fixed
 //           pages of kPageBytes, each with a checksum in the index.
-//   index   at the end: the model (input counts, box, the codec's parameters as an opaque blob), the
-//           tile tree (boxes, children, tiles), per tile its offset, the byte end, remaining geometric
-//           error and triangle count of every level, its box and the tile across each of its curve
-//           slots, and the page checksums
+//   index   at the end: the model (input counts, the codec's parameters as an opaque blob), the tile
+//           tree (boxes, children, tiles), per tile the byte end, remaining geometric error and
+//           triangle count of every level, its box and the tile across each of its curve slots, and the
+//           page checksums. Compact (container 4.0): boxes relative to their parent node's, rounded
+//           outwards; level errors as 16-bit codes rounded upwards (at most 0.1% above); the rest exact
 //
 // Pages are the unit of reading, caching and verification: reading level k of a tile reads the pages
 // that hold bytes [0, level_end[k]) of it, verifies each and caches it (page_cache.h).
@@ -79,6 +80,13 @@ struct ContainerIndex {
   std::vector<TileEntry> tiles;
   std::vector<uint32_t> page_checksum; // per page of the tile data: the low 32 bits of its XXH3-64
 };
+
+// The same tree with fewer nodes, for a smaller index and a shorter culling walk: a node without tiles
+// and with one child is replaced by that child, and a leaf that holds one tile is folded into its
+// parent (the tile is listed there). Every tile stays under the same boxes (node boxes are unions of
+// what they hold), so the tiles a camera sees are the same. Nodes unreachable from the root are
+// dropped; node 0 stays the root; parents come before their children.
+std::vector<TreeEntry> simplified_tree(const std::vector<TreeEntry>& tree);
 
 // The checksum of a byte range (XXH3, 64 bits).
 uint64_t checksum64(std::span<const uint8_t> bytes);

@@ -181,6 +181,7 @@ Image PagedModel::render_frame(OffscreenRenderer& renderer, const kernels::OpenC
     std::vector<DrawMesh> draw;
     draw.reserve(shown.size());
     for (const auto& g : shown) draw.push_back(draw_mesh(*g));
+    for (size_t j : batch) st.drawn.push_back(tiles[j]);
     renderer.draw(draw, &rs);
     st.tiles_drawn += draw.size();
   }

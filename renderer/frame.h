@@ -39,6 +39,7 @@ struct FrameStats {
   uint64_t tiles_total = 0, tiles_visible = 0, tiles_drawn = 0, triangles = 0;
   uint64_t tiles_decoded = 0;   // not found in the geometry cache
   uint64_t tiles_occluded = 0;  // visible to the selection, hidden behind nearer tiles: not drawn
+  std::vector<std::pair<uint32_t, int>> drawn;  // (tile, level) of every tile drawn, in drawing order
   double occlusion_seconds = 0;  // depth readbacks and box tests
 
   bool budget_limited = false;

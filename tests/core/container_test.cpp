@@ -193,13 +193,14 @@ TEST(Container, OtherVersionsAndFlagsAreRefusedClearly) {
     }
     return std::string("opened");
   };
-  EXPECT_NE(patched(8, 4, 4).find("container version 4.0 (this build reads 3.x)"), std::string::npos);  // major 4, minor 0
-  // 2.x: an older wavelet predictor, refused with the way out.
-  EXPECT_NE(patched(8, 2 | (1u << 16), 4).find("container version 2.1 (this build reads 3.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 5, 4).find("container version 5.0 (this build reads 4.x)"), std::string::npos);  // major 5, minor 0
+  // 3.x: the older index layout; 2.x: an older wavelet predictor; refused with the way out.
+  EXPECT_NE(patched(8, 3, 4).find("container version 3.0 (this build reads 4.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 2 | (1u << 16), 4).find("container version 2.1 (this build reads 4.x; rebuild it from its mesh"), std::string::npos);
   EXPECT_NE(patched(8, 1, 4).find("container version 1.0"), std::string::npos);
-  EXPECT_EQ(patched(10, 7, 2), "opened");  // a later minor version of 3 reads
+  EXPECT_EQ(patched(10, 7, 2), "opened");  // a later minor version of 4 reads
   EXPECT_NE(patched(12, 4, 4).find("unknown header flags 4"), std::string::npos);
-  EXPECT_EQ(patched(12, kFlagCodecExtension, 4), "opened");  // defined in 2.1, kept by 3.0
+  EXPECT_EQ(patched(12, kFlagCodecExtension, 4), "opened");  // defined in 2.1, kept since
   EXPECT_NE(patched(16, 0x04030201, 4).find("bad byte-order mark"), std::string::npos);
   EXPECT_NE(patched(24, 65536, 4).find("page size 65536"), std::string::npos);
   write_bytes(dir.file("v.ooc"), good.substr(0, 100));
@@ -326,6 +327,148 @@ TEST(Container, EveryDamagedIndexByteIsAClearError) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("truncated or extended"), std::string::npos) << e.what();
   }
+}
+
+}  // namespace
+}  // namespace ooc::test
+
+namespace ooc::test {
+namespace {
+
+// The compact index (container 4.0): what it rounds, it rounds conservatively and within bounds, and
+// what it stores as differences comes back exactly.
+ContainerIndex random_index(std::mt19937& rng, uint32_t tiles) {
+  std::uniform_real_distribution<double> u(-50, 50);
+  ContainerIndex index;
+  // A root with two children; the second holds a child of its own. Node boxes are the unions of what
+  // they hold, except node 3, whose box misses part of its last tile (stored explicitly then).
+  index.tree.resize(4);
+  index.tree[0].children = {2, 1};
+  index.tree[1].children = {3};
+  for (uint32_t t = 0; t < tiles; ++t) {
+    TileEntry e;
+    e.level_end = {10 + t, 20 + 2 * t, 40 + 3 * t};
+    e.level_error = {float(std::fabs(u(rng))) * 1e-3f, float(std::fabs(u(rng))) * 1e-7f, 0};
+    // Adaptive levels need not quadruple.
+    e.level_triangles = {t + 1, 4 * (t + 1) - (t % 3), 16 * (t + 1) + 5 * (t % 2)};
+    const Vec3d c{u(rng), u(rng), u(rng)};
+    e.box.add(c);
+    e.box.add(c + Vec3d{std::fabs(u(rng)) * 0.1, std::fabs(u(rng)) * 0.01, 0});  // flat in z
+    e.neighbours = {t + 1 < tiles ? t + 1 : kNoTile, kNoTile, t / 2};
+    index.tiles.push_back(e);
+    TreeEntry& node = index.tree[t < tiles / 3 ? 2 : t < 2 * tiles / 3 ? 1 : 3];
+    node.tiles.push_back(t);
+  }
+  for (uint32_t n : {3u, 2u, 1u, 0u}) {
+    TreeEntry& node = index.tree[n];
+    for (uint32_t t : node.tiles) node.box.add(index.tiles[t].box);
+    for (uint32_t c : node.children) node.box.add(index.tree[c].box);
+  }
+  index.tree[3].box.hi.x -= 0.01;
+  index.box = index.tree[0].box;
+  uint64_t data_bytes = 0;
+  for (const TileEntry& t : index.tiles) data_bytes += t.bytes();
+  index.page_checksum.resize((data_bytes + kPageBytes - 1) / kPageBytes, 7);
+  return index;
+}
+
+bool holds(const Box3& outer, const Box3& inner) {
+  for (int c = 0; c < 3; ++c)
+    if (!(outer.lo[c] <= inner.lo[c] && inner.hi[c] <= outer.hi[c])) return false;
+  return true;
+}
+
+TEST(ContainerIndex, BoxesAndErrorsRoundConservativelyAndCountsComeBackExactly) {
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 20; ++trial) {
+    ContainerIndex index = random_index(rng, 30 + trial);
+    const auto bytes = serialize_index(index);
+    uint64_t data_bytes = 0;
+    for (const TileEntry& t : index.tiles) data_bytes += t.bytes();
+    const ContainerIndex back = parse_index(bytes, 168, data_bytes, "x");
+    EXPECT_EQ(serialize_index(back), bytes);  // what was read writes the same bytes
+    ASSERT_EQ(back.tree.size(), index.tree.size());
+    for (size_t n = 0; n < index.tree.size(); ++n) {
+      EXPECT_TRUE(holds(back.tree[n].box, index.tree[n].box)) << "node " << n;
+      EXPECT_EQ(back.tree[n].children, index.tree[n].children);
+      EXPECT_EQ(back.tree[n].tiles, index.tree[n].tiles);
+    }
+    for (size_t t = 0; t < index.tiles.size(); ++t) {
+      const TileEntry& want = index.tiles[t];
+      const TileEntry& got = back.tiles[t];
+      EXPECT_EQ(got.level_end, want.level_end);
+      EXPECT_EQ(got.level_triangles, want.level_triangles);
+      EXPECT_EQ(got.neighbours, want.neighbours);
+      EXPECT_TRUE(holds(got.box, want.box)) << "tile " << t;
+      // Within a 255th of the node box's extent on each side (the node's own box as read).
+      const Box3 reference = back.tree[t < index.tiles.size() / 3 ? 2 : t < 2 * index.tiles.size() / 3 ? 1 : 3].box;
+      if (holds(reference, want.box))
+        for (int c = 0; c < 3; ++c) {
+          const double slack = (reference.hi[c] - reference.lo[c]) / 255 * (1 + 1e-9);
+          EXPECT_LE(want.box.lo[c] - got.box.lo[c], slack) << "tile " << t << " axis " << c;
+          EXPECT_LE(got.box.hi[c] - want.box.hi[c], slack) << "tile " << t << " axis " << c;
+        }
+      for (size_t k = 0; k < want.level_error.size(); ++k) {
+        EXPECT_GE(got.level_error[k], want.level_error[k]);
+        EXPECT_LE(got.level_error[k], want.level_error[k] * (1 + 1.0 / 1024) + 1e-30f) << "tile " << t << " level " << k;
+        EXPECT_EQ(got.level_error[k] == 0, want.level_error[k] == 0);
+      }
+    }
+  }
+}
+
+TEST(ContainerIndex, ACycleOrAnIdOutOfRangeInTheTreeIsAClearError) {
+  ContainerIndex index;
+  index.tree.resize(3);
+  index.tree[1].children = {2};
+  index.tree[2].children = {1};  // 1 and 2 hang off nothing but each other
+  try {
+    parse_index(serialize_index(index), 168, 0, "loop");
+    ADD_FAILURE() << "a cycle was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("loop: index: the tile tree has a cycle"), std::string::npos) << e.what();
+  }
+  index.tree[2].children = {};
+  index.tree[0].tiles = {5};  // no such tile
+  try {
+    parse_index(serialize_index(index), 168, 0, "tiles");
+    ADD_FAILURE() << "a missing tile was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("a tree node names tile 5 of 0"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ContainerIndex, TheSimplifiedTreeDropsPassThroughNodesAndFoldsSingleTileLeaves) {
+  // 0 -> 1 -> 2 -> {3 (tiles 0 1), 4 (tile 2)}; 0 also -> 5 (tile 3), 6 (unreachable, tile 4).
+  std::vector<TreeEntry> tree(7);
+  tree[0].children = {1, 5};
+  tree[1].children = {2};
+  tree[2].children = {3, 4};
+  tree[3].tiles = {0, 1};
+  tree[4].tiles = {2};
+  tree[5].tiles = {3};
+  tree[6].tiles = {4};
+  for (size_t n = 0; n < tree.size(); ++n) tree[n].box.add(Vec3d(double(n), 0, 0));
+  const std::vector<TreeEntry> out = simplified_tree(tree);
+  // Root keeps its box and gets tile 3; node 2 (for 1) holds tile 2 and node 3 (tiles 0, 1).
+  ASSERT_EQ(out.size(), 3u);
+  EXPECT_EQ(out[0].box.lo.x, 0);
+  EXPECT_EQ(out[0].tiles, (std::vector<uint32_t>{3}));
+  EXPECT_EQ(out[0].children, (std::vector<uint32_t>{1}));
+  EXPECT_EQ(out[1].box.lo.x, 2);
+  EXPECT_EQ(out[1].tiles, (std::vector<uint32_t>{2}));
+  EXPECT_EQ(out[1].children, (std::vector<uint32_t>{2}));
+  EXPECT_EQ(out[2].box.lo.x, 3);
+  EXPECT_EQ(out[2].tiles, (std::vector<uint32_t>{0, 1}));
+  EXPECT_TRUE(simplified_tree({}).empty());
+  // A malformed tree (a node its own child) ends.
+  std::vector<TreeEntry> loop(2);
+  loop[0].children = {1};
+  loop[1].children = {1};
+  loop[1].tiles = {0};
+  const std::vector<TreeEntry> ended = simplified_tree(loop);
+  ASSERT_EQ(ended.size(), 1u);  // the pass-through root replaced by node 1
+  EXPECT_EQ(ended[0].tiles, (std::vector<uint32_t>{0}));
 }
 
 }  // namespace

@@ -307,6 +307,60 @@ TEST(Lod, RejectsABadPixelErrorOrCamera) {
   EXPECT_THROW(select_lod(index, bad_camera, {}), Error);
 }
 
+// A quadtree over the grid down to one tile per leaf, with a tile-less pass-through node above every
+// inner node: the shape simplified_tree() removes.
+ContainerIndex quadtree_index() {
+  ContainerIndex index = grid_index();
+  index.tree.clear();
+  struct Square {
+    int i0, j0, size;
+    uint32_t node;
+  };
+  index.tree.push_back({});
+  std::vector<Square> pending{{0, 0, kGrid, 0}};
+  while (!pending.empty()) {
+    const Square q = pending.back();
+    pending.pop_back();
+    for (int j = q.j0; j < q.j0 + q.size; ++j)
+      for (int i = q.i0; i < q.i0 + q.size; ++i) index.tree[q.node].box.add(index.tiles[grid_id(i, j)].box);
+    if (q.size == 1) {
+      index.tree[q.node].tiles = {grid_id(q.i0, q.j0)};
+      continue;
+    }
+    for (int k = 0; k < 4; ++k) {
+      const auto pass = static_cast<uint32_t>(index.tree.size());
+      index.tree.push_back({});
+      index.tree.push_back({});
+      index.tree[q.node].children.push_back(pass);
+      index.tree[pass].children = {pass + 1};
+      const int h = q.size / 2;
+      pending.push_back({q.i0 + (k % 2) * h, q.j0 + (k / 2) * h, h, pass + 1});
+    }
+  }
+  for (uint32_t n = static_cast<uint32_t>(index.tree.size()); n-- > 0;)
+    for (uint32_t c : index.tree[n].children) index.tree[n].box.add(index.tree[c].box);
+  return index;
+}
+
+TEST(Lod, TheSimplifiedTreeSelectsTheSameTiles) {
+  const ContainerIndex full = quadtree_index();
+  ContainerIndex simple = full;
+  simple.tree = simplified_tree(full.tree);
+  EXPECT_LT(simple.tree.size(), full.tree.size() / 4);
+  for (const Camera& camera : {far_camera(), close_camera(), oblique_camera(), make_camera({4, 4, 3}, {9, 11, 0}, {0, 0, 1})}) {
+    const LodSelection a = select_lod(full, camera, {});
+    const LodSelection b = select_lod(simple, camera, {});
+    ASSERT_EQ(a.tiles.size(), b.tiles.size());
+    for (size_t i = 0; i < a.tiles.size(); ++i) {
+      EXPECT_EQ(a.tiles[i].tile, b.tiles[i].tile);
+      EXPECT_EQ(a.tiles[i].level, b.tiles[i].level);
+    }
+    EXPECT_GT(a.tiles.size(), 0u);
+  }
+  // Fewer tiles than the whole grid for the close camera: the culling is not trivially everything.
+  EXPECT_LT(select_lod(simple, close_camera(), {}).tiles.size(), full.tiles.size());
+}
+
 TEST(Lod, EmptyTreeSelectsByTileBoxes) {
   ContainerIndex index = grid_index();
   const LodSelection with_tree = select_lod(index, oblique_camera(), {});
