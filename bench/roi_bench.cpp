@@ -74,15 +74,18 @@ int main(int argc, char** argv) {
   app.add_option("--height", height)->check(CLI::Range(1, 4096));
   app.add_option("--views", views, "Number of views")->check(CLI::Range(1, 100));
   bool occlusion = true, detail = false;
+  int share_level = ooc::codec::kMaxLevels;
+  app.add_option("--share-level", share_level, "Measure the shown shares on this level of every tile (default: the finest; coarser for models too large to decode whole)")
+      ->check(CLI::Range(0, ooc::codec::kMaxLevels));
   app.add_flag("--detail", detail, "Also print the drawn tiles by level");
   app.add_flag("!--no-occlusion", occlusion, "Read every tile the selection keeps (no occlusion culling)");
   return ooc::tools::run(app, argc, argv, [&] {
-    // The finest model, once, for the shares.
+    // The finest model (or --share-level), once, for the shares.
     const auto whole = ooc::Container::open(input);
     const auto& index = whole->index();
     const auto params = ooc::codec::container_params(*whole);
     std::vector<std::pair<uint32_t, int>> all;
-    for (uint32_t t = 0; t < index.tiles.size(); ++t) all.push_back({t, ooc::codec::kMaxLevels});
+    for (uint32_t t = 0; t < index.tiles.size(); ++t) all.push_back({t, share_level});
     const auto plan = ooc::kernels::BatchPlan::build(ooc::kernels::read_requests(*whole, all), params, input);
     const auto finest = ooc::kernels::decode_batch_cpu(plan);
     std::vector<SurfaceSample> samples;
@@ -156,6 +159,26 @@ int main(int argc, char** argv) {
           big += area > 0.01 * total / double(index.tiles.size());
         }
         std::printf("  tiles with shown triangles: %zu (%zu drawn; %zu with more than 1%% of a mean tile's area)\n", shown_tiles, shown_drawn, big);
+        // The drawn tiles that show nothing: is any of their surface inside the viewport at all?
+        const ooc::renderer::Mat4 m = camera.projection(1e-9, 1e9) * camera.view();
+        std::set<uint32_t> in_viewport, facing_in_viewport;
+        for (const SurfaceSample& x : samples) {
+          if (!drawn.count(x.tile) || per_tile.count(x.tile)) continue;
+          double w = 0;
+          const ooc::Vec3d ndc = m.transform_point(x.centroid, &w);
+          if (w > 0 && std::fabs(ndc.x) <= 1 && std::fabs(ndc.y) <= 1) {
+            in_viewport.insert(x.tile);
+            if (dot(x.normal, camera.eye - x.centroid) > 0) facing_in_viewport.insert(x.tile);
+          }
+        }
+        std::vector<double> nearest_facing(index.tiles.size(), INFINITY);
+        for (const SurfaceSample& x : samples)
+          if (facing_in_viewport.count(x.tile) && dot(x.normal, camera.eye - x.centroid) > 0)
+            nearest_facing[x.tile] = std::min(nearest_facing[x.tile], length(x.centroid - camera.eye));
+        for (uint32_t tile : facing_in_viewport)
+          std::printf("    tile %u: nearest facing sample at %.4g (eye to target %.4g)\n", tile, nearest_facing[tile], length(camera.target - camera.eye));
+        std::printf("  drawn, nothing shown: %zu (%zu with surface in the viewport, %zu of them facing the eye)\n",
+                    drawn.size() - shown_drawn, in_viewport.size(), facing_in_viewport.size());
         // Drawn tiles by level: how many, the bytes of their streams up to that level, and of level 0 alone.
         std::map<int, std::array<uint64_t, 3>> by_level;
         for (const auto& [tile, level] : fs.drawn) {
