@@ -301,7 +301,11 @@ std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
   w.varint(index.tiles.size());
   for (size_t i = 0; i < index.tiles.size(); ++i) {
     const TileEntry& t = index.tiles[i];
-    w.varint(t.level_end.size());
+    // The level count, and in its low bit whether the triangle counts quadruple (ooc-build's always
+    // do): then only level 0's count follows.
+    bool quadruple = true;
+    for (size_t k = 1; k < t.level_triangles.size(); ++k) quadruple &= t.level_triangles[k] == 4 * t.level_triangles[k - 1];
+    w.varint(2 * uint64_t{t.level_end.size()} + (quadruple ? 1 : 0));
     uint32_t previous = 0;
     for (uint32_t e : t.level_end) {
       w.varint(e - previous);
@@ -310,7 +314,7 @@ std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
     for (float e : t.level_error) w.put(code_of_error(error_scale, e));
     for (size_t k = 0; k < t.level_triangles.size(); ++k)
       if (k == 0) w.varint(t.level_triangles[0]);
-      else w.svarint(static_cast<int64_t>(t.level_triangles[k] - 4 * t.level_triangles[k - 1]));
+      else if (!quadruple) w.svarint(static_cast<int64_t>(t.level_triangles[k] - 4 * t.level_triangles[k - 1]));
     put_box(w, t.box, tile_node[i] == kNoTile ? nullptr : &node_box[tile_node[i]]);
     w.varint(t.neighbours.size());
     for (uint32_t n : t.neighbours) {
@@ -432,7 +436,9 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
   for (size_t i = 0; i < tiles; ++i) {
     TileEntry& t = index.tiles[i];
     const std::string name = "tile " + std::to_string(i);
-    const uint64_t levels = count(kMaxLevels + 1, "tile level count");
+    const uint64_t levels_and_flag = count(2 * kMaxLevels + 3, "tile level count");
+    const uint64_t levels = levels_and_flag >> 1;
+    const bool quadruple = (levels_and_flag & 1) != 0;
     if (levels == 0) bad(name + " has no levels");
     uint64_t end = 0;
     for (uint64_t k = 0; k < levels; ++k) {
@@ -455,7 +461,7 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
         if (!r.varint(t.level_triangles[0])) bad("truncated level triangle count");
       } else {
         const auto four = static_cast<int64_t>(4 * t.level_triangles[k - 1]);  // <= 2^62, checked below
-        t.level_triangles[k] = static_cast<uint64_t>(four + signed_value((int64_t{1} << 62) - 1, "level triangle count"));
+        t.level_triangles[k] = static_cast<uint64_t>(four + (quadruple ? 0 : signed_value((int64_t{1} << 62) - 1, "level triangle count")));
       }
       if (t.level_triangles[k] > kMaxTileTriangles) bad(name + ": level triangle count out of range");
     }

@@ -143,7 +143,7 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   // intended change of the encoder's output (last: feature snapping, 2026-12-18; before: buckets
   // of at most eight patches, so this sphere is cut in two; container 3.0, the butterfly's wings).
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 17107290038111536898ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 9058875536833580662ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {
