@@ -103,8 +103,10 @@ int main(int argc, char** argv) {
         total += area;
       }
     const double diagonal = index.box.diagonal();
-    std::printf("container: %s, %zu tiles, %llu bytes; %zu finest triangles\n", input.c_str(), index.tiles.size(),
-                static_cast<unsigned long long>(whole->file_bytes()), samples.size());
+    const uint64_t at_open = ooc::Container::open(input)->bytes_read();  // the header and the index
+    std::printf("container: %s, %zu tiles, %llu bytes (header and index %llu, %.1f%%, read by every view); %zu triangles for the shares\n",
+                input.c_str(), index.tiles.size(), static_cast<unsigned long long>(whole->file_bytes()),
+                static_cast<unsigned long long>(at_open), 100.0 * double(at_open) / double(whole->file_bytes()), samples.size());
     std::printf("view | shown share | tiles drawn / selected / total | triangles | bytes read | of the file | select ms | occlusion ms | read ms | decode ms\n");
     ooc::renderer::OffscreenRenderer renderer(width, height);
     double worst_fraction = 0;
