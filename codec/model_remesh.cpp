@@ -9,6 +9,8 @@
 #include <set>
 #include <unordered_map>
 
+#include "ooc/parallel.h"
+
 namespace ooc::codec {
 
 namespace {
@@ -60,7 +62,8 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
     consume(p, std::move(r));
   };
   std::set<uint32_t> raw;
-  tbb::parallel_for(uint32_t{0}, n, [&](uint32_t p) { run(p, raw); });
+  // Each patch runs parallel loops of its own, which a cancelled outer loop would cut short.
+  parallel_for_uncancelled(uint32_t{0}, n, [&](uint32_t p) { run(p, raw); });
   // A patch kept as its input triangles keeps every vertex of its seams; its neighbours must agree,
   // so those seams become raw and the neighbours are remeshed again (rarely more than once).
   for (int round = 0; round < 4; ++round) {
@@ -77,7 +80,7 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
         if (!fallback[p]) again.insert(p);
     const std::vector<uint32_t> list(again.begin(), again.end());
     summary.remeshed_again += static_cast<uint32_t>(list.size());
-    tbb::parallel_for(size_t{0}, list.size(), [&](size_t i) { run(list[i], raw); });
+    parallel_for_uncancelled(size_t{0}, list.size(), [&](size_t i) { run(list[i], raw); });
   }
   summary.raw_seams = static_cast<uint32_t>(raw.size());
   summary.vertices.assign(static_cast<size_t>(options.levels) + 1, 0);

@@ -190,5 +190,22 @@ TEST(BuildTool, InterruptionRemovesTheWorkDirectory) {
   EXPECT_EQ(list_dir(dir.path()), std::vector<std::string>{"m.ply"}) << r.output;
 }
 
+// Stopped while the patches are remeshed: the remeshers run parallel loops of their own, which a
+// cancelled outer loop used to cut short (a half-filled nearest-point table, then a crash).
+TEST(BuildTool, InterruptionWhileRemeshingStopsCleanly) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 1'000'000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  // Killed once the partition has ended (its last stage, seams, printed), a moment into the remeshing.
+  const auto r = run_command("cd " + dir.path() + " && (" + build_cmd() +
+                             " m.ply -o m.ooc --tmp . > log 2>&1 & pid=$!; for i in $(seq 1 1200); do grep -q 'seams .*done' log && break; "
+                             "sleep 0.05; done; sleep 0.3; kill -TERM $pid; wait $pid; echo exit=$?; cat log)");
+  EXPECT_NE(r.output.find("exit=130"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("ooc-build: stopped: terminated"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("code 2/2"), std::string::npos) << "the build ended before the signal: " << r.output;
+  EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"log", "m.ply"})) << r.output;
+}
+
 }  // namespace
 }  // namespace ooc::test
