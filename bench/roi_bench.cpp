@@ -152,15 +152,25 @@ int main(int argc, char** argv) {
       if (detail) {
         std::map<uint32_t, double> per_tile;
         shown_share(samples, total, camera, &per_tile);
+        std::map<uint32_t, int> drawn_level;
+        for (const auto& d : fs.drawn) drawn_level[d.first] = d.second;
         std::set<uint32_t> drawn;
         for (const auto& d : fs.drawn) drawn.insert(d.first);
         size_t shown_tiles = 0, shown_drawn = 0, big = 0;
+        uint64_t shown_bytes = 0;  // the streams of the tiles that show triangles, at the levels drawn
         for (const auto& [tile, area] : per_tile) {
           ++shown_tiles;
           shown_drawn += drawn.count(tile);
           big += area > 0.01 * total / double(index.tiles.size());
+          const auto it = drawn_level.find(tile);
+          if (it != drawn_level.end()) {
+            const auto& e = index.tiles[tile];
+            shown_bytes += e.level_end[static_cast<size_t>(std::min(it->second, e.levels()))];
+          }
         }
-        std::printf("  tiles with shown triangles: %zu (%zu drawn; %zu with more than 1%% of a mean tile's area)\n", shown_tiles, shown_drawn, big);
+        std::printf("  tiles with shown triangles: %zu (%zu drawn; %zu with more than 1%% of a mean tile's area); their streams at the "
+                    "levels drawn: %llu bytes, %.1f%% of the file (what a perfect culling would read, besides the index)\n",
+                    shown_tiles, shown_drawn, big, static_cast<unsigned long long>(shown_bytes), 100.0 * double(shown_bytes) / double(whole->file_bytes()));
         // The drawn tiles that show nothing: is any of their surface inside the viewport at all?
         const ooc::renderer::Mat4 m = camera.projection(1e-9, 1e9) * camera.view();
         std::set<uint32_t> in_viewport, facing_in_viewport;
