@@ -11,6 +11,7 @@
 #include <tsl/robin_map.h>
 
 #include "codec/range_coder.h"
+#include "ooc/bytes.h"
 
 namespace ooc::codec {
 
@@ -188,9 +189,9 @@ class Traversal {
   }
   bool signed_residual(int coord, int64_t& r) {
     uint64_t u = 0;
-    if constexpr (Encode) u = r >= 0 ? uint64_t(r) << 1 : ((uint64_t(-(r + 1))) << 1) | 1;
+    if constexpr (Encode) u = zigzag(r);
     if (!exp_golomb(m_->residual_prefix[coord], 40, u)) return false;
-    if constexpr (!Encode) r = (u & 1) ? -int64_t(u >> 1) - 1 : int64_t(u >> 1);
+    if constexpr (!Encode) r = unzigzag(u);
     return true;
   }
 

@@ -13,6 +13,10 @@
 
 namespace ooc {
 
+// Zigzag: signed values as unsigned ones of about their magnitude (0, -1, 1, -2 -> 0, 1, 2, 3).
+inline uint64_t zigzag(int64_t v) { return v >= 0 ? uint64_t(v) << 1 : ((uint64_t(-(v + 1))) << 1) | 1; }
+inline int64_t unzigzag(uint64_t u) { return (u & 1) ? -int64_t(u >> 1) - 1 : int64_t(u >> 1); }
+
 class ByteWriter {
  public:
   explicit ByteWriter(std::vector<uint8_t>& out) : out_(out) {}
@@ -23,7 +27,7 @@ class ByteWriter {
     }
     out_.push_back(static_cast<uint8_t>(v));
   }
-  void svarint(int64_t v) { varint(v >= 0 ? uint64_t(v) << 1 : ((uint64_t(-(v + 1))) << 1) | 1); }
+  void svarint(int64_t v) { varint(zigzag(v)); }
   template <class T>
   void put(T v) {
     static_assert(std::is_trivially_copyable_v<T>);
@@ -55,7 +59,7 @@ class ByteReader {
   bool svarint(int64_t& v) {
     uint64_t u = 0;
     if (!varint(u)) return false;
-    v = (u & 1) ? -int64_t(u >> 1) - 1 : int64_t(u >> 1);
+    v = unzigzag(u);
     return true;
   }
   template <class T>

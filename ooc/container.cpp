@@ -216,6 +216,10 @@ std::vector<uint32_t> parents_of(const std::vector<TreeEntry>& tree) {
   return parent;
 }
 
+// The node whose box a node's box is relative to: its parent; node 0's box for a node without one;
+// none (kNoTile) for node 0.
+uint32_t reference_node(uint32_t n, const std::vector<uint32_t>& parent) { return n == 0 ? kNoTile : parent[n] != kNoTile ? parent[n] : 0; }
+
 }  // namespace
 
 std::vector<TreeEntry> simplified_tree(const std::vector<TreeEntry>& tree) {
@@ -261,8 +265,9 @@ std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
   std::vector<Box3> node_box(index.tree.size());
   std::vector<std::vector<uint8_t>> node_box_bytes(index.tree.size());
   for (uint32_t n : parents_first(index.tree, parent)) {
-    const Box3* reference = n == 0 ? nullptr : parent[n] != kNoTile ? &node_box[parent[n]] : &node_box[0];
+    const uint32_t ref = reference_node(n, parent);
     ByteWriter bw(node_box_bytes[n]);
+    const Box3* reference = ref == kNoTile ? nullptr : &node_box[ref];
     node_box[n] = put_box(bw, index.tree[n].box, reference);
   }
   const std::vector<uint32_t> tile_node = tile_reference_nodes(index.tree, index.tiles.size());
@@ -322,8 +327,7 @@ std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
         w.varint(0);
         continue;
       }
-      const int64_t d = int64_t{n} - int64_t(i);
-      w.varint((d >= 0 ? uint64_t(d) << 1 : (uint64_t(-(d + 1)) << 1) | 1) + 1);
+      w.varint(zigzag(int64_t{n} - int64_t(i)) + 1);
     }
   }
   w.varint(index.page_checksum.size());
@@ -411,18 +415,17 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
     }
   }
   // A tree: node 0 is nobody's child, every other node the child of at most one, and no cycles.
-  std::vector<uint8_t> has_parent(index.tree.size(), 0);
-  for (const TreeEntry& n : index.tree)
-    for (uint32_t c : n.children) {
-      if (c == 0 || has_parent[c]) bad("the tile tree is not a tree (node " + std::to_string(c) + ")");
-      has_parent[c] = 1;
+  std::vector<uint32_t> parent(index.tree.size(), kNoTile);
+  for (uint32_t i = 0; i < nodes; ++i)
+    for (uint32_t c : index.tree[i].children) {
+      if (c == 0 || parent[c] != kNoTile) bad("the tile tree is not a tree (node " + std::to_string(c) + ")");
+      parent[c] = i;
     }
-  const std::vector<uint32_t> parent = parents_of(index.tree);
   const std::vector<uint32_t> order = parents_first(index.tree, parent);
   if (order.size() != index.tree.size()) bad("the tile tree has a cycle");
   for (uint32_t n : order) {
-    const Box3* reference = n == 0 ? nullptr : parent[n] != kNoTile ? &index.tree[parent[n]].box : &index.tree[0].box;
-    index.tree[n].box = resolve(node_boxes[n], reference, "node " + std::to_string(n));
+    const uint32_t ref = reference_node(n, parent);
+    index.tree[n].box = resolve(node_boxes[n], ref == kNoTile ? nullptr : &index.tree[ref].box, "node " + std::to_string(n));
   }
 
   const uint64_t tiles = count(1u << 30, "tile count");
@@ -476,9 +479,7 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
         t.neighbours.push_back(kNoTile);
         continue;
       }
-      const uint64_t z = v - 1;
-      const int64_t d = (z & 1) ? -int64_t(z >> 1) - 1 : int64_t(z >> 1);
-      const int64_t n = int64_t(i) + d;
+      const int64_t n = int64_t(i) + unzigzag(v - 1);
       if (n < 0 || uint64_t(n) >= tiles) bad("neighbour out of range");
       t.neighbours.push_back(static_cast<uint32_t>(n));
     }
