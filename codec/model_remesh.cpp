@@ -203,15 +203,54 @@ TriangleMesh weld_level(const ModelRemesh& model, int level) {
   return weld_meshes(meshes, std::vector<int>(meshes.size(), level));
 }
 
-double base_edge_for(const partition::Partition& part, const ModelRemeshOptions& options) {
-  const auto& infos = part.patches();
+namespace {
+
+// The base vertex count of the whole model: the explicit one, else vertex_ratio x input / 4^levels,
+// at least four per patch.
+double base_vertex_count(double input_vertices, double patches, double vertex_ratio, uint64_t base_vertices, int levels) {
+  if (base_vertices > 0) return double(base_vertices);
+  return std::max(4.0 * patches, vertex_ratio * input_vertices / std::pow(4.0, levels));
+}
+
+// Equilateral triangles with V vertices over the area A have edges sqrt(2 A / (sqrt(3) V)).
+double equilateral_edge(double area, double vertices) { return std::sqrt(2.0 * area / (std::sqrt(3.0) * std::max(1.0, vertices))); }
+
+double model_area(const partition::Partition& part) {
   double area = 0;
-  for (const auto& p : infos) area += p.area;
-  const double levels_factor = std::pow(4.0, options.levels);
-  const double base_vertices = options.base_vertices > 0 ? double(options.base_vertices)
-                                                         : std::max(4.0 * infos.size(), options.vertex_ratio * double(part.stats().input_vertices) / levels_factor);
-  // Equilateral triangles with V vertices over the area A have edges sqrt(2 A / (sqrt(3) V)).
-  return std::sqrt(2.0 * area / (std::sqrt(3.0) * std::max(1.0, base_vertices)));
+  for (const auto& p : part.patches()) area += p.area;
+  return area;
+}
+
+}  // namespace
+
+double base_edge_for(const partition::Partition& part, const ModelRemeshOptions& options) {
+  return equilateral_edge(model_area(part), base_vertex_count(double(part.stats().input_vertices), double(part.patches().size()),
+                                                              options.vertex_ratio, options.base_vertices, options.levels));
+}
+
+int automatic_levels(const LevelsInput& model) {
+  if (model.base_vertices > 0 || !(model.diagonal > 0) || !(model.patches > 0)) return kFewestAutomaticLevels;
+  int chosen = kFewestAutomaticLevels;
+  for (int levels = kFewestAutomaticLevels + 1; levels <= kMostAutomaticLevels; ++levels) {
+    const double base = model.vertex_ratio * model.input_vertices / std::pow(4.0, levels);
+    if (base / model.patches < kAutomaticBaseVerticesPerPatch) break;
+    if (equilateral_edge(model.area, base) > kAutomaticEdgeShare * model.diagonal) break;
+    chosen = levels;
+  }
+  return chosen;
+}
+
+int automatic_levels(const partition::Partition& part, const ModelRemeshOptions& options) {
+  Box3 box;
+  for (const auto& p : part.patches()) box.add(p.box);
+  LevelsInput model;
+  model.input_vertices = double(part.stats().input_vertices);
+  model.area = model_area(part);
+  model.diagonal = box.diagonal();
+  model.patches = double(part.patches().size());
+  model.vertex_ratio = options.vertex_ratio;
+  model.base_vertices = options.base_vertices;
+  return automatic_levels(model);
 }
 
 }  // namespace ooc::codec

@@ -72,6 +72,31 @@ TriangleMesh weld_meshes(const std::vector<const SemiRegularMesh*>& meshes, cons
 // the options over the model's area.
 double base_edge_for(const partition::Partition& part, const ModelRemeshOptions& options);
 
+// The number of 1:4 levels when none is asked for (`--levels auto`, the tools' default). A base
+// vertex costs the coder about 20 bits, a level-1 detail about 2, so the coarsest base mesh that
+// still carries the model's shape gives the smallest file; a base too coarse for the shape (the
+// bunny's ears with 5 levels: every later level misses them) caps the quality instead. The rule:
+// the most levels, from kFewestAutomaticLevels up to kMostAutomaticLevels, whose base edge is at most
+// kAutomaticEdgeShare of the bounding-box diagonal and whose base keeps at least
+// kAutomaticBaseVerticesPerPatch vertices per patch on average (the seams need corners); else the
+// fewest. With an explicit base vertex count the fewest. Measurements in BENCHMARKS.md ("How many
+// levels").
+inline constexpr int kFewestAutomaticLevels = 4;
+inline constexpr int kMostAutomaticLevels = 6;
+inline constexpr double kAutomaticEdgeShare = 0.02;
+inline constexpr double kAutomaticBaseVerticesPerPatch = 48;
+struct LevelsInput {
+  double input_vertices = 0;
+  double area = 0;
+  double diagonal = 0;
+  double patches = 0;
+  double vertex_ratio = 2.5;
+  uint64_t base_vertices = 0;  // an explicit count (ModelRemeshOptions::base_vertices)
+};
+int automatic_levels(const LevelsInput& model);
+// The same for a partitioned model and the options' vertex ratio and base vertex count.
+int automatic_levels(const partition::Partition& part, const ModelRemeshOptions& options);
+
 // The positions of a patch's vertices at `level` when its neighbours are shown at other levels: a seam
 // vertex that the neighbour across its seam does not have (added after the neighbour's level) moves
 // onto the neighbour's seam edge (the chord between the neighbour's two seam vertices around it, at

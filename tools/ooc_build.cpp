@@ -152,11 +152,13 @@ int main(int argc, char** argv) {
   app.add_option("--patch-faces", patch_faces, "Most faces per patch")->capture_default_str();
   app.add_option("--tmp", tmp, "Directory for temporary files (default: beside the output)");
   app.add_option("--weld-tolerance", weld, "Weld vertices closer than this grid spacing (0: equal positions only)");
-  int levels = 4;
+  std::string levels_text = "auto";
   uint64_t base_vertices = 0;
   double vertex_ratio = 2.5;
   double adaptive = 0;
-  app.add_option("--levels", levels, "Semi-regular 1:4 levels")->check(CLI::Range(0, 8))->capture_default_str();
+  app.add_option("--levels", levels_text, "Semi-regular 1:4 levels, 0 to 8, or auto (5 for models large enough that a 5-level base still carries the shape, else 4)")
+      ->check(ooc::tools::levels_validator(8))
+      ->capture_default_str();
   app.add_option("--base-vertices", base_vertices, "Base mesh vertices for the whole model (default: --vertex-ratio x input / 4^levels)");
   app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
       ->capture_default_str()->check(ooc::tools::finite_range(0.01, 16.0))->excludes("--base-vertices");
@@ -211,11 +213,13 @@ int main(int argc, char** argv) {
 
     ooc::release_free_memory();
     ooc::codec::ModelRemeshOptions mo;
-    mo.levels = levels;
     mo.base_vertices = base_vertices;
     mo.vertex_ratio = vertex_ratio;
     mo.adaptive = adaptive;
     mo.snap_distance = snap_distance;
+    const int asked_levels = ooc::tools::parse_levels(levels_text, 8);
+    mo.levels = asked_levels >= 0 ? asked_levels : ooc::codec::automatic_levels(*part, mo);
+    if (!quiet && asked_levels < 0) std::printf("levels: %d (auto)\n", mo.levels);
     if (stop_after.empty()) {
       // Stages 2 and 3: remeshing and coding in the pool, then the container.
       ooc::codec::ModelCodeOptions co;

@@ -44,7 +44,8 @@ std::vector<uint64_t> min_angle_histogram(const ooc::TriangleMesh& m) {
 int main(int argc, char** argv) {
   CLI::App app("Remesh a mesh semi-regularly (partition, Lloyd relaxation, 1:4 levels) and write one PLY.", "ooc-remesh");
   std::string input, output, base_out, memory = "2G", tmp;
-  int levels = 4, threads = 0;
+  std::string levels_text = "auto";
+  int threads = 0;
   uint64_t base_vertices = 0;
   double vertex_ratio = 2.5;
   double adaptive = 0;
@@ -54,7 +55,9 @@ int main(int argc, char** argv) {
   app.add_option("input", input, "PLY or OBJ mesh")->required();
   app.add_option("-o,--output", output, "Semi-regular mesh (finest level), PLY")->required();
   app.add_option("--base", base_out, "Also write the base meshes (level 0), welded, as PLY");
-  app.add_option("--levels", levels, "1:4 subdivision levels")->check(CLI::Range(0, 8))->capture_default_str();
+  app.add_option("--levels", levels_text, "1:4 subdivision levels, 0 to 8, or auto (5 for models large enough that a 5-level base still carries the shape, else 4)")
+      ->check(ooc::tools::levels_validator(8))
+      ->capture_default_str();
   app.add_option("--base-vertices", base_vertices, "Base vertices for the whole model (default: --vertex-ratio x input / 4^levels)");
   app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
       ->capture_default_str()->check(ooc::tools::finite_range(0.01, 16.0))->excludes("--base-vertices");
@@ -91,11 +94,14 @@ int main(int argc, char** argv) {
       ooc::fail(ooc::ErrorKind::io, po.temp_dir + ": the temporary directory does not exist");
     const auto part = ooc::partition::Partition::build(input, po);
     ooc::codec::ModelRemeshOptions mo;
-    mo.levels = levels;
     mo.base_vertices = base_vertices;
     mo.vertex_ratio = vertex_ratio;
     mo.adaptive = adaptive;
     mo.snap_distance = snap_distance;
+    const int asked_levels = ooc::tools::parse_levels(levels_text, 8);
+    const int levels = asked_levels >= 0 ? asked_levels : ooc::codec::automatic_levels(*part, mo);
+    mo.levels = levels;
+    if (!quiet && asked_levels < 0) std::printf("levels: %d (auto)\n", levels);
     progress.stage("remesh", part->patches().size(), "patches");
     const auto model = ooc::codec::remesh_model(*part, mo, [&](uint32_t) { progress.advance(1); });
     progress.end_stage();

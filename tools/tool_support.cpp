@@ -1,5 +1,6 @@
 #include "tools/tool_support.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -108,6 +109,28 @@ uint64_t parse_count(const std::string& text, const std::string& what) {
   v *= scale;
   if (!std::isfinite(v) || v < 0 || v > 1.8e19 || v != std::floor(v)) return bad();
   return static_cast<uint64_t>(v);
+}
+
+namespace {
+
+// "" when `text` is a valid --levels value, else why not.
+std::string levels_problem(const std::string& text, int most) {
+  if (text == "auto") return "";
+  const bool digits = !text.empty() && text.size() <= 2 && std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
+  if (digits && std::stoi(text) <= most) return "";
+  return "'" + text + "' is neither auto nor a whole number from 0 to " + std::to_string(most);
+}
+
+}  // namespace
+
+CLI::Validator levels_validator(int most) {
+  return CLI::Validator([most](std::string& text) { return levels_problem(text, most); }, "auto|0.." + std::to_string(most));
+}
+
+int parse_levels(const std::string& text, int most) {
+  const std::string problem = levels_problem(text, most);
+  if (!problem.empty()) fail(ErrorKind::invalid_argument, "--levels: " + problem);
+  return text == "auto" ? -1 : std::stoi(text);
 }
 
 void prefer_huge_pages(char** argv) {

@@ -40,6 +40,12 @@ uint64_t parse_count(const std::string& text, const std::string& what);
 // happens when libexec/ is run directly.
 void prefer_huge_pages(char** argv);
 
+// --levels of ooc-build and ooc-remesh: "auto" (-1: ooc::codec::automatic_levels() decides once the
+// partition is known) or a count from 0 to `most`. Throws invalid_argument naming the option; the
+// validator checks the same at parsing (a usage error).
+CLI::Validator levels_validator(int most);
+int parse_levels(const std::string& text, int most);
+
 // Parses "x,y,z" (three finite numbers); throws invalid_argument naming `what`.
 Vec3d parse_vec3(const std::string& text, const std::string& what);
 

@@ -1,6 +1,7 @@
 // The semi-regular remesher: structure, topology, seams that agree at every level, determinism.
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstring>
 #include <map>
 #include <set>
@@ -401,6 +402,54 @@ TEST(Remesh, TheVertexRatioSetsTheFinestLevelsSize) {
     EXPECT_GT(got, 0.8 * ratio) << ratio;
     EXPECT_LT(got, 1.25 * ratio) << ratio;
   }
+}
+
+// --levels auto: five levels where a five-level base mesh is small against the model (edges at most 2%
+// of the diagonal) and keeps a few dozen vertices per patch; else four. Numbers of real models: the
+// 20M-face synthetic sphere (384 patches, area ~15, diagonal 3.7), the bunny, a billion faces.
+TEST(Remesh, AutomaticLevelsCoarsenTheBaseOfLargeModelsOnly) {
+  codec::LevelsInput sphere;
+  sphere.input_vertices = 1e7;
+  sphere.area = 15;
+  sphere.diagonal = 3.7;
+  sphere.patches = 384;
+  EXPECT_EQ(codec::automatic_levels(sphere), 5);
+  codec::LevelsInput billion = sphere;
+  billion.input_vertices = 5e8;
+  billion.patches = 19200;  // 26k input vertices per patch, as at 20M: six levels would leave 16 base vertices per patch
+  EXPECT_EQ(codec::automatic_levels(billion), 5);
+  codec::LevelsInput small_patches = sphere;
+  small_patches.patches = 1000;  // 24 base vertices per patch at five levels
+  EXPECT_EQ(codec::automatic_levels(small_patches), 4);
+  codec::LevelsInput bunny;
+  bunny.input_vertices = 34834;
+  bunny.area = 0.0573;
+  bunny.diagonal = 0.250;
+  bunny.patches = 1;  // even in one patch: its five-level base edge is 11% of the diagonal
+  EXPECT_EQ(codec::automatic_levels(bunny), 4);
+  // The edge rule's threshold: the same model a little smaller and a little larger than where a
+  // five-level base edge is exactly 2% of the diagonal.
+  const double edge5 = std::sqrt(2.0 * sphere.area / (std::sqrt(3.0) * sphere.vertex_ratio * sphere.input_vertices / 1024.0));
+  codec::LevelsInput near = sphere;
+  near.diagonal = edge5 / codec::kAutomaticEdgeShare * 1.01;
+  EXPECT_EQ(codec::automatic_levels(near), 5);
+  near.diagonal = edge5 / codec::kAutomaticEdgeShare * 0.99;
+  EXPECT_EQ(codec::automatic_levels(near), 4);
+  codec::LevelsInput explicit_base = sphere;
+  explicit_base.base_vertices = 5000;
+  EXPECT_EQ(codec::automatic_levels(explicit_base), 4);
+  codec::LevelsInput empty;
+  EXPECT_EQ(codec::automatic_levels(empty), 4);
+
+  // From a partition: its area, box and patch count. 600k faces: four levels with the default ratio
+  // (a five-level base edge of 4% of the diagonal), five with --vertex-ratio 16 (1.7%).
+  ScratchDir dir;
+  const std::string path = synthetic_sphere(dir, 600000);
+  const auto part = partition_of(path, dir, 65536);
+  codec::ModelRemeshOptions o;
+  EXPECT_EQ(codec::automatic_levels(*part, o), 4);
+  o.vertex_ratio = 16;
+  EXPECT_EQ(codec::automatic_levels(*part, o), 5);
 }
 
 }  // namespace
