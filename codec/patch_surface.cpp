@@ -9,23 +9,13 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
     : positions_(std::move(positions)), triangles_(std::move(triangles)) {
   const size_t nv = positions_.size(), nt = triangles_.size();
   mass_.assign(nv, 0.0);
-  vt_first_.assign(nv + 1, 0);
   for (const Triangle& t : triangles_) {
     const Vec3d a(positions_[t[0]]), b(positions_[t[1]]), c(positions_[t[2]]);
     const double area = 0.5 * length(cross(b - a, c - a));
     area_ += area;
-    for (uint32_t v : t) {
-      mass_[v] += area / 3.0;
-      ++vt_first_[v + 1];
-    }
+    for (uint32_t v : t) mass_[v] += area / 3.0;
   }
-  for (size_t v = 0; v < nv; ++v) vt_first_[v + 1] += vt_first_[v];
-  vt_.resize(3 * nt);
-  {
-    std::vector<uint32_t> fill(vt_first_.begin(), vt_first_.end() - 1);
-    for (uint32_t t = 0; t < nt; ++t)
-      for (uint32_t v : triangles_[t]) vt_[fill[v]++] = t;
-  }
+  fans_ = VertexTriangles(triangles_, nv);
   // Vertex neighbours through edges, and boundary vertices (an edge with one triangle).
   boundary_.assign(nv, 0);
   vv_first_.assign(nv + 1, 0);
@@ -33,8 +23,8 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
   std::vector<std::vector<uint32_t>> rows(nv);
   for (uint32_t v = 0; v < nv; ++v) {
     around.clear();
-    for (uint32_t i = vt_first_[v]; i < vt_first_[v + 1]; ++i) {
-      const Triangle& t = triangles_[vt_[i]];
+    for (uint32_t t_index : fans_.around(v)) {
+      const Triangle& t = triangles_[t_index];
       for (int k = 0; k < 3; ++k)
         if (t[k] == v) {
           around.push_back(t[(k + 1) % 3]);
@@ -126,8 +116,7 @@ FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const {
     // remembered: the best only gets nearer, so they stay skipped.
     double reach = std::sqrt(best.distance2 * (1 + 1e-9));
     for (uint32_t corner : tri)
-      for (uint32_t i = vt_first_[corner]; i < vt_first_[corner + 1]; ++i) {
-        const uint32_t t = vt_[i];
+      for (uint32_t t : fans_.around(corner)) {
         if (t == cur) continue;
         const Sphere& sphere = sphere_[t];
         const double bound = sphere.radius + reach;

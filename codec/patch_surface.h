@@ -13,6 +13,7 @@
 
 #include "ooc/geometry.h"
 #include "ooc/surface_distance.h"
+#include "ooc/vertex_triangles.h"
 
 namespace ooc::codec {
 
@@ -42,15 +43,15 @@ class PatchSurface {
   uint32_t neighbour(uint32_t i) const { return vv_[i]; }
   double edge_length(uint32_t i) const { return vv_length_[i]; }
   // Triangles around a vertex, as rows.
-  uint32_t fan_begin(uint32_t v) const { return vt_first_[v]; }
-  uint32_t fan_end(uint32_t v) const { return vt_first_[v + 1]; }
-  uint32_t fan(uint32_t i) const { return vt_[i]; }
+  uint32_t fan_begin(uint32_t v) const { return fans_.first[v]; }
+  uint32_t fan_end(uint32_t v) const { return fans_.first[v + 1]; }
+  uint32_t fan(uint32_t i) const { return fans_.list[i]; }
   bool on_boundary(uint32_t v) const { return boundary_[v] != 0; }
 
   // The closest point of the surface to p, searched from `start` (a triangle index).
   FootPoint project(const Vec3d& p, uint32_t start) const;
   // A triangle incident to vertex v (a start for project()).
-  uint32_t some_triangle(uint32_t v) const { return vt_first_[v] < vt_first_[v + 1] ? vt_[vt_first_[v]] : 0; }
+  uint32_t some_triangle(uint32_t v) const { return fans_.first[v] < fans_.first[v + 1] ? fans_.list[fans_.first[v]] : 0; }
 
  private:
   std::vector<Vec3f> positions_;
@@ -58,7 +59,7 @@ class PatchSurface {
   std::vector<double> mass_, curvature_;
   std::vector<uint32_t> vv_first_, vv_;
   std::vector<double> vv_length_;
-  std::vector<uint32_t> vt_first_, vt_;
+  VertexTriangles fans_;
   std::vector<uint8_t> boundary_;
   // Per triangle a bounding sphere (centroid, radius): project() skips triangles it proves farther
   // than the best so far without computing their closest point.

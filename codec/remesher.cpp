@@ -20,6 +20,7 @@
 #include "codec/lloyd.h"
 #include "codec/patch_surface.h"
 #include "ooc/surface_distance.h"
+#include "ooc/vertex_triangles.h"
 
 namespace ooc::codec {
 
@@ -71,19 +72,6 @@ std::vector<BoundaryBinding> bindings_for(const std::vector<BoundaryCurve>& curv
   }
   return out;
 }
-
-// The triangles around each vertex, as rows: triangles first[v] .. first[v + 1] - 1 of `list`.
-struct VertexFans {
-  std::vector<uint32_t> first, list;
-  VertexFans(const std::vector<Triangle>& tris, uint32_t vertices) : first(size_t{vertices} + 1, 0), list(3 * tris.size()) {
-    for (const Triangle& t : tris)
-      for (uint32_t v : t) ++first[v + 1];
-    for (uint32_t v = 0; v < vertices; ++v) first[v + 1] += first[v];
-    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
-    for (uint32_t t = 0; t < tris.size(); ++t)
-      for (uint32_t v : tris[t]) list[fill[v]++] = t;
-  }
-};
 
 class Remesher {
  public:
@@ -498,7 +486,7 @@ class Remesher {
   void relax_dual_cells(SemiRegularMesh& m, const std::vector<uint8_t>& movable) {
     const std::vector<Triangle>& tris = m.faces.back();
     const auto n = static_cast<uint32_t>(m.positions.size());
-    const VertexFans fans(tris, n);
+    const VertexTriangles fans(tris, n);
     const std::vector<uint32_t>& first = fans.first;
     const std::vector<uint32_t>& list = fans.list;
     std::vector<Vec3d> target(n);
@@ -732,7 +720,7 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
   sort_farthest_first(far);
   if (far.empty()) return 0;
   const auto nv = static_cast<uint32_t>(m.positions.size());
-  const VertexFans fans(tris, nv);
+  const VertexTriangles fans(tris, nv);
   const std::vector<uint32_t>& first = fans.first;
   const std::vector<uint32_t>& around = fans.list;
   // Turns are measured against the unsnapped mesh, so that moves of neighbouring vertices do not add up.

@@ -7,6 +7,7 @@
 #include <numeric>
 
 #include "ooc/error.h"
+#include "ooc/vertex_triangles.h"
 #include "partition/flat_map.h"
 #include "partition/internal.h"
 
@@ -241,17 +242,8 @@ struct Bucket {
   }
 
   // The triangles around every vertex (compressed rows, triangles in increasing order).
-  std::vector<uint32_t> vt_first, vt_list;
-  void build_vertex_triangles() {
-    vt_first.assign(global.size() + 1, 0);
-    for (const Triangle& t : tris)
-      for (uint32_t v : t) ++vt_first[v + 1];
-    for (size_t v = 0; v < global.size(); ++v) vt_first[v + 1] += vt_first[v];
-    vt_list.resize(3 * tris.size());
-    std::vector<uint32_t> fill(vt_first.begin(), vt_first.end() - 1);
-    for (uint32_t t = 0; t < tris.size(); ++t)
-      for (uint32_t v : tris[t]) vt_list[fill[v]++] = t;
-  }
+  VertexTriangles fans;
+  void build_vertex_triangles() { fans = VertexTriangles(tris, global.size()); }
 
   // Exact duplicates (same three vertices, any order) are dropped; the first one in input order stays.
   // Duplicates share their smallest vertex, so only the triangles around it need a look.
@@ -265,8 +257,7 @@ struct Bucket {
     std::vector<uint8_t> drop(tris.size(), 0);
     for (uint32_t t = 0; t < tris.size(); ++t) {
       const auto k = sorted(t);
-      for (uint32_t i = vt_first[k[0]]; i < vt_first[k[0] + 1]; ++i) {
-        const uint32_t o = vt_list[i];
+      for (uint32_t o : fans.around(k[0])) {
         if (o >= t) break;  // rows are in increasing triangle order
         if (!drop[o] && sorted(o) == k) {
           drop[t] = 1;
@@ -324,10 +315,9 @@ struct Bucket {
     std::vector<HalfEdge> e;
     e.reserve(3 * tris.size());
     std::vector<HalfEdge> local;
-    for (uint32_t v = 0; v + 1 < vt_first.size(); ++v) {
+    for (uint32_t v = 0; v + 1 < fans.first.size(); ++v) {
       local.clear();
-      for (uint32_t i = vt_first[v]; i < vt_first[v + 1]; ++i) {
-        const uint32_t t = vt_list[i];
+      for (uint32_t t : fans.around(v)) {
         for (int k = 0; k < 3; ++k) {
           const uint32_t a = tris[t][k], b = tris[t][(k + 1) % 3];
           if (std::min(a, b) == v) local.push_back({v, std::max(a, b), t, a < b ? 1u : 0u});
@@ -577,9 +567,9 @@ struct Bucket {
     std::vector<uint64_t> vp;
     vp.reserve(global.size() + global.size() / 4);
     std::vector<uint32_t> around;
-    for (uint32_t v = 0; v + 1 < vt_first.size(); ++v) {
+    for (uint32_t v = 0; v + 1 < fans.first.size(); ++v) {
       around.clear();
-      for (uint32_t i = vt_first[v]; i < vt_first[v + 1]; ++i) around.push_back(patch_of_tri[vt_list[i]]);
+      for (uint32_t t : fans.around(v)) around.push_back(patch_of_tri[t]);
       std::sort(around.begin(), around.end());
       around.erase(std::unique(around.begin(), around.end()), around.end());
       for (uint32_t p : around) vp.push_back((uint64_t{v} << 32) | p);
