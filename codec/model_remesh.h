@@ -72,15 +72,16 @@ TriangleMesh weld_meshes(const std::vector<const SemiRegularMesh*>& meshes, cons
 // the options over the model's area.
 double base_edge_for(const partition::Partition& part, const ModelRemeshOptions& options);
 
-// The number of 1:4 levels when none is asked for (`--levels auto`, the tools' default). A base
+// The number of 1:4 levels `--levels auto` of ooc-build and ooc-remesh gives (not yet the default). A base
 // vertex costs the coder about 20 bits, a level-1 detail about 2, so the coarsest base mesh that
 // still carries the model's shape gives the smallest file; a base too coarse for the shape (the
 // bunny's ears with 5 levels: every later level misses them) caps the quality instead. The rule:
 // the most levels, from kFewestAutomaticLevels up to kMostAutomaticLevels, whose base edge is at most
 // kAutomaticEdgeShare of the bounding-box diagonal and whose base keeps at least
 // kAutomaticBaseVerticesPerPatch vertices per patch on average (the seams need corners); else the
-// fewest. With an explicit base vertex count the fewest. Measurements in BENCHMARKS.md ("How many
-// levels").
+// fewest. With an explicit base vertex count the fewest. Not the default: the coarser bases hold
+// fewer well-shaped triangles (10M sphere: 83.8% with a minimum angle of 30 degrees or more, against
+// 90.9% with 4 levels). Measurements in BENCHMARKS.md ("How many levels").
 inline constexpr int kFewestAutomaticLevels = 4;
 inline constexpr int kMostAutomaticLevels = 6;
 inline constexpr double kAutomaticEdgeShare = 0.02;

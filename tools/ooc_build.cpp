@@ -152,11 +152,11 @@ int main(int argc, char** argv) {
   app.add_option("--patch-faces", patch_faces, "Most faces per patch")->capture_default_str();
   app.add_option("--tmp", tmp, "Directory for temporary files (default: beside the output)");
   app.add_option("--weld-tolerance", weld, "Weld vertices closer than this grid spacing (0: equal positions only)");
-  std::string levels_text = "auto";
+  std::string levels_text = "4";
   uint64_t base_vertices = 0;
   double vertex_ratio = 2.5;
   double adaptive = 0;
-  app.add_option("--levels", levels_text, "Semi-regular 1:4 levels, 0 to 8, or auto (5 for models large enough that a 5-level base still carries the shape, else 4)")
+  app.add_option("--levels", levels_text, "Semi-regular 1:4 levels, 0 to 8, or auto (5 for models large enough that a 5-level base still carries the shape: smaller files, fewer well-shaped triangles; else 4)")
       ->check(ooc::tools::levels_validator(8))
       ->capture_default_str();
   app.add_option("--base-vertices", base_vertices, "Base mesh vertices for the whole model (default: --vertex-ratio x input / 4^levels)");

@@ -44,7 +44,7 @@ std::vector<uint64_t> min_angle_histogram(const ooc::TriangleMesh& m) {
 int main(int argc, char** argv) {
   CLI::App app("Remesh a mesh semi-regularly (partition, Lloyd relaxation, 1:4 levels) and write one PLY.", "ooc-remesh");
   std::string input, output, base_out, memory = "2G", tmp;
-  std::string levels_text = "auto";
+  std::string levels_text = "4";
   int threads = 0;
   uint64_t base_vertices = 0;
   double vertex_ratio = 2.5;
@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
   app.add_option("input", input, "PLY or OBJ mesh")->required();
   app.add_option("-o,--output", output, "Semi-regular mesh (finest level), PLY")->required();
   app.add_option("--base", base_out, "Also write the base meshes (level 0), welded, as PLY");
-  app.add_option("--levels", levels_text, "1:4 subdivision levels, 0 to 8, or auto (5 for models large enough that a 5-level base still carries the shape, else 4)")
+  app.add_option("--levels", levels_text, "1:4 subdivision levels, 0 to 8, or auto (5 for models large enough that a 5-level base still carries the shape: smaller files, fewer well-shaped triangles; else 4)")
       ->check(ooc::tools::levels_validator(8))
       ->capture_default_str();
   app.add_option("--base-vertices", base_vertices, "Base vertices for the whole model (default: --vertex-ratio x input / 4^levels)");

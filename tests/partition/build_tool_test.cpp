@@ -101,6 +101,19 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
   EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"bad.ply", "ok.ply"}));
 }
 
+// --levels auto names its choice; a small model keeps four levels (Remesh.AutomaticLevels* has the rule).
+TEST(BuildTool, LevelsAutoNamesItsChoice) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 20000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  const auto r = run_command(build_cmd() + " " + dir.file("m.ply") + " --stop-after remesh --levels auto --patch-faces 8000");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("levels: 4 (auto)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("  level 4: "), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("  level 5: "), std::string::npos) << r.output;
+}
+
 TEST(BuildTool, BuildsAContainerThatExtractDecodes) {
   ScratchDir dir;
   SynthOptions so;
