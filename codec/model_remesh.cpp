@@ -253,4 +253,19 @@ int automatic_levels(const partition::Partition& part, const ModelRemeshOptions&
   return automatic_levels(model);
 }
 
+AutomaticPartition partition_for_automatic_levels(const std::function<std::unique_ptr<partition::Partition>(uint32_t)>& partition_with,
+                                                  uint32_t patch_faces, bool patch_faces_free, const ModelRemeshOptions& options) {
+  AutomaticPartition r;
+  r.part = partition_with(patch_faces);
+  r.patch_faces = patch_faces;
+  r.levels = automatic_levels(*r.part, options);
+  const uint64_t larger = uint64_t{patch_faces} << (2 * (r.levels - kFewestAutomaticLevels));
+  if (r.levels > kFewestAutomaticLevels && patch_faces_free && larger <= UINT32_MAX) {
+    r.part.reset();  // its work directory goes before the next one fills
+    r.patch_faces = static_cast<uint32_t>(larger);
+    r.part = partition_with(r.patch_faces);
+  }
+  return r;
+}
+
 }  // namespace ooc::codec

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -79,9 +80,8 @@ double base_edge_for(const partition::Partition& part, const ModelRemeshOptions&
 // the most levels, from kFewestAutomaticLevels up to kMostAutomaticLevels, whose base edge is at most
 // kAutomaticEdgeShare of the bounding-box diagonal and whose base keeps at least
 // kAutomaticBaseVerticesPerPatch vertices per patch on average (the seams need corners); else the
-// fewest. With an explicit base vertex count the fewest. Not the default: the coarser bases hold
-// fewer well-shaped triangles (10M sphere: 83.8% with a minimum angle of 30 degrees or more, against
-// 90.9% with 4 levels). Measurements in BENCHMARKS.md ("How many levels").
+// fewest. With an explicit base vertex count the fewest. Measurements in BENCHMARKS.md ("How many
+// levels").
 inline constexpr int kFewestAutomaticLevels = 4;
 inline constexpr int kMostAutomaticLevels = 6;
 inline constexpr double kAutomaticEdgeShare = 0.02;
@@ -97,6 +97,20 @@ struct LevelsInput {
 int automatic_levels(const LevelsInput& model);
 // The same for a partitioned model and the options' vertex ratio and base vertex count.
 int automatic_levels(const partition::Partition& part, const ModelRemeshOptions& options);
+
+// `--levels auto` from the input up: `partition_with(patch_faces)` partitions the model. When
+// automatic_levels() gives L > 4 and `patch_faces_free` (no --patch-faces was given), the model is
+// partitioned again with 4^(L-4) times `patch_faces`, so that each patch's base keeps as many
+// vertices as with 4 levels: with 60-90 base vertices per patch half of them lie on seams and the
+// triangles' shapes suffer (10M sphere, 5 levels: 83.8% with a minimum angle >= 30 degrees at 65536
+// faces per patch, 92.9% at 262144; 4 levels: 90.9%).
+struct AutomaticPartition {
+  std::unique_ptr<partition::Partition> part;
+  int levels = kFewestAutomaticLevels;
+  uint32_t patch_faces = 0;  // of the partition returned
+};
+AutomaticPartition partition_for_automatic_levels(const std::function<std::unique_ptr<partition::Partition>(uint32_t)>& partition_with,
+                                                  uint32_t patch_faces, bool patch_faces_free, const ModelRemeshOptions& options);
 
 // The positions of a patch's vertices at `level` when its neighbours are shown at other levels: a seam
 // vertex that the neighbour across its seam does not have (added after the neighbour's level) moves

@@ -149,7 +149,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", output, "Output container (.ooc)");
   app.add_option("--memory", memory, "Resident memory budget")->check(ooc::tools::byte_size_validator())->capture_default_str();
   app.add_option("--threads", threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
-  app.add_option("--patch-faces", patch_faces, "Most faces per patch")->capture_default_str();
+  auto* patch_faces_option = app.add_option("--patch-faces", patch_faces, "Most faces per patch (with --levels auto and 5 levels: 4x as many, unless given)")->capture_default_str();
   app.add_option("--tmp", tmp, "Directory for temporary files (default: beside the output)");
   app.add_option("--weld-tolerance", weld, "Weld vertices closer than this grid spacing (0: equal positions only)");
   std::string levels_text = "4";
@@ -204,22 +204,35 @@ int main(int argc, char** argv) {
     options.progress = &progress;
     if (!std::filesystem::is_directory(options.temp_dir))
       ooc::fail(ooc::ErrorKind::io, options.temp_dir + ": the temporary directory does not exist");
-    const double t0 = ooc::tools::now_seconds();
-    const auto part = Partition::build(input, options);
-    const double seconds = ooc::tools::now_seconds() - t0;
-    if (!dump.empty()) dump_patches(*part, dump);
-    if (!quiet) std::fputs(summary(*part, patch_faces, seconds).c_str(), stdout);
-    if (stop_after == "partition") return 0;
-
-    ooc::release_free_memory();
     ooc::codec::ModelRemeshOptions mo;
     mo.base_vertices = base_vertices;
     mo.vertex_ratio = vertex_ratio;
     mo.adaptive = adaptive;
     mo.snap_distance = snap_distance;
     const int asked_levels = ooc::tools::parse_levels(levels_text, 8);
-    mo.levels = asked_levels >= 0 ? asked_levels : ooc::codec::automatic_levels(*part, mo);
-    if (!quiet && asked_levels < 0) std::printf("levels: %d (auto)\n", mo.levels);
+    const double t0 = ooc::tools::now_seconds();
+    std::unique_ptr<Partition> part;
+    if (asked_levels >= 0) {
+      part = Partition::build(input, options);
+      mo.levels = asked_levels;
+    } else {
+      auto chosen = ooc::codec::partition_for_automatic_levels(
+          [&](uint32_t faces) {
+            options.patch_faces = faces;
+            return Partition::build(input, options);
+          },
+          patch_faces, patch_faces_option->count() == 0, mo);
+      part = std::move(chosen.part);
+      mo.levels = chosen.levels;
+      patch_faces = chosen.patch_faces;
+      if (!quiet) std::printf("levels: %d (auto), patches of up to %u faces\n", mo.levels, patch_faces);
+    }
+    const double seconds = ooc::tools::now_seconds() - t0;
+    if (!dump.empty()) dump_patches(*part, dump);
+    if (!quiet) std::fputs(summary(*part, patch_faces, seconds).c_str(), stdout);
+    if (stop_after == "partition") return 0;
+
+    ooc::release_free_memory();
     if (stop_after.empty()) {
       // Stages 2 and 3: remeshing and coding in the pool, then the container.
       ooc::codec::ModelCodeOptions co;

@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
                  "Feature snapping: input vertices farther than this many finest edges from the remeshed surface pull a vertex onto them (0: off)")
       ->check(ooc::tools::finite_range(0.0, 100.0))
       ->capture_default_str();
-  app.add_option("--patch-faces", patch_faces, "Most faces per patch")->capture_default_str();
+  auto* patch_faces_option = app.add_option("--patch-faces", patch_faces, "Most faces per patch (with --levels auto and 5 levels: 4x as many, unless given)")->capture_default_str();
   app.add_option("--memory", memory, "Memory budget of the partition")->check(ooc::tools::byte_size_validator())->capture_default_str();
   app.add_option("--tmp", tmp, "Directory for temporary files (default: beside the output)");
   app.add_option("--threads", threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
@@ -92,16 +92,28 @@ int main(int argc, char** argv) {
     po.progress = &progress;
     if (!std::filesystem::is_directory(po.temp_dir))
       ooc::fail(ooc::ErrorKind::io, po.temp_dir + ": the temporary directory does not exist");
-    const auto part = ooc::partition::Partition::build(input, po);
     ooc::codec::ModelRemeshOptions mo;
     mo.base_vertices = base_vertices;
     mo.vertex_ratio = vertex_ratio;
     mo.adaptive = adaptive;
     mo.snap_distance = snap_distance;
     const int asked_levels = ooc::tools::parse_levels(levels_text, 8);
-    const int levels = asked_levels >= 0 ? asked_levels : ooc::codec::automatic_levels(*part, mo);
-    mo.levels = levels;
-    if (!quiet && asked_levels < 0) std::printf("levels: %d (auto)\n", levels);
+    std::unique_ptr<ooc::partition::Partition> part;
+    if (asked_levels >= 0) {
+      part = ooc::partition::Partition::build(input, po);
+      mo.levels = asked_levels;
+    } else {
+      auto chosen = ooc::codec::partition_for_automatic_levels(
+          [&](uint32_t faces) {
+            po.patch_faces = faces;
+            return ooc::partition::Partition::build(input, po);
+          },
+          patch_faces, patch_faces_option->count() == 0, mo);
+      part = std::move(chosen.part);
+      mo.levels = chosen.levels;
+      if (!quiet) std::printf("levels: %d (auto), patches of up to %u faces\n", mo.levels, chosen.patch_faces);
+    }
+    const int levels = mo.levels;
     progress.stage("remesh", part->patches().size(), "patches");
     const auto model = ooc::codec::remesh_model(*part, mo, [&](uint32_t) { progress.advance(1); });
     progress.end_stage();

@@ -450,6 +450,27 @@ TEST(Remesh, AutomaticLevelsCoarsenTheBaseOfLargeModelsOnly) {
   EXPECT_EQ(codec::automatic_levels(*part, o), 4);
   o.vertex_ratio = 16;
   EXPECT_EQ(codec::automatic_levels(*part, o), 5);
+
+  // From the input up: five levels partition again with four times the patch faces, unless the
+  // patch size was given; four levels keep the first partition.
+  std::vector<uint32_t> asked;
+  auto partition_with = [&](uint32_t faces) {
+    asked.push_back(faces);
+    return partition_of(path, dir, faces);
+  };
+  codec::AutomaticPartition chosen = codec::partition_for_automatic_levels(partition_with, 65536, true, o);
+  EXPECT_EQ(chosen.levels, 5);
+  EXPECT_EQ(chosen.patch_faces, 262144u);
+  EXPECT_EQ(asked, (std::vector<uint32_t>{65536, 262144}));
+  EXPECT_LT(chosen.part->patches().size(), part->patches().size());
+  asked.clear();
+  chosen = codec::partition_for_automatic_levels(partition_with, 65536, false, o);
+  EXPECT_EQ(chosen.levels, 5);
+  EXPECT_EQ(asked, (std::vector<uint32_t>{65536}));
+  asked.clear();
+  chosen = codec::partition_for_automatic_levels(partition_with, 65536, true, codec::ModelRemeshOptions{});
+  EXPECT_EQ(chosen.levels, 4);
+  EXPECT_EQ(asked, (std::vector<uint32_t>{65536}));
 }
 
 }  // namespace
