@@ -9,6 +9,7 @@
 #include <set>
 #include <unordered_map>
 
+#include "ooc/error.h"
 #include "ooc/parallel.h"
 
 namespace ooc::codec {
@@ -262,8 +263,15 @@ AutomaticPartition partition_for_automatic_levels(const std::function<std::uniqu
   const uint64_t larger = uint64_t{patch_faces} << (2 * (r.levels - kFewestAutomaticLevels));
   if (r.levels > kFewestAutomaticLevels && patch_faces_free && larger <= UINT32_MAX) {
     r.part.reset();  // its work directory goes before the next one fills
-    r.patch_faces = static_cast<uint32_t>(larger);
-    r.part = partition_with(r.patch_faces);
+    try {
+      r.part = partition_with(static_cast<uint32_t>(larger));
+      r.patch_faces = static_cast<uint32_t>(larger);
+    } catch (const Error& e) {
+      // Larger patches need more memory per worker; within a budget that does not hold them the
+      // first patch size stays (the levels too: the file is still smaller, the shapes worse).
+      if (e.kind() != ErrorKind::resource) throw;
+      r.part = partition_with(patch_faces);
+    }
   }
   return r;
 }

@@ -103,7 +103,8 @@ int automatic_levels(const partition::Partition& part, const ModelRemeshOptions&
 // partitioned again with 4^(L-4) times `patch_faces`, so that each patch's base keeps as many
 // vertices as with 4 levels: with 60-90 base vertices per patch half of them lie on seams and the
 // triangles' shapes suffer (10M sphere, 5 levels: 83.8% with a minimum angle >= 30 degrees at 65536
-// faces per patch, 92.9% at 262144; 4 levels: 90.9%).
+// faces per patch, 92.9% at 262144; 4 levels: 90.9%). Where the memory budget does not hold the
+// larger patches (partition_with throws a resource error) the first patch size stays.
 struct AutomaticPartition {
   std::unique_ptr<partition::Partition> part;
   int levels = kFewestAutomaticLevels;

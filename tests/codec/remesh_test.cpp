@@ -7,6 +7,7 @@
 #include <set>
 
 #include "codec/model_remesh.h"
+#include "ooc/error.h"
 #include "ooc/mesh_stats.h"
 #include "ooc/surface_distance.h"
 #include "ooc/synth.h"
@@ -467,6 +468,18 @@ TEST(Remesh, AutomaticLevelsCoarsenTheBaseOfLargeModelsOnly) {
   chosen = codec::partition_for_automatic_levels(partition_with, 65536, false, o);
   EXPECT_EQ(chosen.levels, 5);
   EXPECT_EQ(asked, (std::vector<uint32_t>{65536}));
+  // A memory budget that does not hold the larger patches keeps the first size.
+  asked.clear();
+  auto within_budget = [&](uint32_t faces) {
+    asked.push_back(faces);
+    if (faces > 65536) fail(ErrorKind::resource, "--memory is too small for this input");
+    return partition_of(path, dir, faces);
+  };
+  chosen = codec::partition_for_automatic_levels(within_budget, 65536, true, o);
+  EXPECT_EQ(chosen.levels, 5);
+  EXPECT_EQ(chosen.patch_faces, 65536u);
+  EXPECT_EQ(asked, (std::vector<uint32_t>{65536, 262144, 65536}));
+  EXPECT_EQ(chosen.part->patches().size(), part->patches().size());
   asked.clear();
   chosen = codec::partition_for_automatic_levels(partition_with, 65536, true, codec::ModelRemeshOptions{});
   EXPECT_EQ(chosen.levels, 4);
