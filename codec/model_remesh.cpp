@@ -254,12 +254,13 @@ int automatic_levels(const partition::Partition& part, const ModelRemeshOptions&
   return automatic_levels(model);
 }
 
-AutomaticPartition partition_for_automatic_levels(const std::function<std::unique_ptr<partition::Partition>(uint32_t)>& partition_with,
-                                                  uint32_t patch_faces, bool patch_faces_free, const ModelRemeshOptions& options) {
-  AutomaticPartition r;
+ChosenPartition partition_for_levels(const std::function<std::unique_ptr<partition::Partition>(uint32_t)>& partition_with,
+                                     int asked_levels, uint32_t patch_faces, bool patch_faces_free, const ModelRemeshOptions& options) {
+  ChosenPartition r;
   r.part = partition_with(patch_faces);
   r.patch_faces = patch_faces;
-  r.levels = automatic_levels(*r.part, options);
+  r.levels = asked_levels >= 0 ? asked_levels : automatic_levels(*r.part, options);
+  if (asked_levels >= 0) return r;
   const uint64_t larger = uint64_t{patch_faces} << (2 * (r.levels - kFewestAutomaticLevels));
   if (r.levels > kFewestAutomaticLevels && patch_faces_free && larger <= UINT32_MAX) {
     r.part.reset();  // its work directory goes before the next one fills

@@ -98,20 +98,21 @@ int automatic_levels(const LevelsInput& model);
 // The same for a partitioned model and the options' vertex ratio and base vertex count.
 int automatic_levels(const partition::Partition& part, const ModelRemeshOptions& options);
 
-// `--levels auto` from the input up: `partition_with(patch_faces)` partitions the model. When
-// automatic_levels() gives L > 4 and `patch_faces_free` (no --patch-faces was given), the model is
-// partitioned again with 4^(L-4) times `patch_faces`, so that each patch's base keeps as many
-// vertices as with 4 levels: with 60-90 base vertices per patch half of them lie on seams and the
-// triangles' shapes suffer (10M sphere, 5 levels: 83.8% with a minimum angle >= 30 degrees at 65536
-// faces per patch, 92.9% at 262144; 4 levels: 90.9%). Where the memory budget does not hold the
-// larger patches (partition_with throws a resource error) the first patch size stays.
-struct AutomaticPartition {
+// The partition and the levels for `--levels`: `asked_levels` >= 0 partitions once
+// (`partition_with(patch_faces)`) and keeps them; -1 (auto) takes automatic_levels(), and when that gives
+// L > 4 and `patch_faces_free` (no --patch-faces was given), partitions again with 4^(L-4) times
+// `patch_faces`, so that each patch's base keeps as many vertices as with 4 levels: with 60-90 base
+// vertices per patch half of them lie on seams and the triangles' shapes suffer (10M sphere, 5 levels:
+// 83.8% with a minimum angle >= 30 degrees at 65536 faces per patch, 92.9% at 262144; 4 levels: 90.9%).
+// Where the memory budget does not hold the larger patches (partition_with throws a resource error)
+// the first patch size stays.
+struct ChosenPartition {
   std::unique_ptr<partition::Partition> part;
   int levels = kFewestAutomaticLevels;
   uint32_t patch_faces = 0;  // of the partition returned
 };
-AutomaticPartition partition_for_automatic_levels(const std::function<std::unique_ptr<partition::Partition>(uint32_t)>& partition_with,
-                                                  uint32_t patch_faces, bool patch_faces_free, const ModelRemeshOptions& options);
+ChosenPartition partition_for_levels(const std::function<std::unique_ptr<partition::Partition>(uint32_t)>& partition_with,
+                                     int asked_levels, uint32_t patch_faces, bool patch_faces_free, const ModelRemeshOptions& options);
 
 // The positions of a patch's vertices at `level` when its neighbours are shown at other levels: a seam
 // vertex that the neighbour across its seam does not have (added after the neighbour's level) moves

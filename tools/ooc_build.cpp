@@ -211,22 +211,16 @@ int main(int argc, char** argv) {
     mo.snap_distance = snap_distance;
     const int asked_levels = ooc::tools::parse_levels(levels_text, 8);
     const double t0 = ooc::tools::now_seconds();
-    std::unique_ptr<Partition> part;
-    if (asked_levels >= 0) {
-      part = Partition::build(input, options);
-      mo.levels = asked_levels;
-    } else {
-      auto chosen = ooc::codec::partition_for_automatic_levels(
-          [&](uint32_t faces) {
-            options.patch_faces = faces;
-            return Partition::build(input, options);
-          },
-          patch_faces, patch_faces_option->count() == 0, mo);
-      part = std::move(chosen.part);
-      mo.levels = chosen.levels;
-      patch_faces = chosen.patch_faces;
-      if (!quiet) std::printf("levels: %d (auto), patches of up to %u faces\n", mo.levels, patch_faces);
-    }
+    auto chosen = ooc::codec::partition_for_levels(
+        [&](uint32_t faces) {
+          options.patch_faces = faces;
+          return Partition::build(input, options);
+        },
+        asked_levels, patch_faces, patch_faces_option->count() == 0, mo);
+    const std::unique_ptr<Partition> part = std::move(chosen.part);
+    mo.levels = chosen.levels;
+    patch_faces = chosen.patch_faces;
+    if (!quiet && asked_levels < 0) std::printf("levels: %d (auto), patches of up to %u faces\n", mo.levels, patch_faces);
     const double seconds = ooc::tools::now_seconds() - t0;
     if (!dump.empty()) dump_patches(*part, dump);
     if (!quiet) std::fputs(summary(*part, patch_faces, seconds).c_str(), stdout);

@@ -98,21 +98,15 @@ int main(int argc, char** argv) {
     mo.adaptive = adaptive;
     mo.snap_distance = snap_distance;
     const int asked_levels = ooc::tools::parse_levels(levels_text, 8);
-    std::unique_ptr<ooc::partition::Partition> part;
-    if (asked_levels >= 0) {
-      part = ooc::partition::Partition::build(input, po);
-      mo.levels = asked_levels;
-    } else {
-      auto chosen = ooc::codec::partition_for_automatic_levels(
-          [&](uint32_t faces) {
-            po.patch_faces = faces;
-            return ooc::partition::Partition::build(input, po);
-          },
-          patch_faces, patch_faces_option->count() == 0, mo);
-      part = std::move(chosen.part);
-      mo.levels = chosen.levels;
-      if (!quiet) std::printf("levels: %d (auto), patches of up to %u faces\n", mo.levels, chosen.patch_faces);
-    }
+    auto chosen = ooc::codec::partition_for_levels(
+        [&](uint32_t faces) {
+          po.patch_faces = faces;
+          return ooc::partition::Partition::build(input, po);
+        },
+        asked_levels, patch_faces, patch_faces_option->count() == 0, mo);
+    const std::unique_ptr<ooc::partition::Partition> part = std::move(chosen.part);
+    mo.levels = chosen.levels;
+    if (!quiet && asked_levels < 0) std::printf("levels: %d (auto), patches of up to %u faces\n", mo.levels, chosen.patch_faces);
     const int levels = mo.levels;
     progress.stage("remesh", part->patches().size(), "patches");
     const auto model = ooc::codec::remesh_model(*part, mo, [&](uint32_t) { progress.advance(1); });

@@ -459,13 +459,13 @@ TEST(Remesh, AutomaticLevelsCoarsenTheBaseOfLargeModelsOnly) {
     asked.push_back(faces);
     return partition_of(path, dir, faces);
   };
-  codec::AutomaticPartition chosen = codec::partition_for_automatic_levels(partition_with, 65536, true, o);
+  codec::ChosenPartition chosen = codec::partition_for_levels(partition_with, -1, 65536, true, o);
   EXPECT_EQ(chosen.levels, 5);
   EXPECT_EQ(chosen.patch_faces, 262144u);
   EXPECT_EQ(asked, (std::vector<uint32_t>{65536, 262144}));
   EXPECT_LT(chosen.part->patches().size(), part->patches().size());
   asked.clear();
-  chosen = codec::partition_for_automatic_levels(partition_with, 65536, false, o);
+  chosen = codec::partition_for_levels(partition_with, -1, 65536, false, o);
   EXPECT_EQ(chosen.levels, 5);
   EXPECT_EQ(asked, (std::vector<uint32_t>{65536}));
   // A memory budget that does not hold the larger patches keeps the first size.
@@ -475,14 +475,20 @@ TEST(Remesh, AutomaticLevelsCoarsenTheBaseOfLargeModelsOnly) {
     if (faces > 65536) fail(ErrorKind::resource, "--memory is too small for this input");
     return partition_of(path, dir, faces);
   };
-  chosen = codec::partition_for_automatic_levels(within_budget, 65536, true, o);
+  chosen = codec::partition_for_levels(within_budget, -1, 65536, true, o);
   EXPECT_EQ(chosen.levels, 5);
   EXPECT_EQ(chosen.patch_faces, 65536u);
   EXPECT_EQ(asked, (std::vector<uint32_t>{65536, 262144, 65536}));
   EXPECT_EQ(chosen.part->patches().size(), part->patches().size());
   asked.clear();
-  chosen = codec::partition_for_automatic_levels(partition_with, 65536, true, codec::ModelRemeshOptions{});
+  chosen = codec::partition_for_levels(partition_with, -1, 65536, true, codec::ModelRemeshOptions{});
   EXPECT_EQ(chosen.levels, 4);
+  EXPECT_EQ(asked, (std::vector<uint32_t>{65536}));
+  // Asked levels are kept as they are, from one partition, even where auto would take five.
+  asked.clear();
+  chosen = codec::partition_for_levels(partition_with, 3, 65536, true, o);
+  EXPECT_EQ(chosen.levels, 3);
+  EXPECT_EQ(chosen.patch_faces, 65536u);
   EXPECT_EQ(asked, (std::vector<uint32_t>{65536}));
 }
 

@@ -170,6 +170,8 @@ TEST(BuildTool, ExtractAndRemeshRefuseBadInputAndLeaveNothing) {
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --device gpu", "--device", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --error-samples 0", "--error-samples", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --vertex-ratio 0", "--vertex-ratio", 2},
+      {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --levels 9", "--levels: '9' is neither auto nor a whole number from 0 to 8", 2},
+      {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --levels auto5", "--levels: 'auto5' is neither", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --snap 1000", "--snap", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --snap inf", "--snap", 2},
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --bytes-fraction nan", "--bytes-fraction", 2},
