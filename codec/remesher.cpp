@@ -670,16 +670,17 @@ std::vector<ClosestHit> nearest_on_finest(const RemeshInput& input, const SemiRe
 // mesh that misses no vertex may return at once (error then +infinity): a vertex near a mesh vertex is
 // near the mesh, which a grid of its vertices shows without building a tree.
 std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResult& r, const RemeshOptions& options, double& error,
-                                      bool need_error) {
+                                      bool need_error, std::vector<ClosestHit>& hit) {
   const SemiRegularMesh& m = r.mesh;
   error = INFINITY;
+  hit.clear();
   if (r.fallback || m.faces.empty() || m.faces.back().empty() || !(options.base_edge > 0)) return {};
   const double finest_edge = options.base_edge / std::pow(2.0, m.levels);
   // Boundary vertices cannot become interior seeds (the curves place the boundary's).
   const std::vector<uint8_t> on_curve = curve_vertices(input);
   if (!need_error && all_near_vertices(input.positions, on_curve, m.positions, kFidelityMiss * finest_edge)) return {};
   error = 0;
-  const std::vector<ClosestHit> hit = nearest_on_finest(input, m);
+  hit = nearest_on_finest(input, m);
   const auto n = static_cast<uint32_t>(input.positions.size());
   // Summed in vertex order: the same error bit for bit whatever the thread count.
   std::vector<std::pair<double, uint32_t>> far;
@@ -705,13 +706,13 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
 // triangle's corners, the nearest whose move leaves none of its triangles turned by more than 75
 // degrees from the unsnapped mesh. A vertex moves once, onto an input vertex (so it stays on the
 // surface); none on a boundary curve (the seam rule places those). Deterministic. Returns the vertices
-// moved.
-uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double threshold) {
+// moved. `known`: nearest_on_finest of this mesh when the fidelity check has it, else empty.
+uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double threshold, std::vector<ClosestHit> known) {
   constexpr double kSnapCosine = 0.25;  // a triangle may turn by up to 75 degrees
   SemiRegularMesh& m = r.mesh;
   if (r.fallback || m.faces.empty() || m.faces.back().empty() || !m.hierarchy.empty()) return 0;
   const std::vector<Triangle>& tris = m.faces.back();
-  const std::vector<ClosestHit> hit = nearest_on_finest(input, m);
+  const std::vector<ClosestHit> hit = known.empty() ? nearest_on_finest(input, m) : std::move(known);
   const std::vector<uint8_t> on_curve = curve_vertices(input);
   const auto n = static_cast<uint32_t>(input.positions.size());
   std::vector<std::pair<double, uint32_t>> far;
@@ -768,21 +769,24 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
   if (options.adaptive > 0) return r;
   RemeshOptions again = options;
   double error = 0;
-  std::vector<uint32_t> missed = options.fidelity_rounds > 0 ? missed_vertices(input, r, again, error, false) : std::vector<uint32_t>{};
+  std::vector<ClosestHit> hits;  // of r's finest level, when the fidelity check computed them
+  std::vector<uint32_t> missed = options.fidelity_rounds > 0 ? missed_vertices(input, r, again, error, false, hits) : std::vector<uint32_t>{};
   for (int round = 0; round < options.fidelity_rounds && !missed.empty(); ++round) {
     again.extra_seeds.insert(again.extra_seeds.end(), missed.begin(), missed.end());
     RemeshResult next = Remesher(input, again).run();
     double next_error = 0;
-    std::vector<uint32_t> next_missed = missed_vertices(input, next, again, next_error, true);
+    std::vector<ClosestHit> next_hits;
+    std::vector<uint32_t> next_missed = missed_vertices(input, next, again, next_error, true, next_hits);
     // Keep the new mesh only when it is valid and nearer the input (seeds do not always help).
     if (next.fallback || !(next_error < error)) break;
     next.lloyd_iterations += r.lloyd_iterations;
     r = std::move(next);
     error = next_error;
     missed = std::move(next_missed);
+    hits = std::move(next_hits);
   }
   if (options.snap_distance > 0 && options.base_edge > 0)
-    r.snapped = snap_features(input, r, options.snap_distance * options.base_edge / std::pow(2.0, r.mesh.levels));
+    r.snapped = snap_features(input, r, options.snap_distance * options.base_edge / std::pow(2.0, r.mesh.levels), std::move(hits));
   return r;
 }
 
