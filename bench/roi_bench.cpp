@@ -103,10 +103,15 @@ int main(int argc, char** argv) {
         total += area;
       }
     const double diagonal = index.box.diagonal();
-    const uint64_t at_open = ooc::Container::open(input)->bytes_read();  // the header and the index
-    std::printf("container: %s, %zu tiles, %llu bytes (header and index %llu, %.1f%%, read by every view); %zu triangles for the shares\n",
+    // The header and the index, which every view reads; the tile blocks, of which a view reads those the
+    // frustum reaches.
+    const uint64_t at_open = ooc::Container::open(input, nullptr, ooc::TileEntries::on_demand)->bytes_read();
+    const uint64_t blocks = index.blocks.empty() ? 0 : whole->file_bytes() - index.blocks.front().offset;
+    std::printf("container: %s, %zu tiles, %llu bytes (header and index %llu, %.1f%%, read by every view; tile blocks %llu, %.1f%%); %zu "
+                "triangles for the shares\n",
                 input.c_str(), index.tiles.size(), static_cast<unsigned long long>(whole->file_bytes()),
-                static_cast<unsigned long long>(at_open), 100.0 * double(at_open) / double(whole->file_bytes()), samples.size());
+                static_cast<unsigned long long>(at_open), 100.0 * double(at_open) / double(whole->file_bytes()),
+                static_cast<unsigned long long>(blocks), 100.0 * double(blocks) / double(whole->file_bytes()), samples.size());
     std::printf("view | shown share | tiles drawn / selected / total | triangles | bytes read | of the file | select ms | occlusion ms | read ms | decode ms\n");
     ooc::renderer::OffscreenRenderer renderer(width, height);
     double worst_fraction = 0;
@@ -147,6 +152,9 @@ int main(int argc, char** argv) {
       ooc::renderer::FrameStats fs;
       model.render_frame(renderer, nullptr, camera, options, &fs);
       const uint64_t read = model.container().bytes_read();
+      uint64_t entries_read = 0;  // the tile blocks this view read
+      for (size_t b = 0; b < index.blocks.size(); ++b)
+        if (model.container().tile_loaded(static_cast<uint32_t>(b * index.block_tiles))) entries_read += index.blocks[b].bytes;
       const double fraction = double(read) / double(model.container().file_bytes());
       worst_fraction = std::max(worst_fraction, fraction);
       if (detail) {
@@ -168,6 +176,8 @@ int main(int argc, char** argv) {
             shown_bytes += e.level_end[static_cast<size_t>(std::min(it->second, e.levels()))];
           }
         }
+        std::printf("  tile blocks read: %llu bytes, %.1f%% of the file\n", static_cast<unsigned long long>(entries_read),
+                    100.0 * double(entries_read) / double(whole->file_bytes()));
         std::printf("  tiles with shown triangles: %zu (%zu drawn; %zu with more than 1%% of a mean tile's area); their streams at the "
                     "levels drawn: %llu bytes, %.1f%% of the file (what a perfect culling would read, besides the index)\n",
                     shown_tiles, shown_drawn, big, static_cast<unsigned long long>(shown_bytes), 100.0 * double(shown_bytes) / double(whole->file_bytes()));

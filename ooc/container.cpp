@@ -20,10 +20,10 @@ namespace ooc {
 namespace {
 
 constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
-// 4.0: the compact index (boxes relative to their node, 16-bit level errors, triangle counts and ids
+// 5.0: tile entries in blocks after the index, each with its checksum, read on demand; 4.0: the compact index (boxes relative to their node, 16-bit level errors, triangle counts and ids
 // as differences); 3.0: the butterfly's wing vertices (2.x tiles were coded with a predictor that took
 // the edge's own triangles for its wings); 2.1 had defined kFlagCodecExtension, which 3.0 keeps.
-constexpr uint16_t kMajor = 4;
+constexpr uint16_t kMajor = 5;
 constexpr uint16_t kMinor = 0;
 constexpr uint32_t kByteOrderMark = 0x01020304;  // 04 03 02 01 in a little-endian file
 constexpr uint32_t kKnownFlags = kFlagCodecExtension;
@@ -152,6 +152,41 @@ struct StoredBox {
   float f[6] = {};
 };
 
+// False when the box is truncated, of an unknown kind, or relative with a lo step above its hi step.
+bool read_stored_box(ByteReader& r, StoredBox& b) {
+  if (!r.get(b.kind)) return false;
+  if (b.kind == kBoxRelative) {
+    for (uint8_t& q : b.q)
+      if (!r.get(q)) return false;
+    for (int c = 0; c < 3; ++c)
+      if (b.q[c] > b.q[3 + c]) return false;
+  } else if (b.kind == kBoxExplicit) {
+    for (float& f : b.f)
+      if (!r.get(f)) return false;
+  } else if (b.kind != kBoxEmpty) {
+    return false;
+  }
+  return true;
+}
+
+// False for a relative box without a usable reference.
+bool resolve_box(const StoredBox& b, const Box3* reference, Box3& out) {
+  out = Box3{};
+  if (b.kind == kBoxExplicit) {
+    for (int c = 0; c < 3; ++c) {
+      out.lo[c] = b.f[c];
+      out.hi[c] = b.f[3 + c];
+    }
+  } else if (b.kind == kBoxRelative) {
+    if (!usable_reference(reference)) return false;
+    for (int c = 0; c < 3; ++c) {
+      out.lo[c] = box_step(*reference, c, b.q[c]);
+      out.hi[c] = box_step(*reference, c, b.q[3 + c]);
+    }
+  }
+  return true;
+}
+
 // Level errors as 16-bit codes of a float relative to the index's error scale s: 0 is 0, and code
 // c = (e << 10) | m stands for s * (1024 + m) * 2^(e - 73), 62 octaves below 2s in steps of 1/1024;
 // the writer takes the smallest code at or above the error, so LOD stays conservative.
@@ -259,7 +294,16 @@ std::vector<TreeEntry> simplified_tree(const std::vector<TreeEntry>& tree) {
   return out;
 }
 
-std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
+namespace {
+
+struct IndexParts {
+  std::vector<uint8_t> index;   // what the header's index_offset / index_bytes / index_checksum describe
+  std::vector<uint8_t> blocks;  // the tile blocks, after it
+};
+
+uint32_t block_count(uint64_t tiles, uint32_t block_tiles) { return static_cast<uint32_t>((tiles + block_tiles - 1) / block_tiles); }
+
+IndexParts serialize_parts(const ContainerIndex& index) {
   // The boxes as decoded, parents first, so that each is written relative to what a reader will have.
   const std::vector<uint32_t> parent = parents_of(index.tree);
   std::vector<Box3> node_box(index.tree.size());
@@ -272,11 +316,14 @@ std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
   }
   const std::vector<uint32_t> tile_node = tile_reference_nodes(index.tree, index.tiles.size());
   float error_scale = 0;
-  for (const TileEntry& t : index.tiles)
+  size_t level_slots = 0;
+  for (const TileEntry& t : index.tiles) {
     for (float e : t.level_error) error_scale = std::max(error_scale, e);
+    level_slots = std::max(level_slots, t.level_end.size());
+  }
 
-  std::vector<uint8_t> out;
-  ByteWriter w(out);
+  IndexParts out;
+  ByteWriter w(out.index);
   w.varint(index.input_vertices);
   w.varint(index.input_triangles);
   w.varint(index.codec_params.size());
@@ -304,38 +351,65 @@ std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
     }
   }
   w.varint(index.tiles.size());
-  for (size_t i = 0; i < index.tiles.size(); ++i) {
-    const TileEntry& t = index.tiles[i];
-    // The level count, and in its low bit whether the triangle counts quadruple (ooc-build's always
-    // do): then only level 0's count follows.
-    bool quadruple = true;
-    for (size_t k = 1; k < t.level_triangles.size(); ++k) quadruple &= t.level_triangles[k] == 4 * t.level_triangles[k - 1];
-    w.varint(2 * uint64_t{t.level_end.size()} + (quadruple ? 1 : 0));
-    uint32_t previous = 0;
-    for (uint32_t e : t.level_end) {
-      w.varint(e - previous);
-      previous = e;
-    }
-    for (float e : t.level_error) w.put(code_of_error(error_scale, e));
-    for (size_t k = 0; k < t.level_triangles.size(); ++k)
-      if (k == 0) w.varint(t.level_triangles[0]);
-      else if (!quadruple) w.svarint(static_cast<int64_t>(t.level_triangles[k] - 4 * t.level_triangles[k - 1]));
-    put_box(w, t.box, tile_node[i] == kNoTile ? nullptr : &node_box[tile_node[i]]);
-    w.varint(t.neighbours.size());
-    for (uint32_t n : t.neighbours) {
-      if (n == kNoTile) {
-        w.varint(0);
-        continue;
+  w.varint(kBlockTiles);
+  w.varint(level_slots);
+  const uint32_t blocks = block_count(index.tiles.size(), kBlockTiles);
+  std::vector<uint32_t> block_checksums;
+  for (uint32_t b = 0; b < blocks; ++b) {
+    const size_t first = size_t{b} * kBlockTiles, last = std::min(index.tiles.size(), first + kBlockTiles);
+    std::vector<uint8_t> block;
+    ByteWriter bw(block);
+    std::vector<uint64_t> level_bytes(level_slots, 0);
+    for (size_t i = first; i < last; ++i) {
+      const TileEntry& t = index.tiles[i];
+      // The level count, and in its low bit whether the triangle counts quadruple (ooc-build's always
+      // do): then only level 0's count follows.
+      bool quadruple = true;
+      for (size_t k = 1; k < t.level_triangles.size(); ++k) quadruple &= t.level_triangles[k] == 4 * t.level_triangles[k - 1];
+      bw.varint(2 * uint64_t{t.level_end.size()} + (quadruple ? 1 : 0));
+      uint32_t previous = 0;
+      for (size_t k = 0; k < t.level_end.size(); ++k) {
+        bw.varint(t.level_end[k] - previous);
+        level_bytes[k] += t.level_end[k] - previous;
+        previous = t.level_end[k];
       }
-      w.varint(zigzag(int64_t{n} - int64_t(i)) + 1);
+      for (float e : t.level_error) bw.put(code_of_error(error_scale, e));
+      for (size_t k = 0; k < t.level_triangles.size(); ++k)
+        if (k == 0) bw.varint(t.level_triangles[0]);
+        else if (!quadruple) bw.svarint(static_cast<int64_t>(t.level_triangles[k] - 4 * t.level_triangles[k - 1]));
+      put_box(bw, t.box, tile_node[i] == kNoTile ? nullptr : &node_box[tile_node[i]]);
+      bw.varint(t.neighbours.size());
+      for (uint32_t n : t.neighbours) {
+        if (n == kNoTile) {
+          bw.varint(0);
+          continue;
+        }
+        bw.varint(zigzag(int64_t{n} - int64_t(i)) + 1);
+      }
     }
+    w.varint(block.size());
+    for (uint64_t n : level_bytes) w.varint(n);
+    block_checksums.push_back(page_checksum(block));
+    out.blocks.insert(out.blocks.end(), block.begin(), block.end());
   }
+  // Checksums last, fixed-size, where a fix-up after a mutation can find them.
   w.varint(index.page_checksum.size());
   for (uint32_t c : index.page_checksum) w.put(c);
+  for (uint32_t c : block_checksums) w.put(c);
   return out;
 }
 
-ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset, uint64_t data_bytes, const std::string& where) {
+// The index (without the blocks' contents): the tree, the block directory (offsets resolved: the blocks
+// start at `blocks_offset`), the page checksums; tile entries empty. `consumed`: the index's length.
+struct Directory {
+  ContainerIndex index;
+  float error_scale = 0;
+  std::vector<uint32_t> tile_node;  // per tile: the node its box is relative to
+  size_t consumed = 0;
+};
+
+Directory parse_directory(std::span<const uint8_t> bytes, uint64_t data_offset, uint64_t data_bytes, uint64_t blocks_offset,
+                          const std::string& where) {
   ByteReader r(bytes);
   auto bad = [&](const std::string& what) -> void {
     fail(ErrorKind::corrupt, where + ": index: " + what + " (at index byte " + std::to_string(r.position()) + ")");
@@ -353,51 +427,21 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
     if (v < -limit || v > limit) bad(std::string(what) + " out of range");
     return v;
   };
-  auto stored_box = [&](StoredBox& b) {
-    if (!r.get(b.kind)) bad("truncated box");
-    if (b.kind == kBoxRelative) {
-      for (uint8_t& q : b.q)
-        if (!r.get(q)) bad("truncated box");
-      for (int c = 0; c < 3; ++c)
-        if (b.q[c] > b.q[3 + c]) bad("bad box (lo above hi)");
-    } else if (b.kind == kBoxExplicit) {
-      for (float& f : b.f)
-        if (!r.get(f)) bad("truncated box");
-    } else if (b.kind != kBoxEmpty) {
-      bad("bad box kind " + std::to_string(b.kind));
-    }
-  };
-  auto resolve = [&](const StoredBox& b, const Box3* reference, const std::string& what) {
-    Box3 out;
-    if (b.kind == kBoxExplicit) {
-      for (int c = 0; c < 3; ++c) {
-        out.lo[c] = b.f[c];
-        out.hi[c] = b.f[3 + c];
-      }
-    } else if (b.kind == kBoxRelative) {
-      if (!usable_reference(reference)) bad(what + ": a box relative to no usable box");
-      for (int c = 0; c < 3; ++c) {
-        out.lo[c] = box_step(*reference, c, b.q[c]);
-        out.hi[c] = box_step(*reference, c, b.q[3 + c]);
-      }
-    }
-    return out;
-  };
-  ContainerIndex index;
+  Directory d;
+  ContainerIndex& index = d.index;
   if (!r.varint(index.input_vertices) || !r.varint(index.input_triangles)) bad("truncated model block");
   const uint64_t params = count(1u << 24, "codec parameter size");
   index.codec_params.assign(r.rest().begin(), r.rest().begin() + static_cast<std::ptrdiff_t>(std::min<uint64_t>(params, r.remaining())));
   if (!r.skip(params)) bad("truncated codec parameters");
-  float error_scale = 0;
-  if (!r.get(error_scale)) bad("truncated error scale");
-  if (!(error_scale >= 0) || !std::isfinite(error_scale)) bad("bad error scale");
+  if (!r.get(d.error_scale)) bad("truncated error scale");
+  if (!(d.error_scale >= 0) || !std::isfinite(d.error_scale)) bad("bad error scale");
   const uint64_t nodes = count(1u << 26, "tree node count");
   index.tree.resize(nodes);
   std::vector<StoredBox> node_boxes(nodes);
   int64_t previous_tile = -1;
   for (uint32_t i = 0; i < nodes; ++i) {
     TreeEntry& n = index.tree[i];
-    stored_box(node_boxes[i]);
+    if (!read_stored_box(r, node_boxes[i])) bad("truncated or bad box");
     const uint64_t children = count(nodes, "child count");
     int64_t previous = i;
     for (uint64_t k = 0; k < children; ++k) {
@@ -425,7 +469,8 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
   if (order.size() != index.tree.size()) bad("the tile tree has a cycle");
   for (uint32_t n : order) {
     const uint32_t ref = reference_node(n, parent);
-    index.tree[n].box = resolve(node_boxes[n], ref == kNoTile ? nullptr : &index.tree[ref].box, "node " + std::to_string(n));
+    if (!resolve_box(node_boxes[n], ref == kNoTile ? nullptr : &index.tree[ref].box, index.tree[n].box))
+      bad("node " + std::to_string(n) + ": a box relative to no usable box");
   }
 
   const uint64_t tiles = count(1u << 30, "tile count");
@@ -433,30 +478,100 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
   for (const TreeEntry& n : index.tree)
     for (uint32_t t : n.tiles)
       if (t >= tiles) bad("a tree node names tile " + std::to_string(t) + " of " + std::to_string(tiles));
-  const std::vector<uint32_t> tile_node = tile_reference_nodes(index.tree, tiles);
-  const uint64_t data_end = data_offset + data_bytes;
-  if (data_end < data_offset) bad("tile data out of range");
-  for (size_t i = 0; i < tiles; ++i) {
-    TileEntry& t = index.tiles[i];
-    const std::string name = "tile " + std::to_string(i);
+  d.tile_node = tile_reference_nodes(index.tree, tiles);
+  const uint64_t block_tiles = count(1u << 16, "tiles per block");
+  if (block_tiles == 0) bad("tiles per block out of range");
+  index.block_tiles = static_cast<uint32_t>(block_tiles);
+  const uint64_t level_slots = count(kMaxLevels + 1, "level slot count");
+  if (tiles > 0 && level_slots == 0) bad("level slot count out of range");
+  const uint64_t blocks = block_count(tiles, index.block_tiles);
+  if (blocks > r.remaining()) bad("block count out of range");
+  index.blocks.resize(blocks);
+  uint64_t blocks_end = blocks_offset;
+  std::vector<uint64_t> level_total(level_slots, 0);
+  for (uint64_t b = 0; b < blocks; ++b) {
+    TileBlock& block = index.blocks[b];
+    block.offset = blocks_end;
+    if (!r.varint(block.bytes) || block.bytes > UINT32_MAX) bad("truncated or bad block size");
+    blocks_end += block.bytes;
+    block.level_bytes.resize(level_slots);
+    for (uint64_t k = 0; k < level_slots; ++k) {
+      if (!r.varint(block.level_bytes[k]) || block.level_bytes[k] > data_bytes) bad("truncated or bad block level size");
+      level_total[k] += block.level_bytes[k];
+      if (level_total[k] > data_bytes) bad("the blocks' levels hold more than the tile data");
+    }
+  }
+  // Where each block's segments lie: level-major, tiles in id order within a level; they must fill the data.
+  uint64_t at = data_offset;
+  for (uint64_t k = 0; k < level_slots; ++k)
+    for (TileBlock& block : index.blocks) {
+      block.level_offset.push_back(at);
+      at += block.level_bytes[k];
+      if (at - data_offset > data_bytes) bad("the blocks' levels hold more than the tile data");
+    }
+  if (at - data_offset != data_bytes) bad("the tile data holds " + std::to_string(data_bytes) + " bytes, the levels " + std::to_string(at - data_offset));
+  const uint64_t pages = count(uint64_t{1} << 40, "page count");
+  if (pages != pages_for(data_bytes)) bad(std::to_string(pages) + " page checksums for " + std::to_string(pages_for(data_bytes)) + " pages");
+  index.page_checksum.resize(pages);
+  for (uint32_t& c : index.page_checksum)
+    if (!r.get(c)) bad("truncated page checksums");
+  for (TileBlock& block : index.blocks)
+    if (!r.get(block.checksum)) bad("truncated block checksums");
+  d.consumed = r.position();
+  return d;
+}
+
+// The entries of block `b` from its bytes (verified against the directory's checksum first).
+void parse_block(std::span<const uint8_t> bytes, ContainerIndex& index, size_t b, float error_scale, const std::vector<uint32_t>& tile_node,
+                 const std::string& where) {
+  const TileBlock& block = index.blocks[b];
+  const size_t first = b * index.block_tiles, last = std::min(index.tiles.size(), first + index.block_tiles);
+  const std::string name = where + ": tile block " + std::to_string(b) + " (tiles " + std::to_string(first) + ".." + std::to_string(last - 1) +
+                           ", file bytes " + std::to_string(block.offset) + ".." + std::to_string(block.offset + block.bytes) + ")";
+  if (bytes.size() != block.bytes || page_checksum(bytes) != block.checksum) fail(ErrorKind::corrupt, name + ": checksum mismatch");
+  ByteReader r(bytes);
+  auto bad = [&](const std::string& what) -> void {
+    fail(ErrorKind::corrupt, name + ": " + what + " (at block byte " + std::to_string(r.position()) + ")");
+  };
+  auto count = [&](uint64_t limit, const char* what) {
+    uint64_t n = 0;
+    if (!r.varint(n)) bad(std::string("truncated ") + what);
+    if (n > limit || n > r.remaining() + 1) bad(std::string(what) + " out of range");
+    return n;
+  };
+  auto signed_value = [&](int64_t limit, const char* what) {
+    int64_t v = 0;
+    if (!r.svarint(v)) bad(std::string("truncated ") + what);
+    if (v < -limit || v > limit) bad(std::string(what) + " out of range");
+    return v;
+  };
+  const size_t level_slots = block.level_bytes.size();
+  std::vector<uint64_t> level_at(level_slots, 0);  // bytes of the block's level-k segments so far
+  std::vector<TileEntry> entries(last - first);
+  for (size_t i = first; i < last; ++i) {
+    TileEntry& t = entries[i - first];
+    const std::string tile = "tile " + std::to_string(i);
     const uint64_t levels_and_flag = count(2 * kMaxLevels + 3, "tile level count");
     const uint64_t levels = levels_and_flag >> 1;
     const bool quadruple = (levels_and_flag & 1) != 0;
-    if (levels == 0) bad(name + " has no levels");
+    if (levels == 0) bad(tile + " has no levels");
+    if (levels > level_slots) bad(tile + " has more levels than the index's level slots");
     uint64_t end = 0;
     for (uint64_t k = 0; k < levels; ++k) {
       uint64_t size = 0;
       if (!r.varint(size)) bad("truncated level sizes");
       end += size;
-      if (end > UINT32_MAX) bad(name + " is too large");
+      if (end > UINT32_MAX || size > block.level_bytes[k] - level_at[k]) bad(tile + " level " + std::to_string(k) + " lies outside its block's segments");
       t.level_end.push_back(static_cast<uint32_t>(end));
+      t.level_offset.push_back(block.level_offset[k] + level_at[k]);
+      level_at[k] += size;
     }
     t.level_error.resize(levels);
     for (float& e : t.level_error) {
       uint16_t code = 0;
       if (!r.get(code)) bad("truncated level errors");
       e = error_of_code(error_scale, code);
-      if (!std::isfinite(e)) bad(name + ": bad level error");
+      if (!std::isfinite(e)) bad(tile + ": bad level error");
     }
     t.level_triangles.resize(levels);
     for (size_t k = 0; k < levels; ++k) {
@@ -466,11 +581,11 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
         const auto four = static_cast<int64_t>(4 * t.level_triangles[k - 1]);  // <= 2^62, checked below
         t.level_triangles[k] = static_cast<uint64_t>(four + (quadruple ? 0 : signed_value((int64_t{1} << 62) - 1, "level triangle count")));
       }
-      if (t.level_triangles[k] > kMaxTileTriangles) bad(name + ": level triangle count out of range");
+      if (t.level_triangles[k] > kMaxTileTriangles) bad(tile + ": level triangle count out of range");
     }
-    StoredBox b;
-    stored_box(b);
-    t.box = resolve(b, tile_node[i] == kNoTile ? nullptr : &index.tree[tile_node[i]].box, name);
+    StoredBox box;
+    if (!read_stored_box(r, box)) bad("truncated or bad box");
+    if (!resolve_box(box, tile_node[i] == kNoTile ? nullptr : &index.tree[tile_node[i]].box, t.box)) bad(tile + ": a box relative to no usable box");
     const uint64_t slots = count(1u << 20, "slot count");
     for (uint64_t s = 0; s < slots; ++s) {
       uint64_t v = 0;
@@ -480,29 +595,50 @@ ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset,
         continue;
       }
       const int64_t n = int64_t(i) + unzigzag(v - 1);
-      if (n < 0 || uint64_t(n) >= tiles) bad("neighbour out of range");
+      if (n < 0 || uint64_t(n) >= index.tiles.size()) bad("neighbour out of range");
       t.neighbours.push_back(static_cast<uint32_t>(n));
     }
   }
-  // Where the segments lie: level-major, tiles in id order within a level; they must fill the data.
-  uint64_t at = data_offset;
-  for (size_t k = 0; k <= kMaxLevels; ++k)
-    for (size_t i = 0; i < tiles; ++i) {
-      TileEntry& t = index.tiles[i];
-      if (k >= t.level_end.size()) continue;
-      const uint64_t size = t.level_end[k] - (k > 0 ? t.level_end[k - 1] : 0);
-      t.level_offset.push_back(at);
-      at += size;
-      if (at > data_end) bad("tile " + std::to_string(i) + " level " + std::to_string(k) + " lies outside the tile data");
-    }
-  if (at != data_end) bad("the tile data holds " + std::to_string(data_bytes) + " bytes, the levels " + std::to_string(at - data_offset));
-  const uint64_t pages = count(uint64_t{1} << 40, "page count");
-  if (pages != pages_for(data_bytes)) bad(std::to_string(pages) + " page checksums for " + std::to_string(pages_for(data_bytes)) + " pages");
-  index.page_checksum.resize(pages);
-  for (uint32_t& c : index.page_checksum)
-    if (!r.get(c)) bad("truncated page checksums");
+  for (size_t k = 0; k < level_slots; ++k)
+    if (level_at[k] != block.level_bytes[k])
+      bad("its tiles' level " + std::to_string(k) + " holds " + std::to_string(level_at[k]) + " bytes, the directory says " + std::to_string(block.level_bytes[k]));
   if (r.remaining() != 0) bad("trailing bytes");
-  return index;
+  for (size_t i = first; i < last; ++i) index.tiles[i] = std::move(entries[i - first]);
+}
+
+}  // namespace
+
+ContainerIndex parse_index_directory(std::span<const uint8_t> bytes, uint64_t data_offset, uint64_t data_bytes, uint64_t blocks_offset,
+                                     const std::string& where) {
+  Directory d = parse_directory(bytes, data_offset, data_bytes, blocks_offset, where);
+  if (d.consumed != bytes.size()) fail(ErrorKind::corrupt, where + ": index: trailing bytes (at index byte " + std::to_string(d.consumed) + ")");
+  return std::move(d.index);
+}
+
+std::vector<uint8_t> serialize_index(const ContainerIndex& index) {
+  IndexParts parts = serialize_parts(index);
+  parts.index.insert(parts.index.end(), parts.blocks.begin(), parts.blocks.end());
+  return std::move(parts.index);
+}
+
+ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset, uint64_t data_bytes, const std::string& where) {
+  if (data_offset + data_bytes < data_offset) fail(ErrorKind::corrupt, where + ": index: tile data out of range");
+  // The blocks follow the index; their offsets are file offsets as if the index started right after the data.
+  const uint64_t index_offset = data_offset + data_bytes;
+  Directory d = parse_directory(bytes, data_offset, data_bytes, 0, where);
+  const uint64_t blocks_bytes = bytes.size() - d.consumed;
+  uint64_t listed = 0;
+  for (TileBlock& b : d.index.blocks) {
+    listed += b.bytes;
+    b.offset += index_offset + d.consumed;
+  }
+  if (listed != blocks_bytes)
+    fail(ErrorKind::corrupt, where + ": index: the blocks after it hold " + std::to_string(blocks_bytes) + " bytes, the directory lists " + std::to_string(listed));
+  for (size_t b = 0; b < d.index.blocks.size(); ++b) {
+    const uint64_t at = d.index.blocks[b].offset - index_offset;
+    parse_block(bytes.subspan(at, d.index.blocks[b].bytes), d.index, b, d.error_scale, d.tile_node, where);
+  }
+  return std::move(d.index);
 }
 
 // --- writer
@@ -636,7 +772,8 @@ void ContainerWriter::finish(ContainerIndex index) {
   }
   if ((index.flags & ~kKnownFlags) != 0)
     fail(ErrorKind::invalid_argument, file_.final_path() + ": unknown header flags " + std::to_string(index.flags));
-  const std::vector<uint8_t> bytes = serialize_index(index);
+  const IndexParts parts = serialize_parts(index);
+  const std::vector<uint8_t>& bytes = parts.index;
   Header h{};
   std::memcpy(h.magic, kMagic, sizeof kMagic);
   h.major = kMajor;
@@ -650,7 +787,7 @@ void ContainerWriter::finish(ContainerIndex index) {
   h.data_bytes = h.index_offset - h.data_offset;
   h.index_bytes = bytes.size();
   h.index_checksum = checksum64(bytes);
-  h.file_bytes = h.index_offset + h.index_bytes;
+  h.file_bytes = h.index_offset + h.index_bytes + parts.blocks.size();
   for (int c = 0; c < 3; ++c) {
     h.lattice_origin[c] = index.lattice_origin[c];
     h.box_lo[c] = index.box.lo[c];
@@ -658,6 +795,7 @@ void ContainerWriter::finish(ContainerIndex index) {
   }
   h.lattice_step = index.lattice_step;
   file_.write(bytes.data(), bytes.size());
+  file_.write(parts.blocks.data(), parts.blocks.size());
   h.header_checksum = checksum_of_header(reinterpret_cast<const uint8_t*>(&h), kHeaderBytes);
   file_.write_at(0, &h, sizeof h);
   file_.commit();
@@ -665,7 +803,7 @@ void ContainerWriter::finish(ContainerIndex index) {
 
 // --- reader
 
-std::unique_ptr<Container> Container::open(const std::string& path, std::shared_ptr<PageCache> cache) {
+std::unique_ptr<Container> Container::open(const std::string& path, std::shared_ptr<PageCache> cache, TileEntries entries) {
   std::unique_ptr<Container> c(new Container());
   c->path_ = path;
   c->fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
@@ -702,12 +840,22 @@ std::unique_ptr<Container> Container::open(const std::string& path, std::shared_
   if (h.file_bytes != c->file_bytes_)
     fail(ErrorKind::corrupt, path + ": truncated or extended: the header says " + std::to_string(h.file_bytes) + " bytes, the file has " + std::to_string(c->file_bytes_));
   if (h.data_offset != h.header_bytes || h.data_bytes > h.file_bytes - h.data_offset || h.index_offset != h.data_offset + h.data_bytes ||
-      h.index_bytes != h.file_bytes - h.index_offset)
+      h.index_bytes > h.file_bytes - h.index_offset)
     fail(ErrorKind::corrupt, path + ": tile data or index position out of range");
   std::vector<uint8_t> index(h.index_bytes);
   c->read_at(h.index_offset, index.data(), index.size());
   if (checksum64(index) != h.index_checksum) fail(ErrorKind::corrupt, path + ": index checksum mismatch");
-  c->index_ = parse_index(index, h.data_offset, h.data_bytes, path);
+  const uint64_t blocks_offset = h.index_offset + h.index_bytes;
+  Directory d = parse_directory(index, h.data_offset, h.data_bytes, blocks_offset, path);
+  if (d.consumed != index.size()) fail(ErrorKind::corrupt, path + ": index: trailing bytes (at index byte " + std::to_string(d.consumed) + ")");
+  const uint64_t blocks_end = d.index.blocks.empty() ? blocks_offset : d.index.blocks.back().offset + d.index.blocks.back().bytes;
+  if (blocks_end != h.file_bytes)
+    fail(ErrorKind::corrupt, path + ": the tile blocks end at byte " + std::to_string(blocks_end) + ", the file at " + std::to_string(h.file_bytes));
+  c->index_ = std::move(d.index);
+  c->error_scale_ = d.error_scale;
+  c->tile_node_ = std::move(d.tile_node);
+  c->block_once_ = std::make_unique<std::once_flag[]>(c->index_.blocks.size());
+  c->block_loaded_ = std::make_unique<std::atomic<bool>[]>(c->index_.blocks.size());
   c->index_.flags = h.flags;
   for (int k = 0; k < 3; ++k) {
     c->index_.lattice_origin[k] = h.lattice_origin[k];
@@ -719,7 +867,50 @@ std::unique_ptr<Container> Container::open(const std::string& path, std::shared_
   c->data_bytes_ = h.data_bytes;
   c->cache_ = std::move(cache);
   if (c->cache_) c->cache_id_ = c->cache_->new_owner();
+  if (entries == TileEntries::all) c->load_all_tiles();
   return c;
+}
+
+void Container::load_block(size_t block) const {
+  std::call_once(block_once_[block], [&] {
+    const TileBlock& b = index_.blocks[block];
+    std::vector<uint8_t> bytes(b.bytes);
+    read_at(b.offset, bytes.data(), bytes.size());
+    parse_block(bytes, index_, block, error_scale_, tile_node_, path_);
+    block_loaded_[block].store(true, std::memory_order_release);
+  });
+}
+
+const TileEntry& Container::tile(uint32_t tile) const {
+  if (tile >= index_.tiles.size()) fail(ErrorKind::invalid_argument, path_ + ": no tile " + std::to_string(tile));
+  load_block(tile / index_.block_tiles);
+  return index_.tiles[tile];
+}
+
+void Container::load_tiles(std::span<const uint32_t> tiles) const {
+  for (uint32_t t : tiles)
+    if (t < index_.tiles.size()) load_block(t / index_.block_tiles);
+}
+
+void Container::load_all_tiles() const {
+  // One read for all the blocks that are not in memory yet (they lie together at the end of the file).
+  const size_t n = index_.blocks.size();
+  size_t first = 0;
+  while (first < n && block_loaded_[first].load(std::memory_order_acquire)) ++first;
+  if (first == n) return;
+  const uint64_t begin = index_.blocks[first].offset, end = index_.blocks.back().offset + index_.blocks.back().bytes;
+  std::vector<uint8_t> bytes(end - begin);
+  read_at(begin, bytes.data(), bytes.size());
+  for (size_t b = first; b < n; ++b)
+    std::call_once(block_once_[b], [&] {
+      const TileBlock& block = index_.blocks[b];
+      parse_block(std::span<const uint8_t>(bytes).subspan(block.offset - begin, block.bytes), index_, b, error_scale_, tile_node_, path_);
+      block_loaded_[b].store(true, std::memory_order_release);
+    });
+}
+
+bool Container::tile_loaded(uint32_t tile) const {
+  return tile < index_.tiles.size() && block_loaded_[tile / index_.block_tiles].load(std::memory_order_acquire);
 }
 
 Container::~Container() {
@@ -758,15 +949,13 @@ std::shared_ptr<const std::vector<uint8_t>> Container::page(uint64_t page, uint3
 }
 
 std::vector<uint8_t> Container::read_levels(uint32_t tile, int level) const {
-  if (tile >= index_.tiles.size()) fail(ErrorKind::invalid_argument, path_ + ": no tile " + std::to_string(tile));
-  const TileEntry& t = index_.tiles[tile];
+  const TileEntry& t = this->tile(tile);
   const int k = std::clamp(level, 0, t.levels());
   return read_prefix(tile, t.level_end[static_cast<size_t>(k)]);
 }
 
 std::vector<uint8_t> Container::read_prefix(uint32_t tile, uint64_t bytes) const {
-  if (tile >= index_.tiles.size()) fail(ErrorKind::invalid_argument, path_ + ": no tile " + std::to_string(tile));
-  const TileEntry& t = index_.tiles[tile];
+  const TileEntry& t = this->tile(tile);
   std::vector<uint8_t> out(std::min<uint64_t>(bytes, t.bytes()));
   // Level by level: each segment from its region, through its pages.
   uint64_t level_begin = 0;
@@ -785,7 +974,7 @@ std::vector<uint8_t> Container::read_prefix(uint32_t tile, uint64_t bytes) const
 
 void Container::prefetch(uint32_t tile, int level) const {
   if (tile >= index_.tiles.size()) return;
-  const TileEntry& t = index_.tiles[tile];
+  const TileEntry& t = this->tile(tile);
   uint32_t begin = 0;
   for (size_t k = 0; k <= static_cast<size_t>(std::clamp(level, 0, t.levels())); ++k) {
     const uint64_t first = (t.level_offset[k] - data_offset_) / kPageBytes * kPageBytes + data_offset_;

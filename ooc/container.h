@@ -9,20 +9,23 @@
 //           fine levels of its tiles only. A tile's stream is the concatenation of its level segments;
 //           any prefix of it that ends at a level boundary decodes. The tile data is cut into fixed
 //           pages of kPageBytes, each with a checksum in the index.
-//   index   at the end: the model (input counts, the codec's parameters as an opaque blob), the tile
-//           tree (boxes, children, tiles), per tile the byte end, remaining geometric error and
-//           triangle count of every level, its box and the tile across each of its curve slots, and the
-//           page checksums. Compact (container 4.0): boxes relative to their parent node's, rounded
+//   index   after the tiles: the model (input counts, the codec's parameters as an opaque blob), the
+//           tile tree (boxes, children, tiles), the directory of the tile blocks and the page checksums
+//   blocks  at the end: the tile entries in blocks of kBlockTiles consecutive tiles, each with its own
+//           checksum, read when a tile of the block is first needed (container 5.0): per tile the byte
+//           end, remaining geometric error and triangle count of every level, its box and the tile across
+//           each of its curve slots. Compact (container 4.0): boxes relative to their node's, rounded
 //           outwards; level errors as 16-bit codes rounded upwards (at most 0.1% above); the rest exact
 //
 // Pages are the unit of reading, caching and verification: reading level k of a tile reads the pages
 // that hold bytes [0, level_end[k]) of it, verifies each and caches it (page_cache.h).
 //
 // Contracts: the writer writes to a temporary name and renames when finish() succeeds, so a container
-// is complete or absent; add_tile() is thread-safe. open() reads the header and the index only, and
-// validates the header, the index checksum and every offset and size against the file before
-// returning; every page read is verified before any of its bytes is returned. Every problem throws
-// ooc::Error naming the file and the place (page, tile, byte offset). Container's reads are thread-safe.
+// is complete or absent; add_tile() is thread-safe. open() reads the header and the index (and, unless
+// asked for TileEntries::on_demand, every tile block), and validates the header, the index checksum and
+// every offset and size against the file before returning; a tile block is verified before any of its
+// entries is used, every page before any of its bytes is returned. Every problem throws ooc::Error
+// naming the file and the place (page, tile, block, byte offset). Container's reads are thread-safe.
 #pragma once
 
 #include <atomic>
@@ -58,6 +61,18 @@ struct TileEntry {
   uint64_t bytes() const { return level_end.empty() ? 0 : level_end.back(); }
 };
 
+// Where a block of tile entries lies and what it covers (parse_index fills it; the writer ignores it).
+struct TileBlock {
+  uint64_t offset = 0, bytes = 0;      // in the file
+  uint32_t checksum = 0;               // the low 32 bits of the XXH3-64 of its bytes
+  std::vector<uint64_t> level_bytes;   // [k]: the bytes of its tiles' level-k segments
+  std::vector<uint64_t> level_offset;  // [k]: where the first of them lies in the file
+};
+// Tiles per block: a close-up needs the entries of the tiles its frustum reaches, a few hundred bytes
+// of 16 neighbouring tiles (ids follow the tree) are about one read, and the directory costs about
+// 1.3 bytes per tile.
+inline constexpr uint32_t kBlockTiles = 16;
+
 struct TreeEntry {
   Box3 box;
   std::vector<uint32_t> children;
@@ -77,7 +92,11 @@ struct ContainerIndex {
   double lattice_step = 0;             //   (also in codec_params; here for readers without the codec)
   std::vector<uint8_t> codec_params;   // the codec's model-wide parameters (opaque here)
   std::vector<TreeEntry> tree;         // node 0 is the root
+  // Every tile's entry; with TileEntries::on_demand an entry is empty (no levels) until its block is
+  // loaded (Container::tile, load_tiles).
   std::vector<TileEntry> tiles;
+  uint32_t block_tiles = kBlockTiles;  // as read (the writer always writes kBlockTiles)
+  std::vector<TileBlock> blocks;       // as read
   std::vector<uint32_t> page_checksum; // per page of the tile data: the low 32 bits of its XXH3-64
 };
 
@@ -116,15 +135,29 @@ class ContainerWriter {
   mutable std::mutex mutex_;
 };
 
+// Whether open() reads every tile block (all: index().tiles is complete) or none (on_demand: a block
+// is read, verified and parsed when one of its tiles is first asked for, which a close-up of a large
+// model needs for a fraction of them).
+enum class TileEntries { all, on_demand };
+
 class Container {
  public:
   // Opens a container; with a cache, pages are read through it (a cache may serve several containers).
-  static std::unique_ptr<Container> open(const std::string& path, std::shared_ptr<PageCache> cache = nullptr);
+  static std::unique_ptr<Container> open(const std::string& path, std::shared_ptr<PageCache> cache = nullptr,
+                                         TileEntries entries = TileEntries::all);
   ~Container();
   Container(const Container&) = delete;
   Container& operator=(const Container&) = delete;
 
+  // With TileEntries::on_demand, read a tile's entry here only after tile() or load_tiles() covered it.
   const ContainerIndex& index() const { return index_; }
+  // A tile's entry, its block loaded first when needed (throws ooc::Error naming the block when it is
+  // corrupt; a later call tries again). Thread-safe, like load_tiles().
+  const TileEntry& tile(uint32_t tile) const;
+  // Loads the blocks that hold these tiles (ids out of range are ignored).
+  void load_tiles(std::span<const uint32_t> tiles) const;
+  void load_all_tiles() const;
+  bool tile_loaded(uint32_t tile) const;
   const std::string& path() const { return path_; }
   uint64_t file_bytes() const { return file_bytes_; }
   uint64_t page_count() const { return index_.page_checksum.size(); }
@@ -141,6 +174,7 @@ class Container {
  private:
   Container() = default;
   void read_at(uint64_t offset, void* data, size_t n) const;
+  void load_block(size_t block) const;
   // Page `page` of the tile data, verified (through the cache when there is one).
   std::shared_ptr<const std::vector<uint8_t>> page(uint64_t page, uint32_t tile) const;
   std::vector<uint8_t> load_page(uint64_t page, uint32_t tile) const;
@@ -149,13 +183,26 @@ class Container {
   uint64_t file_bytes_ = 0, data_offset_ = 0, data_bytes_ = 0;
   uint64_t cache_id_ = 0;
   std::shared_ptr<PageCache> cache_;
-  ContainerIndex index_;
+  // Tile entries are filled in place by load_block(), once per block under its flag; nothing else in
+  // the index changes after open().
+  mutable ContainerIndex index_;
+  float error_scale_ = 0;            // the index's, for the level error codes in the blocks
+  std::vector<uint32_t> tile_node_;  // per tile: the node its box is relative to
+  mutable std::unique_ptr<std::once_flag[]> block_once_;
+  mutable std::unique_ptr<std::atomic<bool>[]> block_loaded_;
   mutable std::atomic<uint64_t> bytes_read_{0};
 };
 
-// Index (de)serialization, exposed for tests and fuzzing: parse_index() validates everything against
-// the tile data [data_offset, data_offset + data_bytes) and throws ooc::Error (corrupt) naming the place.
+// Index (de)serialization, exposed for tests and fuzzing. serialize_index() gives the index followed by
+// the tile blocks, as they follow the tile data in a file; parse_index() reads the same (every block)
+// and validates everything against the tile data [data_offset, data_offset + data_bytes), throwing
+// ooc::Error (corrupt) naming the place.
 std::vector<uint8_t> serialize_index(const ContainerIndex& index);
 ContainerIndex parse_index(std::span<const uint8_t> bytes, uint64_t data_offset, uint64_t data_bytes, const std::string& where);
+// The index without the tile blocks (entries empty; block offsets as if the blocks began at
+// `blocks_offset`): what open() reads first. The index ends with the page checksums, then the block
+// checksums (4 bytes each), which the fuzzer's fix-up rewrites.
+ContainerIndex parse_index_directory(std::span<const uint8_t> bytes, uint64_t data_offset, uint64_t data_bytes, uint64_t blocks_offset,
+                                     const std::string& where);
 
 }  // namespace ooc

@@ -76,7 +76,7 @@ GeometryCache::Stats GeometryCache::stats() const {
 
 PagedModel::PagedModel(const std::string& path, std::shared_ptr<PageCache> cache, std::shared_ptr<GeometryCache> geometry)
     : path_(path),
-      container_(Container::open(path, std::move(cache))),
+      container_(Container::open(path, std::move(cache), TileEntries::on_demand)),
       params_(codec::container_params(*container_)),
       geometry_(std::move(geometry)),
       id_(next_model_id++) {}
@@ -88,7 +88,9 @@ Image PagedModel::render_frame(OffscreenRenderer& renderer, const kernels::OpenC
   st = FrameStats{};
 
   auto start = std::chrono::steady_clock::now();
-  const LodSelection chosen = select_lod(index(), camera, options.lod);
+  // Only the entries of the subtrees the frustum reaches are read (a close-up of a large model needs
+  // a fraction of them).
+  const LodSelection chosen = select_lod(index(), camera, options.lod, [this](std::span<const uint32_t> ids) { container_->load_tiles(ids); });
   st.tiles_total = chosen.tiles_total;
   st.tiles_visible = chosen.tiles.size();
   st.budget_limited = chosen.budget_limited;

@@ -68,10 +68,12 @@ class GeometryCache {
 
 class PagedModel {
  public:
-  // `geometry` may be null: every frame then decodes all it shows.
+  // `geometry` may be null: every frame then decodes all it shows. The container is opened with its
+  // tile entries on demand: a frame reads those of the subtrees its frustum reaches.
   PagedModel(const std::string& path, std::shared_ptr<PageCache> cache, std::shared_ptr<GeometryCache> geometry = nullptr);
   const std::string& path() const { return path_; }
   const Container& container() const { return *container_; }
+  // Tile entries may not be loaded yet: read them through container().tile() or after load_tiles().
   const ContainerIndex& index() const { return container_->index(); }
   const Box3& box() const { return container_->index().box; }
 

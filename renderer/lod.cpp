@@ -50,7 +50,7 @@ Box3 drawable_box(const ContainerIndex& index) {
 }
 
 // Tiles whose box may intersect the frustum, in the subtrees whose node boxes may too: flags by id.
-std::vector<char> visible_tiles(const ContainerIndex& index, const Frustum& frustum) {
+std::vector<char> visible_tiles(const ContainerIndex& index, const Frustum& frustum, const TileLoader& load) {
   const size_t tile_count = index.tiles.size();
   std::vector<char> visible(tile_count, 0);
   auto tile_is_visible = [&](uint32_t id) {
@@ -58,6 +58,11 @@ std::vector<char> visible_tiles(const ContainerIndex& index, const Frustum& frus
     return usable_levels(tile) > 0 && frustum.intersects(tile.box);
   };
   if (index.tree.empty()) {
+    if (load) {
+      std::vector<uint32_t> all(tile_count);
+      for (uint32_t id = 0; id < tile_count; ++id) all[id] = id;
+      load(all);
+    }
     for (uint32_t id = 0; id < tile_count; ++id) visible[id] = tile_is_visible(id);
     return visible;
   }
@@ -69,6 +74,7 @@ std::vector<char> visible_tiles(const ContainerIndex& index, const Frustum& frus
     pending.pop_back();
     // An empty node box says nothing about where its tiles are, so it cannot justify culling them.
     if (!node.box.empty() && !frustum.intersects(node.box)) continue;
+    if (load && !node.tiles.empty()) load(node.tiles);
     for (const uint32_t id : node.tiles) {
       if (id >= tile_count || tile_seen[id]) continue;
       tile_seen[id] = 1;
@@ -98,7 +104,7 @@ uint64_t decoded_bytes_of(uint64_t triangles) {
   return 12 * (2 * triangles + odd);
 }
 
-LodSelection select_lod(const ContainerIndex& index, const Camera& camera, const LodOptions& options) {
+LodSelection select_lod(const ContainerIndex& index, const Camera& camera, const LodOptions& options, const TileLoader& load) {
   validate(camera, options);
 
   LodSelection selection;
@@ -109,7 +115,7 @@ LodSelection select_lod(const ContainerIndex& index, const Camera& camera, const
   std::vector<char> visible;
   if (!box.empty()) {
     camera.clip_range(box, z_near, z_far);
-    visible = visible_tiles(index, camera.frustum(z_near, z_far));
+    visible = visible_tiles(index, camera.frustum(z_near, z_far), load);
   }
 
   // Distances are kept for the budget step, which re-evaluates coarser levels of the same tiles.

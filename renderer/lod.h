@@ -18,6 +18,8 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
+#include <span>
 #include <vector>
 
 #include "ooc/container.h"
@@ -51,6 +53,13 @@ struct LodSelection {
 // triangle. Saturates at UINT64_MAX instead of wrapping.
 uint64_t decoded_bytes_of(uint64_t triangles);
 
-LodSelection select_lod(const ContainerIndex& index, const Camera& camera, const LodOptions& options);
+// Called with the tiles a tree node lists (with every tile when the tree is empty) before select_lod
+// reads their entries, so that a container opened with TileEntries::on_demand reads only the entries
+// of the subtrees the frustum reaches (Container::load_tiles). Near and far come from index.box and the
+// entries already loaded; in files ooc-build writes index.box holds every tile box, so the selection
+// is the same whichever entries were loaded before.
+using TileLoader = std::function<void(std::span<const uint32_t> tiles)>;
+
+LodSelection select_lod(const ContainerIndex& index, const Camera& camera, const LodOptions& options, const TileLoader& load = {});
 
 }  // namespace ooc::renderer

@@ -345,6 +345,7 @@ struct RenderService::Impl {
   void handle_models(httplib::Response& res) const {
     nlohmann::json list = nlohmann::json::array();
     for (const auto& [name, model] : models) {
+      model->container().load_all_tiles();  // the models' summary reads every entry (once per model)
       const ContainerIndex& index = model->index();
       int levels = 0;
       uint64_t finest = 0;

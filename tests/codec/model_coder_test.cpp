@@ -140,10 +140,11 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   EXPECT_GT(one.size(), 1000u);
   EXPECT_TRUE(one == two);
   // Golden: the whole container (remesher, coder, index). Update only with a format change or an
-  // intended change of the encoder's output (last: feature snapping, 2026-12-18; before: buckets
-  // of at most eight patches, so this sphere is cut in two; container 3.0, the butterfly's wings).
+  // intended change of the encoder's output (last: container 5.0, tile entries in blocks, 2026-12-21;
+  // before: feature snapping, 2026-12-18; buckets of at most eight patches, so this sphere is cut in
+  // two; container 3.0, the butterfly's wings).
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 9058875536833580662ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 12683329687748152361ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {
@@ -256,8 +257,11 @@ TEST(ModelCoder, CorruptOrTruncatedContainersAreClearErrors) {
   expect_error(good.substr(0, 40), "truncated inside the header");
   expect_error(good.substr(0, 6), "shorter than the header");
   std::string index = good;
-  index[good.size() - 5] ^= 1;
+  index[container->index().blocks[0].offset - 5] ^= 1;  // the index's last page checksum
   expect_error(index, "index checksum mismatch");
+  std::string block = good;
+  block[good.size() - 5] ^= 1;  // the last tile block
+  expect_error(block, ": tile block 0 (tiles 0..");
   std::string header = good;
   header[40] ^= 1;
   expect_error(header, "header checksum mismatch");

@@ -104,6 +104,70 @@ TEST(Container, TilesAndIndexRoundTrip) {
   EXPECT_EQ(serialize_index(parse_index(bytes, data_offset, data_bytes, "x")), bytes);
 }
 
+// Container 5.0: the tile entries lie in blocks of kBlockTiles after the index; on demand, open() reads
+// none of them and each is read, verified and parsed the first time one of its tiles is asked for.
+TEST(Container, TileEntriesLoadOnDemandBlockByBlock) {
+  ScratchDir dir;
+  const std::string path = write_container(dir, 40);  // blocks of tiles 0..15, 16..31, 32..39
+  const auto all = Container::open(path);
+  ASSERT_EQ(all->index().blocks.size(), 3u);
+  for (uint32_t t = 0; t < 40; ++t) EXPECT_TRUE(all->tile_loaded(t));
+  const auto lazy = Container::open(path, nullptr, TileEntries::on_demand);
+  const uint64_t blocks_bytes = all->file_bytes() - all->index().blocks[0].offset;
+  EXPECT_EQ(lazy->bytes_read() + blocks_bytes, all->bytes_read());  // the header and the index only
+  for (uint32_t t = 0; t < 40; ++t) EXPECT_FALSE(lazy->tile_loaded(t));
+  EXPECT_EQ(lazy->index().tiles[20].levels(), -1);  // an empty entry until its block is read
+  const uint64_t before = lazy->bytes_read();
+  const TileEntry& t20 = lazy->tile(20);
+  EXPECT_EQ(lazy->bytes_read() - before, all->index().blocks[1].bytes);
+  for (uint32_t t = 0; t < 40; ++t) EXPECT_EQ(lazy->tile_loaded(t), t >= 16 && t < 32) << t;
+  EXPECT_EQ(t20.level_end, all->index().tiles[20].level_end);
+  EXPECT_EQ(t20.level_offset, all->index().tiles[20].level_offset);
+  EXPECT_EQ(t20.neighbours, all->index().tiles[20].neighbours);
+  EXPECT_EQ(lazy->read_levels(37, 1), all->read_levels(37, 1));  // a read loads the tile's block
+  EXPECT_TRUE(lazy->tile_loaded(39));
+  EXPECT_FALSE(lazy->tile_loaded(0));
+  const uint32_t some[] = {3, 99};  // ids out of range are ignored
+  lazy->load_tiles(some);
+  EXPECT_TRUE(lazy->tile_loaded(15));
+  EXPECT_THROW(lazy->tile(40), Error);
+
+  // Many threads asking for the same tiles: each block is parsed once and every entry is whole.
+  const auto shared = Container::open(path, nullptr, TileEntries::on_demand);
+  const uint64_t opened = shared->bytes_read();
+  std::vector<std::thread> threads;
+  std::atomic<int> wrong{0};
+  for (int k = 0; k < 8; ++k)
+    threads.emplace_back([&, k] {
+      for (uint32_t i = 0; i < 40; ++i) {
+        const uint32_t t = (i * 7 + static_cast<uint32_t>(k)) % 40;
+        if (shared->tile(t).level_end != all->index().tiles[t].level_end) ++wrong;
+      }
+    });
+  for (auto& th : threads) th.join();
+  EXPECT_EQ(wrong.load(), 0);
+  EXPECT_EQ(shared->bytes_read() - opened, blocks_bytes);
+
+  // A damaged block: open() on demand succeeds and the other blocks read; the damaged one is an error
+  // naming it, every time it is asked for; opening with every entry fails at once.
+  std::string bad = read_text(path);
+  bad[all->index().blocks[1].offset + 5] ^= 4;
+  write_bytes(dir.file("bad.ooc"), bad);
+  const auto damaged = Container::open(dir.file("bad.ooc"), nullptr, TileEntries::on_demand);
+  EXPECT_EQ(damaged->tile(3).level_end, all->index().tiles[3].level_end);
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    try {
+      damaged->read_levels(17, 0);
+      ADD_FAILURE() << "a damaged tile block was used";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("bad.ooc: tile block 1 (tiles 16..31, file bytes "), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("checksum mismatch"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_FALSE(damaged->tile_loaded(17));
+  EXPECT_THROW(Container::open(dir.file("bad.ooc")), Error);
+}
+
 TEST(Container, TilesAcrossPagesComeBackWithAndWithoutACache) {
   ScratchDir dir;
   const std::string path = write_container(dir, 12, 40);  // tiles of 100..16380 bytes
@@ -193,12 +257,14 @@ TEST(Container, OtherVersionsAndFlagsAreRefusedClearly) {
     }
     return std::string("opened");
   };
-  EXPECT_NE(patched(8, 5, 4).find("container version 5.0 (this build reads 4.x)"), std::string::npos);  // major 5, minor 0
-  // 3.x: the older index layout; 2.x: an older wavelet predictor; refused with the way out.
-  EXPECT_NE(patched(8, 3, 4).find("container version 3.0 (this build reads 4.x; rebuild it from its mesh"), std::string::npos);
-  EXPECT_NE(patched(8, 2 | (1u << 16), 4).find("container version 2.1 (this build reads 4.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 6, 4).find("container version 6.0 (this build reads 5.x)"), std::string::npos);  // major 6, minor 0
+  // 4.x: the index with every tile entry inside; 3.x: the older index layout; 2.x: an older wavelet
+  // predictor; refused with the way out.
+  EXPECT_NE(patched(8, 4, 4).find("container version 4.0 (this build reads 5.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 3, 4).find("container version 3.0 (this build reads 5.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 2 | (1u << 16), 4).find("container version 2.1 (this build reads 5.x; rebuild it from its mesh"), std::string::npos);
   EXPECT_NE(patched(8, 1, 4).find("container version 1.0"), std::string::npos);
-  EXPECT_EQ(patched(10, 7, 2), "opened");  // a later minor version of 4 reads
+  EXPECT_EQ(patched(10, 7, 2), "opened");  // a later minor version of 5 reads
   EXPECT_NE(patched(12, 4, 4).find("unknown header flags 4"), std::string::npos);
   EXPECT_EQ(patched(12, kFlagCodecExtension, 4), "opened");  // defined in 2.1, kept since
   EXPECT_NE(patched(16, 0x04030201, 4).find("bad byte-order mark"), std::string::npos);
@@ -280,7 +346,8 @@ TEST(Container, EveryDamagedIndexByteIsAClearError) {
   const std::string path = write_container(dir, 4);
   const std::string good = read_text(path);
   const auto c = Container::open(path);
-  // The index checksum catches any change of the file's tail; parse_index() must survive anything.
+  // The index checksum and the blocks' catch any change of the file's tail; parse_index() must survive
+  // anything, and name the index or the tile block.
   const auto index = serialize_index(c->index());
   const uint64_t data_offset = 168;
   uint64_t data_bytes = 0;
@@ -293,7 +360,8 @@ TEST(Container, EveryDamagedIndexByteIsAClearError) {
       try {
         parse_index(bad, data_offset, data_bytes, "damaged");
       } catch (const Error& e) {
-        EXPECT_NE(std::string(e.what()).find("damaged: index: "), std::string::npos) << e.what();
+        const std::string what = e.what();
+        EXPECT_TRUE(what.find("damaged: index: ") == 0 || what.find("damaged: tile block ") == 0) << what;
       }
     }
   for (int trial = 0; trial < 2000; ++trial) {
@@ -305,11 +373,17 @@ TEST(Container, EveryDamagedIndexByteIsAClearError) {
     } catch (const Error&) {
     }
   }
-  // In the file: the last byte (the index), a tile byte (its page checksum), the length.
+  // In the file: the last byte (a tile block), a tile byte (its page checksum), the length.
   std::string tail = good;
   tail.back() ^= 1;
   write_bytes(dir.file("bad.ooc"), tail);
-  EXPECT_THROW(Container::open(dir.file("bad.ooc")), Error);
+  try {
+    Container::open(dir.file("bad.ooc"));
+    ADD_FAILURE() << "a damaged tile block was read";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("tile block 0 (tiles 0..3, file bytes "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("checksum mismatch"), std::string::npos) << e.what();
+  }
   std::string tile = good;
   tile[168 + 3] ^= 1;  // tile 0, level 0
   write_bytes(dir.file("bad.ooc"), tile);

@@ -38,17 +38,27 @@ inline void fix_container_checksums(std::vector<uint8_t>& file) {
     put64(header_bytes - 8, checksum64(std::span<const uint8_t>(file.data(), header_bytes - 8)));
   };
   seal();
-  // The page checksums end the index: recompute them when the index parses.
+  // The page checksums, then the tile blocks' checksums, end the index: recompute them when the index
+  // parses.
   if (index_offset > file.size() || index_bytes > file.size() - index_offset || data_offset > file.size() || data_bytes > file.size() - data_offset)
     return;
   try {
-    const ContainerIndex index = parse_index(std::span<const uint8_t>(file.data() + index_offset, index_bytes), data_offset, data_bytes, "fuzz");
-    const uint64_t pages = index.page_checksum.size();
-    if (pages * 4 > index_bytes) return;
+    const uint64_t blocks_offset = index_offset + index_bytes;
+    const ContainerIndex index =
+        parse_index_directory(std::span<const uint8_t>(file.data() + index_offset, index_bytes), data_offset, data_bytes, blocks_offset, "fuzz");
+    const uint64_t pages = index.page_checksum.size(), blocks = index.blocks.size();
+    if ((pages + blocks) * 4 > index_bytes) return;
+    const uint64_t sums = index_offset + index_bytes - 4 * (pages + blocks);
     for (uint64_t p = 0; p < pages; ++p) {
       const uint64_t begin = p * kPageBytes, size = std::min<uint64_t>(kPageBytes, data_bytes - begin);
       const auto sum = static_cast<uint32_t>(checksum64(std::span<const uint8_t>(file.data() + data_offset + begin, size)));
-      std::memcpy(file.data() + index_offset + index_bytes - 4 * (pages - p), &sum, 4);
+      std::memcpy(file.data() + sums + 4 * p, &sum, 4);
+    }
+    for (uint64_t b = 0; b < blocks; ++b) {
+      const TileBlock& block = index.blocks[b];
+      if (block.offset > file.size() || block.bytes > file.size() - block.offset) break;
+      const auto sum = static_cast<uint32_t>(checksum64(std::span<const uint8_t>(file.data() + block.offset, block.bytes)));
+      std::memcpy(file.data() + sums + 4 * (pages + b), &sum, 4);
     }
     seal();
   } catch (const Error&) {

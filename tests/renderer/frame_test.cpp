@@ -116,6 +116,44 @@ TEST(Frame, OcclusionCullingSkipsHiddenTilesAndKeepsTheImage) {
   EXPECT_GT(occluded, 0u);
 }
 
+// A frame reads the tile entries of the subtrees its frustum reaches, not the whole index (container
+// 5.0): a narrow view of a 49-tile sphere (4 blocks) leaves some blocks unread, and draws the image of a
+// model whose every entry was loaded first.
+TEST(Frame, ACloseUpReadsTheTileEntriesInViewOnly) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 20000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  const auto build = run_command(tool_path("ooc-build") + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 500 --quiet");
+  ASSERT_EQ(build.exit_code, 0) << build.output;
+  const renderer::PagedModel lazy(dir.file("m.ooc"), std::make_shared<PageCache>(64 << 20));
+  const renderer::PagedModel loaded(dir.file("m.ooc"), std::make_shared<PageCache>(64 << 20));
+  loaded.container().load_all_tiles();
+  const size_t tiles = lazy.index().tiles.size();
+  ASSERT_GT(lazy.index().blocks.size(), 2u) << tiles << " tiles";
+  for (uint32_t t = 0; t < tiles; ++t) ASSERT_FALSE(lazy.container().tile_loaded(t));
+  const Box3 box = lazy.box();
+  renderer::Camera camera;
+  // From the centre, looking up through a narrow field: the frustum holds the top cap only.
+  camera.eye = box.center();
+  camera.target = box.center() + Vec3d{0, 0, 1};
+  camera.up = {0, 1, 0};
+  camera.fov_y_degrees = 20;
+  camera.width = 200;
+  camera.height = 150;
+  renderer::OffscreenRenderer r(200, 150);
+  renderer::FrameStats a, b;
+  const renderer::Image got = lazy.render_frame(r, nullptr, camera, {}, &a);
+  const renderer::Image want = loaded.render_frame(r, nullptr, camera, {}, &b);
+  EXPECT_EQ(got.rgba, want.rgba);
+  EXPECT_EQ(a.tiles_visible, b.tiles_visible);
+  EXPECT_GT(a.tiles_drawn, 0u);
+  size_t unread = 0;
+  for (uint32_t t = 0; t < tiles; ++t) unread += !lazy.container().tile_loaded(t);
+  EXPECT_GT(unread, 0u) << "every block was read for a close-up";
+  EXPECT_LT(lazy.container().bytes_read(), loaded.container().bytes_read());
+}
+
 TEST(Frame, TheGeometryCacheKeepsToItsBudget) {
   ScratchDir dir;
   const std::string path = build_sphere(dir);

@@ -391,6 +391,36 @@ TEST(Lod, TreeNodesCullTheirSubtrees) {
   EXPECT_EQ(select_lod(index, far_camera(), {}).tiles.size(), 256u);
 }
 
+// A container opened with its tile entries on demand (container 5.0) loads what the loader is asked
+// for: only the tiles of nodes whose boxes meet the frustum, and the selection is the one made with
+// every entry present.
+TEST(Lod, TheLoaderIsAskedOnlyForTheSubtreesInView) {
+  const ContainerIndex full = grid_index();
+  for (const Camera& camera : {close_camera(), oblique_camera(), far_camera()}) {
+    ContainerIndex lazy = full;
+    for (TileEntry& t : lazy.tiles) t = TileEntry{};  // as Container::open(..., on_demand) leaves them
+    std::set<uint32_t> asked;
+    const LodSelection got = select_lod(lazy, camera, {}, [&](std::span<const uint32_t> ids) {
+      for (uint32_t id : ids) {
+        asked.insert(id);
+        lazy.tiles[id] = full.tiles[id];
+      }
+    });
+    const LodSelection want = select_lod(full, camera, {});
+    EXPECT_EQ(levels_by_tile(got, full.tiles.size()), levels_by_tile(want, full.tiles.size()));
+    std::set<uint32_t> reached;
+    const Frustum frustum = frustum_for(full, camera);
+    for (size_t q = 1; q < full.tree.size(); ++q)
+      if (frustum.intersects(full.tree[q].box)) reached.insert(full.tree[q].tiles.begin(), full.tree[q].tiles.end());
+    EXPECT_EQ(asked, reached);
+  }
+  // The close camera, low over row 0, reaches three quadrants of four: the fourth's entries are never read.
+  ContainerIndex lazy = full;
+  size_t asked = 0;
+  select_lod(lazy, close_camera(), {}, [&](std::span<const uint32_t> ids) { asked += ids.size(); });
+  EXPECT_EQ(asked, 3 * full.tiles.size() / 4);
+}
+
 TEST(Lod, DuplicatesAndBadIdsInTheTreeCountOnce) {
   ContainerIndex index = grid_index();
   index.tree[0].children.push_back(1);    // quadrant 1 reachable twice
