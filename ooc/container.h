@@ -44,11 +44,12 @@ namespace ooc {
 class PageCache;
 
 inline constexpr uint32_t kNoTile = UINT32_MAX;
-// 1 KiB: ooc codes whole models at about 1 bit per vertex, so a tile's level segment is typically 100
-// bytes to a few KiB; pages much larger than that would make a view read mostly bytes it does not
-// need. At 1 KiB the read amplification of a segment stays small, the page checksums cost 4 bytes per
-// page (0.4% of the data), and a read of several pages is still one system call per segment.
-inline constexpr uint32_t kPageBytes = 1024;
+// 512 bytes: ooc codes whole models at about 1 bit per vertex, so a tile's level segment is typically
+// tens of bytes to a few KiB, and what a view reads beyond the segments it needs is the rest of the
+// pages they touch. 512 against 1024: 4-10% fewer bytes per close-up of the 20M sphere for 0.4% more
+// file (the page checksums cost 4 bytes per page, 0.8% of the data); 256 saved 6% more for three times
+// the checksums (BENCHMARKS.md).
+inline constexpr uint32_t kPageBytes = 512;
 
 struct TileEntry {
   std::vector<uint32_t> level_end;       // [k]: bytes of the tile's stream that decode levels 0..k

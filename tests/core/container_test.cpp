@@ -236,7 +236,7 @@ TEST(Container, EveryFlippedByteAndEveryTruncationIsCaught) {
     for (uint32_t t = 0; t < 6; ++t) opened->read_levels(t, 2);
     ADD_FAILURE() << "a damaged page was read";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("page 4 (file bytes 4264..5287, in tile "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("page 9 (file bytes 4776..5287, in tile "), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("checksum mismatch"), std::string::npos) << e.what();
   }
 }
