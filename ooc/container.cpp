@@ -399,6 +399,34 @@ IndexParts serialize_parts(const ContainerIndex& index) {
   return out;
 }
 
+// Reads counted and signed fields for the index and the tile blocks, failing (corrupt) with the place:
+// `prefix` what `at` position.
+class FieldReader {
+ public:
+  FieldReader(ByteReader& r, std::string prefix, std::string at) : r_(r), prefix_(std::move(prefix)), at_(std::move(at)) {}
+  [[noreturn]] void bad(const std::string& what) const {
+    fail(ErrorKind::corrupt, prefix_ + what + at_ + std::to_string(r_.position()) + ")");
+  }
+  // A count, refused above `limit` or above what the bytes left could hold.
+  uint64_t count(uint64_t limit, const char* what) const {
+    uint64_t n = 0;
+    if (!r_.varint(n)) bad(std::string("truncated ") + what);
+    if (n > limit || n > r_.remaining() + 1) bad(std::string(what) + " out of range");
+    return n;
+  }
+  // A difference, refused beyond +-limit (so that sums of it cannot overflow).
+  int64_t signed_value(int64_t limit, const char* what) const {
+    int64_t v = 0;
+    if (!r_.svarint(v)) bad(std::string("truncated ") + what);
+    if (v < -limit || v > limit) bad(std::string(what) + " out of range");
+    return v;
+  }
+
+ private:
+  ByteReader& r_;
+  std::string prefix_, at_;
+};
+
 // The index (without the blocks' contents): the tree, the block directory (offsets resolved: the blocks
 // start at `blocks_offset`), the page checksums; tile entries empty. `consumed`: the index's length.
 struct Directory {
@@ -411,22 +439,10 @@ struct Directory {
 Directory parse_directory(std::span<const uint8_t> bytes, uint64_t data_offset, uint64_t data_bytes, uint64_t blocks_offset,
                           const std::string& where) {
   ByteReader r(bytes);
-  auto bad = [&](const std::string& what) -> void {
-    fail(ErrorKind::corrupt, where + ": index: " + what + " (at index byte " + std::to_string(r.position()) + ")");
-  };
-  auto count = [&](uint64_t limit, const char* what) {
-    uint64_t n = 0;
-    if (!r.varint(n)) bad(std::string("truncated ") + what);
-    if (n > limit || n > r.remaining() + 1) bad(std::string(what) + " out of range");
-    return n;
-  };
-  // A difference, refused beyond +-limit (so that sums of it cannot overflow).
-  auto signed_value = [&](int64_t limit, const char* what) {
-    int64_t v = 0;
-    if (!r.svarint(v)) bad(std::string("truncated ") + what);
-    if (v < -limit || v > limit) bad(std::string(what) + " out of range");
-    return v;
-  };
+  const FieldReader f(r, where + ": index: ", " (at index byte ");
+  auto bad = [&](const std::string& what) { f.bad(what); };
+  auto count = [&](uint64_t limit, const char* what) { return f.count(limit, what); };
+  auto signed_value = [&](int64_t limit, const char* what) { return f.signed_value(limit, what); };
   Directory d;
   ContainerIndex& index = d.index;
   if (!r.varint(index.input_vertices) || !r.varint(index.input_triangles)) bad("truncated model block");
@@ -530,21 +546,10 @@ void parse_block(std::span<const uint8_t> bytes, ContainerIndex& index, size_t b
                            ", file bytes " + std::to_string(block.offset) + ".." + std::to_string(block.offset + block.bytes) + ")";
   if (bytes.size() != block.bytes || page_checksum(bytes) != block.checksum) fail(ErrorKind::corrupt, name + ": checksum mismatch");
   ByteReader r(bytes);
-  auto bad = [&](const std::string& what) -> void {
-    fail(ErrorKind::corrupt, name + ": " + what + " (at block byte " + std::to_string(r.position()) + ")");
-  };
-  auto count = [&](uint64_t limit, const char* what) {
-    uint64_t n = 0;
-    if (!r.varint(n)) bad(std::string("truncated ") + what);
-    if (n > limit || n > r.remaining() + 1) bad(std::string(what) + " out of range");
-    return n;
-  };
-  auto signed_value = [&](int64_t limit, const char* what) {
-    int64_t v = 0;
-    if (!r.svarint(v)) bad(std::string("truncated ") + what);
-    if (v < -limit || v > limit) bad(std::string(what) + " out of range");
-    return v;
-  };
+  const FieldReader f(r, name + ": ", " (at block byte ");
+  auto bad = [&](const std::string& what) { f.bad(what); };
+  auto count = [&](uint64_t limit, const char* what) { return f.count(limit, what); };
+  auto signed_value = [&](int64_t limit, const char* what) { return f.signed_value(limit, what); };
   const size_t level_slots = block.level_bytes.size();
   std::vector<uint64_t> level_at(level_slots, 0);  // bytes of the block's level-k segments so far
   std::vector<TileEntry> entries(last - first);

@@ -14,13 +14,15 @@
 namespace ooc::test {
 namespace {
 
-std::string build_sphere(const ScratchDir& dir) {
+// A 20000-face sphere in tiles of at most `patch_faces` faces; empty when the build failed.
+std::string build_sphere(const ScratchDir& dir, int patch_faces = 2500) {
   SynthOptions so;
   so.faces = 20000;
   write_synthetic_ply(dir.file("m.ply"), so, false);
-  const auto build = run_command(tool_path("ooc-build") + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 2500 --quiet");
+  const auto build = run_command(tool_path("ooc-build") + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces " +
+                                 std::to_string(patch_faces) + " --quiet");
   EXPECT_EQ(build.exit_code, 0) << build.output;
-  return dir.file("m.ooc");
+  return build.exit_code == 0 ? dir.file("m.ooc") : std::string();
 }
 
 TEST(Frame, CachedTilesDrawTheFrameDecodedAfresh) {
@@ -74,11 +76,7 @@ TEST(Frame, CachedTilesDrawTheFrameDecodedAfresh) {
 // closed sphere of 40 tiles, from outside, at its surface and from inside, drawn with and without it.
 TEST(Frame, OcclusionCullingSkipsHiddenTilesAndKeepsTheImage) {
   ScratchDir dir;
-  SynthOptions so;
-  so.faces = 20000;
-  write_synthetic_ply(dir.file("m.ply"), so, false);
-  const auto build = run_command(tool_path("ooc-build") + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 500 --quiet");
-  ASSERT_EQ(build.exit_code, 0) << build.output;
+  ASSERT_FALSE(build_sphere(dir, 500).empty());
   renderer::OffscreenRenderer r(200, 150);
   const Box3 box = renderer::PagedModel(dir.file("m.ooc"), std::make_shared<PageCache>(64 << 20)).box();
   const Vec3d c = box.center();
@@ -121,11 +119,7 @@ TEST(Frame, OcclusionCullingSkipsHiddenTilesAndKeepsTheImage) {
 // model whose every entry was loaded first.
 TEST(Frame, ACloseUpReadsTheTileEntriesInViewOnly) {
   ScratchDir dir;
-  SynthOptions so;
-  so.faces = 20000;
-  write_synthetic_ply(dir.file("m.ply"), so, false);
-  const auto build = run_command(tool_path("ooc-build") + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 500 --quiet");
-  ASSERT_EQ(build.exit_code, 0) << build.output;
+  ASSERT_FALSE(build_sphere(dir, 500).empty());
   const renderer::PagedModel lazy(dir.file("m.ooc"), std::make_shared<PageCache>(64 << 20));
   const renderer::PagedModel loaded(dir.file("m.ooc"), std::make_shared<PageCache>(64 << 20));
   loaded.container().load_all_tiles();
