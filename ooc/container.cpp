@@ -20,7 +20,8 @@ namespace ooc {
 namespace {
 
 constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
-// 5.0: tile entries in blocks after the index, each with its checksum, read on demand; 4.0: the compact index (boxes relative to their node, 16-bit level errors, triangle counts and ids
+// 5.0: the tile entries in checksummed blocks after the index, read on demand, and 512-byte pages;
+// 4.0: the compact index (boxes relative to their node, 16-bit level errors, triangle counts and ids
 // as differences); 3.0: the butterfly's wing vertices (2.x tiles were coded with a predictor that took
 // the edge's own triangles for its wings); 2.1 had defined kFlagCodecExtension, which 3.0 keeps.
 constexpr uint16_t kMajor = 5;
