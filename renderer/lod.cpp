@@ -43,8 +43,14 @@ size_t usable_levels(const TileEntry& tile) {
 }
 
 // Near and far must enclose everything that could be drawn; index.box should, but tiles are the truth.
-Box3 drawable_box(const ContainerIndex& index) {
+// With a loader the tile entries may be loading in other threads, so the node boxes (which hold their
+// tiles' boxes in files ooc-build writes) stand in for them.
+Box3 drawable_box(const ContainerIndex& index, bool on_demand) {
   Box3 box = index.box;
+  if (on_demand && !index.tree.empty()) {
+    for (const TreeEntry& node : index.tree) box.add(node.box);
+    return box;
+  }
   for (const TileEntry& tile : index.tiles) box.add(tile.box);
   return box;
 }
@@ -57,12 +63,7 @@ std::vector<char> visible_tiles(const ContainerIndex& index, const Frustum& frus
     const TileEntry& tile = index.tiles[id];
     return usable_levels(tile) > 0 && frustum.intersects(tile.box);
   };
-  if (index.tree.empty()) {
-    if (load) {
-      std::vector<uint32_t> all(tile_count);
-      for (uint32_t id = 0; id < tile_count; ++id) all[id] = id;
-      load(all);
-    }
+  if (index.tree.empty()) {  // every entry was loaded before (select_lod)
     for (uint32_t id = 0; id < tile_count; ++id) visible[id] = tile_is_visible(id);
     return visible;
   }
@@ -111,7 +112,12 @@ LodSelection select_lod(const ContainerIndex& index, const Camera& camera, const
   selection.tiles_total = index.tiles.size();
 
   double z_near = 0, z_far = 0;
-  const Box3 box = drawable_box(index);
+  if (load && index.tree.empty()) {
+    std::vector<uint32_t> all(index.tiles.size());
+    for (uint32_t id = 0; id < all.size(); ++id) all[id] = id;
+    load(all);  // every tile is tested on its own box
+  }
+  const Box3 box = drawable_box(index, bool(load));
   std::vector<char> visible;
   if (!box.empty()) {
     camera.clip_range(box, z_near, z_far);

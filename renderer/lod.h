@@ -55,9 +55,10 @@ uint64_t decoded_bytes_of(uint64_t triangles);
 
 // Called with the tiles a tree node lists (with every tile when the tree is empty) before select_lod
 // reads their entries, so that a container opened with TileEntries::on_demand reads only the entries
-// of the subtrees the frustum reaches (Container::load_tiles). Near and far come from index.box and the
-// entries already loaded; in files ooc-build writes index.box holds every tile box, so the selection
-// is the same whichever entries were loaded before.
+// of the subtrees the frustum reaches (Container::load_tiles); entries are read only after the loader
+// returned for them, so other threads may load other blocks meanwhile. With a loader, near and far
+// come from index.box and the node boxes (which hold their tiles' boxes in files ooc-build writes, so
+// the selection is the one made with every entry).
 using TileLoader = std::function<void(std::span<const uint32_t> tiles)>;
 
 LodSelection select_lod(const ContainerIndex& index, const Camera& camera, const LodOptions& options, const TileLoader& load = {});
