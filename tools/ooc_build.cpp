@@ -16,6 +16,7 @@
 #include "ooc/memory.h"
 #include "ooc/mesh_io.h"
 #include "partition/partition.h"
+#include "tools/remesh_flags.h"
 #include "tools/tool_support.h"
 
 namespace {
@@ -152,22 +153,8 @@ int main(int argc, char** argv) {
   auto* patch_faces_option = app.add_option("--patch-faces", patch_faces, "Most faces per patch (with --levels auto and 5 levels: 4x as many, unless given)")->capture_default_str();
   app.add_option("--tmp", tmp, "Directory for temporary files (default: beside the output)");
   app.add_option("--weld-tolerance", weld, "Weld vertices closer than this grid spacing (0: equal positions only)");
-  std::string levels_text = "4";
-  uint64_t base_vertices = 0;
-  double vertex_ratio = 2.5;
-  double adaptive = 0;
-  app.add_option("--levels", levels_text, "Semi-regular 1:4 levels, 0 to 8, or auto (5 for models large enough that a 5-level base still carries the shape: smaller files, fewer well-shaped triangles; else 4)")
-      ->check(ooc::tools::levels_validator(8))
-      ->capture_default_str();
-  app.add_option("--base-vertices", base_vertices, "Base mesh vertices for the whole model (default: --vertex-ratio x input / 4^levels)");
-  app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
-      ->capture_default_str()->check(ooc::tools::finite_range(0.01, 16.0))->excludes("--base-vertices");
-  app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(ooc::tools::finite_range(0.0));
-  double snap_distance = ooc::codec::ModelRemeshOptions{}.snap_distance;
-  app.add_option("--snap", snap_distance,
-                 "Feature snapping: input vertices farther than this many finest edges from the remeshed surface pull a vertex onto them (0: off)")
-      ->check(ooc::tools::finite_range(0.0, 100.0))
-      ->capture_default_str();
+  ooc::tools::RemeshFlags remesh;
+  remesh.add_to(app);
   double psnr = 0, rate = 0;
   int quality = -1;
   auto* psnr_option = app.add_option("--psnr", psnr, "Target PSNR of the coded surface against the semi-regular one, dB (default 70)")
@@ -204,23 +191,10 @@ int main(int argc, char** argv) {
     options.progress = &progress;
     if (!std::filesystem::is_directory(options.temp_dir))
       ooc::fail(ooc::ErrorKind::io, options.temp_dir + ": the temporary directory does not exist");
-    ooc::codec::ModelRemeshOptions mo;
-    mo.base_vertices = base_vertices;
-    mo.vertex_ratio = vertex_ratio;
-    mo.adaptive = adaptive;
-    mo.snap_distance = snap_distance;
-    const int asked_levels = ooc::tools::parse_levels(levels_text, 8);
     const double t0 = ooc::tools::now_seconds();
-    auto chosen = ooc::codec::partition_for_levels(
-        [&](uint32_t faces) {
-          options.patch_faces = faces;
-          return Partition::build(input, options);
-        },
-        asked_levels, patch_faces, patch_faces_option->count() == 0, mo);
+    auto chosen = remesh.choose_partition(input, options, patch_faces, patch_faces_option->count() > 0, quiet);
     const std::unique_ptr<Partition> part = std::move(chosen.part);
-    mo.levels = chosen.levels;
     patch_faces = chosen.patch_faces;
-    if (!quiet && asked_levels < 0) std::printf("levels: %d (auto), patches of up to %u faces\n", mo.levels, patch_faces);
     const double seconds = ooc::tools::now_seconds() - t0;
     if (!dump.empty()) dump_patches(*part, dump);
     if (!quiet) std::fputs(summary(*part, patch_faces, seconds).c_str(), stdout);
@@ -230,7 +204,7 @@ int main(int argc, char** argv) {
     if (stop_after.empty()) {
       // Stages 2 and 3: remeshing and coding in the pool, then the container.
       ooc::codec::ModelCodeOptions co;
-      co.remesh = mo;
+      co.remesh = remesh.options;
       co.psnr = psnr;
       co.bits_per_vertex = rate;
       co.quality = quality;
@@ -244,7 +218,7 @@ int main(int argc, char** argv) {
     // Stage 2 alone: every patch remeshed semi-regularly, in the pool, one patch per worker in memory.
     const double t1 = ooc::tools::now_seconds();
     progress.stage("remesh", part->patches().size(), "patches");
-    const ooc::codec::RemeshSummary rs = ooc::codec::remesh_patches(*part, mo, [&](uint32_t, ooc::codec::PatchRemesh&&) {
+    const ooc::codec::RemeshSummary rs = ooc::codec::remesh_patches(*part, remesh.options, [&](uint32_t, ooc::codec::PatchRemesh&&) {
       progress.advance(1);
     });
     progress.end_stage();

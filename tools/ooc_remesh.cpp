@@ -18,6 +18,7 @@
 #include "ooc/mesh_stats.h"
 #include "ooc/surface_distance.h"
 #include "partition/partition.h"
+#include "tools/remesh_flags.h"
 #include "tools/tool_support.h"
 
 namespace {
@@ -44,29 +45,15 @@ std::vector<uint64_t> min_angle_histogram(const ooc::TriangleMesh& m) {
 int main(int argc, char** argv) {
   CLI::App app("Remesh a mesh semi-regularly (partition, Lloyd relaxation, 1:4 levels) and write one PLY.", "ooc-remesh");
   std::string input, output, base_out, memory = "2G", tmp;
-  std::string levels_text = "4";
   int threads = 0;
-  uint64_t base_vertices = 0;
-  double vertex_ratio = 2.5;
-  double adaptive = 0;
   uint32_t patch_faces = 65536;
   bool quiet = false, no_error = false;
   std::string error_samples = "1M";
   app.add_option("input", input, "PLY or OBJ mesh")->required();
   app.add_option("-o,--output", output, "Semi-regular mesh (finest level), PLY")->required();
   app.add_option("--base", base_out, "Also write the base meshes (level 0), welded, as PLY");
-  app.add_option("--levels", levels_text, "1:4 subdivision levels, 0 to 8, or auto (5 for models large enough that a 5-level base still carries the shape: smaller files, fewer well-shaped triangles; else 4)")
-      ->check(ooc::tools::levels_validator(8))
-      ->capture_default_str();
-  app.add_option("--base-vertices", base_vertices, "Base vertices for the whole model (default: --vertex-ratio x input / 4^levels)");
-  app.add_option("--vertex-ratio", vertex_ratio, "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
-      ->capture_default_str()->check(ooc::tools::finite_range(0.01, 16.0))->excludes("--base-vertices");
-  app.add_option("--adaptive", adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(ooc::tools::finite_range(0.0));
-  double snap_distance = ooc::codec::ModelRemeshOptions{}.snap_distance;
-  app.add_option("--snap", snap_distance,
-                 "Feature snapping: input vertices farther than this many finest edges from the remeshed surface pull a vertex onto them (0: off)")
-      ->check(ooc::tools::finite_range(0.0, 100.0))
-      ->capture_default_str();
+  ooc::tools::RemeshFlags remesh;
+  remesh.add_to(app);
   auto* patch_faces_option = app.add_option("--patch-faces", patch_faces, "Most faces per patch (with --levels auto and 5 levels: 4x as many, unless given)")->capture_default_str();
   app.add_option("--memory", memory, "Memory budget of the partition")->check(ooc::tools::byte_size_validator())->capture_default_str();
   app.add_option("--tmp", tmp, "Directory for temporary files (default: beside the output)");
@@ -92,21 +79,9 @@ int main(int argc, char** argv) {
     po.progress = &progress;
     if (!std::filesystem::is_directory(po.temp_dir))
       ooc::fail(ooc::ErrorKind::io, po.temp_dir + ": the temporary directory does not exist");
-    ooc::codec::ModelRemeshOptions mo;
-    mo.base_vertices = base_vertices;
-    mo.vertex_ratio = vertex_ratio;
-    mo.adaptive = adaptive;
-    mo.snap_distance = snap_distance;
-    const int asked_levels = ooc::tools::parse_levels(levels_text, 8);
-    auto chosen = ooc::codec::partition_for_levels(
-        [&](uint32_t faces) {
-          po.patch_faces = faces;
-          return ooc::partition::Partition::build(input, po);
-        },
-        asked_levels, patch_faces, patch_faces_option->count() == 0, mo);
+    auto chosen = remesh.choose_partition(input, po, patch_faces, patch_faces_option->count() > 0, quiet);
     const std::unique_ptr<ooc::partition::Partition> part = std::move(chosen.part);
-    mo.levels = chosen.levels;
-    if (!quiet && asked_levels < 0) std::printf("levels: %d (auto), patches of up to %u faces\n", mo.levels, chosen.patch_faces);
+    const ooc::codec::ModelRemeshOptions& mo = remesh.options;
     const int levels = mo.levels;
     progress.stage("remesh", part->patches().size(), "patches");
     const auto model = ooc::codec::remesh_model(*part, mo, [&](uint32_t) { progress.advance(1); });
@@ -132,7 +107,7 @@ int main(int argc, char** argv) {
     std::printf("base meshes: %d Lloyd iterations and %d repair rounds over all patches; %llu ears on seams flipped, %llu kept\n",
                 lloyd, repairs, static_cast<unsigned long long>(ears_flipped), static_cast<unsigned long long>(ears_left));
     std::printf("features: %llu vertices snapped onto input vertices (--snap %g finest edges)\n", static_cast<unsigned long long>(snapped),
-                snap_distance);
+                mo.snap_distance);
     // The remeshing error against the input, measured after the timing above (it is not part of the
     // remesher's cost). The input is read again in memory: the partition has welded and dropped faces.
     const double t1 = ooc::tools::now_seconds();

@@ -1,0 +1,58 @@
+// The remeshing flags that ooc-build and ooc-remesh share, declared once: --levels (0 to 8 or auto),
+// --base-vertices, --vertex-ratio, --adaptive and --snap with their checks, and the partition and
+// level count they choose together (codec::partition_for_levels).
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <cstdint>
+#include <cstdio>
+#include <string>
+
+#include "codec/model_remesh.h"
+#include "partition/partition.h"
+#include "tools/tool_support.h"
+
+namespace ooc::tools {
+
+struct RemeshFlags {
+  static constexpr int kMostLevels = 8;
+  std::string levels = "4";
+  codec::ModelRemeshOptions options;  // the flags' values; levels filled by choose_partition()
+
+  void add_to(CLI::App& app) {
+    app.add_option("--levels", levels,
+                   "Semi-regular 1:4 levels, 0 to 8, or auto (5 for models large enough that a 5-level base still carries the shape: "
+                   "smaller files, fewer well-shaped triangles; else 4)")
+        ->check(levels_validator(kMostLevels))
+        ->capture_default_str();
+    app.add_option("--base-vertices", options.base_vertices, "Base mesh vertices for the whole model (default: --vertex-ratio x input / 4^levels)");
+    app.add_option("--vertex-ratio", options.vertex_ratio,
+                   "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
+        ->capture_default_str()
+        ->check(finite_range(0.01, 16.0))
+        ->excludes("--base-vertices");
+    app.add_option("--adaptive", options.adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(finite_range(0.0));
+    app.add_option("--snap", options.snap_distance,
+                   "Feature snapping: input vertices farther than this many finest edges from the remeshed surface pull a vertex onto them (0: off)")
+        ->check(finite_range(0.0, 100.0))
+        ->capture_default_str();
+  }
+
+  // Partitions `input` with `po` (its patch_faces replaced by the size chosen) for the levels asked or,
+  // with --levels auto, chosen (say so unless quiet); options.levels gets them.
+  codec::ChosenPartition choose_partition(const std::string& input, partition::Options& po, uint32_t patch_faces, bool patch_faces_given,
+                                          bool quiet) {
+    const int asked = parse_levels(levels, kMostLevels);
+    codec::ChosenPartition chosen = codec::partition_for_levels(
+        [&](uint32_t faces) {
+          po.patch_faces = faces;
+          return partition::Partition::build(input, po);
+        },
+        asked, patch_faces, !patch_faces_given, options);
+    options.levels = chosen.levels;
+    if (!quiet && asked < 0) std::printf("levels: %d (auto), patches of up to %u faces\n", chosen.levels, chosen.patch_faces);
+    return chosen;
+  }
+};
+
+}  // namespace ooc::tools
