@@ -882,9 +882,13 @@ void Container::load_block(size_t block) const {
     const TileBlock& b = index_.blocks[block];
     std::vector<uint8_t> bytes(b.bytes);
     read_at(b.offset, bytes.data(), bytes.size());
-    parse_block(bytes, index_, block, error_scale_, tile_node_, path_);
-    block_loaded_[block].store(true, std::memory_order_release);
+    install_block(block, bytes);
   });
+}
+
+void Container::install_block(size_t block, std::span<const uint8_t> bytes) const {
+  parse_block(bytes, index_, block, error_scale_, tile_node_, path_);
+  block_loaded_[block].store(true, std::memory_order_release);
 }
 
 const TileEntry& Container::tile(uint32_t tile) const {
@@ -910,8 +914,7 @@ void Container::load_all_tiles() const {
   for (size_t b = first; b < n; ++b)
     std::call_once(block_once_[b], [&] {
       const TileBlock& block = index_.blocks[b];
-      parse_block(std::span<const uint8_t>(bytes).subspan(block.offset - begin, block.bytes), index_, b, error_scale_, tile_node_, path_);
-      block_loaded_[b].store(true, std::memory_order_release);
+      install_block(b, std::span<const uint8_t>(bytes).subspan(block.offset - begin, block.bytes));
     });
 }
 

@@ -176,6 +176,8 @@ class Container {
   Container() = default;
   void read_at(uint64_t offset, void* data, size_t n) const;
   void load_block(size_t block) const;
+  // Parses a block's bytes into its tiles' entries and marks it loaded (under its once flag).
+  void install_block(size_t block, std::span<const uint8_t> bytes) const;
   // Page `page` of the tile data, verified (through the cache when there is one).
   std::shared_ptr<const std::vector<uint8_t>> page(uint64_t page, uint32_t tile) const;
   std::vector<uint8_t> load_page(uint64_t page, uint32_t tile) const;
