@@ -542,8 +542,11 @@ std::vector<Vec3d> ButterflyWavelet::inverse(const WaveletCoefficients& c, int l
     world.assign(L.odd.size(), Vec3d{});
     if (have)
       for (size_t i = 0; i < L.odd.size(); ++i) {
-        const auto f = frame(L.odd[i], x);
+        // A zero detail (most of the finest levels') is a zero vector in any frame: no frame needed.
+        // Every decoder takes this shortcut, so they agree to the bit, the sign of zero included.
         const Vec3d& q = (*d)[i];
+        if (q.x == 0 && q.y == 0 && q.z == 0) continue;
+        const auto f = frame(L.odd[i], x);
         world[i] = f[0] * q.x + f[1] * q.y + f[2] * q.z;
       }
     apply_update(L, world, x, -1.0);

@@ -429,13 +429,17 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
     for_range(odd0, odd1, [&](uint32_t i) {
       const int32_t* o = plan.odd.data() + BatchPlan::kOddFields * size_t{i};
       const auto v = static_cast<uint32_t>(o[0]);
+      const auto detail =
+          codec::dequantize_detail(q[v], plan.step_sets.data() + 3 * size_t(o[9]), plan.quantizer == codec::Quantizer::lattice && o[5] == 0);
+      if (detail[0] == 0 && detail[1] == 0 && detail[2] == 0) {  // no frame for a zero detail (as codec's inverse)
+        put(world, i, Vec3d{});
+        return;
+      }
       const Vec3d a = at(x, static_cast<uint32_t>(o[1])), b = at(x, static_cast<uint32_t>(o[2]));
       Vec3d c{}, d{};
       if (o[3] >= 0) c = at(x, static_cast<uint32_t>(o[3]));
       if (o[4] >= 0) d = at(x, static_cast<uint32_t>(o[4]));
       const auto f = codec::detail_frame(o[5] != 0, a, b, o[3] >= 0 ? &c : nullptr, o[4] >= 0 ? &d : nullptr);
-      const auto detail =
-          codec::dequantize_detail(q[v], plan.step_sets.data() + 3 * size_t(o[9]), plan.quantizer == codec::Quantizer::lattice && o[5] == 0);
       put(world, i, f[0] * detail[0] + f[1] * detail[1] + f[2] * detail[2]);
     });
     for_range(plan.update_begin[kk], plan.update_begin[kk + 1], [&](uint32_t g) {

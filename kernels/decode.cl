@@ -227,6 +227,21 @@ __kernel void world_details(__global const int* odd, __global const double* step
   const uint i = odd0 + id;
   __global const int* o = odd + ODD_FIELDS * i;
   __global const double* steps = step_sets + 3 * o[9];
+  const int v = o[0];
+  double dx = 0, dy = 0, dz = 0;
+  if (lattice && !o[5] && steps[0] != 0 && steps[1] != 0 && steps[2] != 0) {
+    dx = lattice_dequantize(q[3 * v], steps[0]);
+    dy = lattice_dequantize(q[3 * v + 1], steps[1]);
+    dz = lattice_dequantize(q[3 * v + 2], steps[2]);
+  } else {
+    if (steps[0] != 0) dx = dequantize(q[3 * v], steps[0]);
+    if (steps[1] != 0) dy = dequantize(q[3 * v + 1], steps[1]);
+    if (steps[2] != 0) dz = dequantize(q[3 * v + 2], steps[2]);
+  }
+  if (dx == 0 && dy == 0 && dz == 0) {  // no frame for a zero detail (as codec's inverse)
+    store3(world, (int)i, (double3)(0, 0, 0));
+    return;
+  }
   const double3 a = load3(x, o[1]), b = load3(x, o[2]);
   const double3 chord = b - a;
   double3 f0, f1, f2;
@@ -251,17 +266,6 @@ __kernel void world_details(__global const int* odd, __global const double* step
     f1 = t;
   }
   f2 = cross3(f0, f1);
-  const int v = o[0];
-  double dx = 0, dy = 0, dz = 0;
-  if (lattice && !o[5] && steps[0] != 0 && steps[1] != 0 && steps[2] != 0) {
-    dx = lattice_dequantize(q[3 * v], steps[0]);
-    dy = lattice_dequantize(q[3 * v + 1], steps[1]);
-    dz = lattice_dequantize(q[3 * v + 2], steps[2]);
-  } else {
-    if (steps[0] != 0) dx = dequantize(q[3 * v], steps[0]);
-    if (steps[1] != 0) dy = dequantize(q[3 * v + 1], steps[1]);
-    if (steps[2] != 0) dz = dequantize(q[3 * v + 2], steps[2]);
-  }
   store3(world, (int)i, scale3(f0, dx) + scale3(f1, dy) + scale3(f2, dz));
 }
 
