@@ -136,7 +136,7 @@ class SplitAdjacency {
     fine_ = &fine;
     coarse_n_ = coarse_n;
     const size_t faces = coarse.size();
-    if (fine.size() != 4 * faces || fine_n < coarse_n || faces >= UINT32_MAX) return false;
+    if (fine.size() != 4 * faces || fine_n < coarse_n || faces >= (size_t{1} << 30)) return false;
     const uint32_t odd = fine_n - coarse_n;
     edge_tri_.assign(2 * size_t{odd}, UINT32_MAX);
     valence_.assign(coarse_n, 0);
@@ -152,8 +152,9 @@ class SplitAdjacency {
         const uint32_t x = c[static_cast<size_t>(j)], y = c[static_cast<size_t>((j + 1) % 3)];
         if (m < coarse_n || m >= fine_n || mesh.parents[m][0] != std::min(x, y) || mesh.parents[m][1] != std::max(x, y)) return false;
         uint32_t* slot = &edge_tri_[2 * size_t{m - coarse_n}];
-        if (slot[0] == UINT32_MAX) slot[0] = static_cast<uint32_t>(t);
-        else if (slot[1] == UINT32_MAX) slot[1] = static_cast<uint32_t>(t);
+        const uint32_t side = static_cast<uint32_t>(t) << 2 | static_cast<uint32_t>(j);
+        if (slot[0] == UINT32_MAX) slot[0] = side;
+        else if (slot[1] == UINT32_MAX) slot[1] = side;
         else return false;  // a third triangle on one edge: Coarse's rule for it is the last fan entry
       }
     }
@@ -161,8 +162,9 @@ class SplitAdjacency {
     on_boundary_.assign(coarse_n, 0);
     boundary_edges_.clear();
     for (uint32_t i = 0; i < odd; ++i) {
-      const uint32_t t = edge_tri_[2 * size_t{i}];
-      if (t == UINT32_MAX) return false;
+      const uint32_t side = edge_tri_[2 * size_t{i}];
+      if (side == UINT32_MAX) return false;
+      const uint32_t t = side >> 2;
       const auto& [a, b] = mesh.parents[coarse_n + i];
       ++valence_[a];
       ++valence_[b];
@@ -170,7 +172,7 @@ class SplitAdjacency {
       on_boundary_[a] = on_boundary_[b] = 1;
       // Coarse lists boundary neighbours from vertex x = the edge's start in its triangle, fans in
       // triangle order: sorted by (x, triangle).
-      const bool forward = runs(t, a, b);
+      const bool forward = coarse[t][side & 3] == a;
       boundary_edges_.push_back({forward ? a : b, t, forward ? b : a});
     }
     std::sort(boundary_edges_.begin(), boundary_edges_.end());
@@ -213,41 +215,35 @@ class SplitAdjacency {
     return ring_of_fan(std::span(fan.data(), fan.size()), s0);
   }
   void across(uint32_t odd, uint32_t a, uint32_t b, uint32_t& c, uint32_t& d) {
-    c = opposite(odd, a, b, &tri_c_);
-    d = opposite(odd, b, a, &tri_d_);
+    c = opposite(odd, a, b, &side_c_);
+    d = opposite(odd, b, a, &side_d_);
   }
-  // After across(): the wings of its edge.
+  // After across(): the wings of its edge. The triangle that runs a -> b has the edge as its side j, so
+  // its sides j + 1 and j + 2 are (b, c) and (c, a); likewise (a, d) and (d, b) for the one that runs b -> a.
   void wings(uint32_t a, uint32_t b, uint32_t c, uint32_t d, uint32_t w[4]) const {
-    w[0] = opposite(split(tri_c_, b, c), c, b), w[1] = opposite(split(tri_c_, c, a), a, c);
-    w[2] = opposite(split(tri_d_, a, d), d, a), w[3] = opposite(split(tri_d_, d, b), b, d);
+    w[0] = opposite(split(side_c_, 1), c, b), w[1] = opposite(split(side_c_, 2), a, c);
+    w[2] = opposite(split(side_d_, 1), d, a), w[3] = opposite(split(side_d_, 2), b, d);
   }
 
  private:
-  // Whether coarse triangle t runs x -> y.
-  bool runs(uint32_t t, uint32_t x, uint32_t y) const {
-    const Triangle& c = (*coarse_)[t];
-    return (c[0] == x && c[1] == y) || (c[1] == x && c[2] == y) || (c[2] == x && c[0] == y);
+  // The vertex that splits side (j + turn) mod 3 of coarse triangle t, for `side` = t << 2 | j.
+  uint32_t split(uint32_t side, uint32_t turn) const {
+    return (*fine_)[4 * size_t{side >> 2} + 3][((side & 3) + turn) % 3];
   }
-  // The vertex that splits edge (x, y) of coarse triangle t (which has it).
-  uint32_t split(uint32_t t, uint32_t x, uint32_t y) const {
-    const Triangle& c = (*coarse_)[t];
-    const Triangle& mid = (*fine_)[4 * size_t{t} + 3];
-    for (size_t j = 0; j < 3; ++j)
-      if ((c[j] == x && c[(j + 1) % 3] == y) || (c[j] == y && c[(j + 1) % 3] == x)) return mid[j];
-    return UINT32_MAX;
-  }
-  // The third vertex of the last triangle (in triangle order) of the edge split by `odd` that runs
-  // x -> y (as Coarse::opposite); its triangle in *tri.
-  uint32_t opposite(uint32_t odd, uint32_t x, uint32_t y, uint32_t* tri = nullptr) const {
+  // The third vertex of the last triangle (in triangle order) of the edge split by `odd`, (x, y), that
+  // runs x -> y (as Coarse::opposite); that triangle's side in *side_out. A triangle holds the edge as
+  // its side j, from corner j to corner j + 1, so it runs x -> y when corner j is x.
+  uint32_t opposite(uint32_t odd, uint32_t x, [[maybe_unused]] uint32_t y, uint32_t* side_out = nullptr) const {
     uint32_t found = UINT32_MAX;
-    if (odd == UINT32_MAX) return found;
     const uint32_t* slot = &edge_tri_[2 * size_t{odd - coarse_n_}];
     for (int i = 0; i < 2; ++i) {
-      const uint32_t t = slot[i];
-      if (t == UINT32_MAX || !runs(t, x, y)) continue;
-      const Triangle& c = (*coarse_)[t];
-      found = c[0] != x && c[0] != y ? c[0] : c[1] != x && c[1] != y ? c[1] : c[2];
-      if (tri) *tri = t;
+      const uint32_t side = slot[i];
+      if (side == UINT32_MAX) continue;
+      const Triangle& c = (*coarse_)[side >> 2];
+      const uint32_t j = side & 3;
+      if (c[j] != x) continue;
+      found = c[(j + 2) % 3];
+      if (side_out) *side_out = side;
     }
     return found;
   }
@@ -260,14 +256,14 @@ class SplitAdjacency {
   const std::vector<Triangle>* coarse_ = nullptr;
   const std::vector<Triangle>* fine_ = nullptr;
   uint32_t coarse_n_ = 0;
-  std::vector<uint32_t> edge_tri_;  // per vertex of the level: the (up to two) triangles of its edge, ascending
+  std::vector<uint32_t> edge_tri_;  // per vertex of the level: the (up to two) sides t << 2 | j of its edge, ascending
   std::vector<uint32_t> valence_;
   std::vector<uint8_t> on_boundary_;
   std::vector<std::array<uint32_t, 3>> boundary_edges_;  // (start, triangle, end)
   std::unordered_map<uint32_t, uint32_t> boundary_slot_, fan_slot_;
   std::vector<std::vector<uint32_t>> boundary_lists_;
   std::vector<std::vector<std::pair<uint32_t, uint32_t>>> fans_;
-  uint32_t tri_c_ = UINT32_MAX, tri_d_ = UINT32_MAX;
+  uint32_t side_c_ = UINT32_MAX, side_d_ = UINT32_MAX;
 };
 
 // The prediction stencils and update sets of one level, from its coarse mesh's adjacency `cm`
