@@ -268,7 +268,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   }
 
   clock.lap("seams");
-  // Triangles of the shown levels and, per vertex, the triangles around it (for normals).
+  // Triangles of the shown levels.
   p.triangles.resize(3 * triangles);
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
     const auto& faces = parsed[i].layout.mesh.faces.back();
@@ -276,24 +276,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     for (const Triangle& t : faces)
       for (int c = 0; c < 3; ++c) *out++ = p.vertex_begin[i] + t[static_cast<size_t>(c)];
   });
-  // A tile's triangles use only its own vertices, so each tile's part of the CSR is its own range
-  // (3 entries per triangle) and the tiles fill theirs in parallel.
-  p.vertex_triangles_begin.resize(vertices + 1);
-  p.vertex_triangles_begin[vertices] = static_cast<uint32_t>(3 * triangles);
-  p.vertex_triangles.resize(p.triangles.size());
-  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
-    const uint32_t v0 = p.vertex_begin[i], v1 = p.vertex_begin[i + 1];
-    const size_t t0 = p.triangle_begin[i], t1 = p.triangle_begin[i + 1];
-    std::vector<uint32_t> start(v1 - v0 + 1, 0);  // local vertex -> its first entry, from 3 t0
-    for (size_t k = 3 * t0; k < 3 * t1; ++k) ++start[p.triangles[k] - v0 + 1];
-    start[0] = static_cast<uint32_t>(3 * t0);
-    for (uint32_t v = 0; v < v1 - v0; ++v) start[v + 1] += start[v];
-    std::copy(start.begin(), start.end() - 1, p.vertex_triangles_begin.begin() + v0);
-    for (size_t t = t0; t < t1; ++t)
-      for (int c = 0; c < 3; ++c) p.vertex_triangles[start[p.triangles[3 * t + static_cast<size_t>(c)] - v0]++] = static_cast<uint32_t>(t);
-  });
-
-  clock.lap("triangles and normal CSR");
+  clock.lap("triangles");
   p.meshes.reserve(n);
   for (ParsedTile& t : parsed) p.meshes.push_back(std::move(t.layout.mesh));
   parsed = {};
@@ -367,6 +350,35 @@ void for_range(uint32_t begin, uint32_t end, F&& f) {
 
 // Every tile's output with its triangles (local indices) and its positions and normals sized, for
 // the decoders to write into: no batch-wide copy of them is kept.
+// Per vertex, the triangles around it in ascending order (CSR), for the OpenCL normals kernel: one
+// work-item per vertex sums its triangles' normals in that order, as decode_batch_cpu's per-tile pass
+// adds each triangle's normal to its corners. A tile's triangles use only its own vertices, so each
+// tile's part is its own range (3 entries per triangle) and the tiles fill theirs in parallel.
+struct TrianglesAround {
+  std::vector<uint32_t> begin;  // per vertex + 1
+  Table<uint32_t> triangles;
+};
+TrianglesAround triangles_around(const BatchPlan& p) {
+  const uint32_t vertices = p.vertex_count();
+  const size_t n = p.tile_ids.size();
+  TrianglesAround a;
+  a.begin.resize(size_t{vertices} + 1);
+  a.begin[vertices] = static_cast<uint32_t>(p.triangles.size());
+  a.triangles.resize(p.triangles.size());
+  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
+    const uint32_t v0 = p.vertex_begin[i], v1 = p.vertex_begin[i + 1];
+    const size_t t0 = p.triangle_begin[i], t1 = p.triangle_begin[i + 1];
+    std::vector<uint32_t> start(v1 - v0 + 1, 0);  // local vertex -> its first entry, from 3 t0
+    for (size_t k = 3 * t0; k < 3 * t1; ++k) ++start[p.triangles[k] - v0 + 1];
+    start[0] = static_cast<uint32_t>(3 * t0);
+    for (uint32_t v = 0; v < v1 - v0; ++v) start[v + 1] += start[v];
+    std::copy(start.begin(), start.end() - 1, a.begin.begin() + v0);
+    for (size_t t = t0; t < t1; ++t)
+      for (int c = 0; c < 3; ++c) a.triangles[start[p.triangles[3 * t + static_cast<size_t>(c)] - v0]++] = static_cast<uint32_t>(t);
+  });
+  return a;
+}
+
 std::vector<TileGeometry> tile_outputs(const BatchPlan& plan) {
   const size_t n = plan.tile_ids.size();
   std::vector<TileGeometry> out(n);
@@ -478,23 +490,24 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
         positions[3 * v + c] = e[1] == 0 ? static_cast<float>(snap[3 * e[2] + c])
                                          : static_cast<float>((double(positions[3 * (e[2] - v0) + c]) + double(positions[3 * (e[3] - v0) + c])) * 0.5);
     }
-    float* normals = out[t].normals.data();
-    auto at_local = [&](uint32_t global) {
-      const float* p = positions + 3 * size_t{global - v0};
-      return Vec3f{p[0], p[1], p[2]};
-    };
-    for_range(0, v1 - v0, [&](uint32_t v) {
-      Vec3f n{};
-      for (uint32_t j = plan.vertex_triangles_begin[v0 + v]; j < plan.vertex_triangles_begin[v0 + v + 1]; ++j) {
-        const uint32_t* tri = plan.triangles.data() + 3 * size_t{plan.vertex_triangles[j]};
-        const Vec3f p0 = at_local(tri[0]), p1 = at_local(tri[1]), p2 = at_local(tri[2]);
-        n = n + cross(p1 - p0, p2 - p0);
+    // Normals: each triangle's (unnormalised) normal added to its three corners, triangles in order,
+    // so that every vertex sums its triangles in ascending order, as the OpenCL kernel does.
+    float* normals = out[t].normals.data();  // zero-filled by tile_outputs
+    auto at_local = [&](uint32_t v) { return Vec3f{positions[3 * v], positions[3 * v + 1], positions[3 * v + 2]}; };
+    const std::vector<uint32_t>& tris = out[t].triangles;  // local ids
+    for (size_t i = 0; i < tris.size(); i += 3) {
+      const Vec3f p0 = at_local(tris[i]), p1 = at_local(tris[i + 1]), p2 = at_local(tris[i + 2]);
+      const Vec3f c = cross(p1 - p0, p2 - p0);
+      for (size_t k = 0; k < 3; ++k) {
+        float* n = normals + 3 * size_t{tris[i + k]};
+        const Vec3f sum = Vec3f{n[0], n[1], n[2]} + c;
+        n[0] = sum.x, n[1] = sum.y, n[2] = sum.z;
       }
-      const float len = std::sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
-      if (len > 0) n = n / len;
-      normals[3 * v] = n.x;
-      normals[3 * v + 1] = n.y;
-      normals[3 * v + 2] = n.z;
+    }
+    for_range(0, v1 - v0, [&](uint32_t v) {
+      float* n = normals + 3 * size_t{v};
+      const float len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+      if (len > 0) n[0] /= len, n[1] /= len, n[2] /= len;
     });
   });
   return out;
@@ -615,8 +628,7 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
                      groups = DeviceBuffer::of(ctx, plan.update_groups), update_odd = DeviceBuffer::of(ctx, plan.update_odd),
                      update_weight = DeviceBuffer::of(ctx, plan.update_weight), snapshots = DeviceBuffer::of(ctx, plan.snapshots),
                      seams = DeviceBuffer::of(ctx, plan.seams), seam_begin = DeviceBuffer::of(ctx, plan.seam_begin),
-                     triangles = DeviceBuffer::of(ctx, plan.triangles), vt_begin = DeviceBuffer::of(ctx, plan.vertex_triangles_begin),
-                     vt = DeviceBuffer::of(ctx, plan.vertex_triangles), base_vertex = DeviceBuffer::of(ctx, plan.base_vertex),
+                     triangles = DeviceBuffer::of(ctx, plan.triangles), base_vertex = DeviceBuffer::of(ctx, plan.base_vertex),
                      base_xyz = DeviceBuffer::of(ctx, plan.base_xyz);
   // x needs no initial value beyond the base vertices (decode_batch_cpu says why).
   const DeviceBuffer x(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(double));
@@ -656,6 +668,8 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   run(kernels_->to_float, scalars);
   set_args(kernels_->fix_seams, 0, seams, seam_begin, tiles, snap, positions);
   run(kernels_->fix_seams, tiles);
+  const TrianglesAround around = triangles_around(plan);
+  const DeviceBuffer vt_begin = DeviceBuffer::of(ctx, around.begin), vt = DeviceBuffer::of(ctx, around.triangles);
   set_args(kernels_->vertex_normals, 0, positions, triangles, vt_begin, vt, vertices, normals);
   run(kernels_->vertex_normals, vertices);
   // Each tile's vertices straight into its output (reads queued in order, then one wait).

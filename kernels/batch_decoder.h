@@ -111,8 +111,6 @@ struct BatchPlan {
   std::vector<uint32_t> seams;
   std::vector<uint32_t> seam_begin;       // per batch tile + 1
   Table<uint32_t> triangles;              // 3 per triangle, global vertex ids
-  std::vector<uint32_t> vertex_triangles_begin;  // per vertex + 1 (CSR of the triangles around a vertex)
-  Table<uint32_t> vertex_triangles;
 
   uint32_t vertex_count() const { return vertex_begin.empty() ? 0 : vertex_begin.back(); }
   uint32_t odd_count() const { return odd_begin.empty() ? 0 : odd_begin.back(); }
