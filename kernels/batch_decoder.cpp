@@ -404,7 +404,11 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
   // Every entry of these is written before it is read: x at the base vertices first and at a level's
   // new vertices by its predict step, q by the entropy decoder, world by the details step, snap by the
   // snapshots.
+  // world holds a new vertex's detail only where it is not zero (`detailed`); most of the finest levels'
+  // are zero, and skipping them in the update and the predict gives the same sums (adding +0 to a sum
+  // that started at +0 changes nothing), without writing or reading their 24 bytes.
   Table<double> x(3 * size_t{vertices}), world(3 * size_t{plan.odd_count()}), snap(3 * size_t{plan.snapshot_count()});
+  Table<uint8_t> detailed(plan.odd_count());
   Table<codec::QuantizedDetail> q(vertices);
   for_range(0, static_cast<uint32_t>(plan.base_vertex.size()), [&](uint32_t b) {
     for (uint32_t c = 0; c < 3; ++c) x[3 * size_t{plan.base_vertex[b]} + c] = plan.base_xyz[3 * size_t{b} + c];
@@ -444,7 +448,7 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
       const auto detail =
           codec::dequantize_detail(q[v], plan.step_sets.data() + 3 * size_t(o[9]), plan.quantizer == codec::Quantizer::lattice && o[5] == 0);
       if (detail[0] == 0 && detail[1] == 0 && detail[2] == 0) {  // no frame for a zero detail (as codec's inverse)
-        put(world, i, Vec3d{});
+        detailed[i] = 0;
         return;
       }
       const Vec3d a = at(x, static_cast<uint32_t>(o[1])), b = at(x, static_cast<uint32_t>(o[2]));
@@ -453,12 +457,14 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
       if (o[4] >= 0) d = at(x, static_cast<uint32_t>(o[4]));
       const auto f = codec::detail_frame(o[5] != 0, a, b, o[3] >= 0 ? &c : nullptr, o[4] >= 0 ? &d : nullptr);
       put(world, i, f[0] * detail[0] + f[1] * detail[1] + f[2] * detail[2]);
+      detailed[i] = 1;
     });
     for_range(plan.update_begin[kk], plan.update_begin[kk + 1], [&](uint32_t g) {
       const uint32_t* group = plan.update_groups.data() + 3 * size_t{g};
       Vec3d u{};
       const double w = plan.update_weight[g];
-      for (uint32_t j = group[1]; j < group[1] + group[2]; ++j) u = u + at(world, plan.update_odd[j]) * w;
+      for (uint32_t j = group[1]; j < group[1] + group[2]; ++j)
+        if (detailed[plan.update_odd[j]]) u = u + at(world, plan.update_odd[j]) * w;
       put(x, group[0], at(x, group[0]) + u * -1.0);
     });
     for_range(odd0, odd1, [&](uint32_t i) {
@@ -470,7 +476,7 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
       uint32_t j = 0;
       for (; j + 1 < count; j += 2) p += at(x, t[j]) * w[j] + at(x, t[j + 1]) * w[j + 1];
       if (j < count) p += at(x, t[j]) * w[j];
-      put(x, static_cast<uint32_t>(o[0]), p + at(world, i));
+      put(x, static_cast<uint32_t>(o[0]), p + (detailed[i] ? at(world, i) : Vec3d{}));
     });
     snapshot(k);
   }
@@ -637,6 +643,7 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   run(kernels_->scatter_base, base_count);
   const DeviceBuffer q(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(int32_t));
   const DeviceBuffer world(ctx, CL_MEM_READ_WRITE, 3 * size_t{plan.odd_count()} * sizeof(double));
+  const DeviceBuffer detailed(ctx, CL_MEM_READ_WRITE, size_t{plan.odd_count()});
   const DeviceBuffer snap(ctx, CL_MEM_READ_WRITE, 3 * size_t{plan.snapshot_count()} * sizeof(double));
   const DeviceBuffer positions(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(float));
   const DeviceBuffer normals(ctx, CL_MEM_WRITE_ONLY, 3 * size_t{vertices} * sizeof(float));
@@ -654,12 +661,12 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
     set_args(kernels_->decode_chunks, 0, bytes, chunks, chunk0, chunk_count, parents, curve, q);
     run(kernels_->decode_chunks, chunk_count);
     const uint32_t odd0 = plan.odd_begin[kk], odd_count = plan.odd_begin[kk + 1] - odd0;
-    set_args(kernels_->world_details, 0, odd, step_sets, odd0, odd_count, x, q, world, lattice);
+    set_args(kernels_->world_details, 0, odd, step_sets, odd0, odd_count, x, q, world, detailed, lattice);
     run(kernels_->world_details, odd_count);
     const uint32_t group0 = plan.update_begin[kk], group_count = plan.update_begin[kk + 1] - group0;
-    set_args(kernels_->inverse_update, 0, groups, group0, group_count, update_odd, update_weight, world, x);
+    set_args(kernels_->inverse_update, 0, groups, group0, group_count, update_odd, update_weight, world, detailed, x);
     run(kernels_->inverse_update, group_count);
-    set_args(kernels_->inverse_predict, 0, odd, odd0, odd_count, term_vertex, weights, world, x);
+    set_args(kernels_->inverse_predict, 0, odd, odd0, odd_count, term_vertex, weights, world, detailed, x);
     run(kernels_->inverse_predict, odd_count);
     snapshot(k);
   }

@@ -220,8 +220,11 @@ __kernel void scatter_base(__global const uint* base_vertex, __global const doub
 
 // odd = (vertex, a, b, c, d, curve, first term, term count, first weight, step set) per new vertex;
 // lattice: the model's interior details are lattice points where all three of their steps are non-zero.
+// world is written only where the detail is not zero (detailed: 1), and the update and the predict
+// read it only there (batch_decoder.cpp says why the sums are the same).
 __kernel void world_details(__global const int* odd, __global const double* step_sets, const uint odd0, const uint odd_count,
-                            __global const double* x, __global const int* q, __global double* world, const int lattice) {
+                            __global const double* x, __global const int* q, __global double* world, __global uchar* detailed,
+                            const int lattice) {
   const uint id = get_global_id(0);
   if (id >= odd_count) return;
   const uint i = odd0 + id;
@@ -239,9 +242,10 @@ __kernel void world_details(__global const int* odd, __global const double* step
     if (steps[2] != 0) dz = dequantize(q[3 * v + 2], steps[2]);
   }
   if (dx == 0 && dy == 0 && dz == 0) {  // no frame for a zero detail (as codec's inverse)
-    store3(world, (int)i, (double3)(0, 0, 0));
+    detailed[i] = 0;
     return;
   }
+  detailed[i] = 1;
   const double3 a = load3(x, o[1]), b = load3(x, o[2]);
   const double3 chord = b - a;
   double3 f0, f1, f2;
@@ -272,19 +276,22 @@ __kernel void world_details(__global const int* odd, __global const double* step
 // group = (even vertex, first term, count), one weight for its terms; the vertex's terms are summed
 // first, then subtracted.
 __kernel void inverse_update(__global const uint* groups, const uint group0, const uint group_count, __global const uint* update_odd,
-                             __global const double* update_weight, __global const double* world, __global double* x) {
+                             __global const double* update_weight, __global const double* world, __global const uchar* detailed,
+                             __global double* x) {
   const uint id = get_global_id(0);
   if (id >= group_count) return;
   __global const uint* g = groups + 3 * (group0 + id);
   const double w = update_weight[group0 + id];
   double3 u = (double3)(0, 0, 0);
-  for (uint j = g[1]; j < g[1] + g[2]; ++j) u = u + scale3(load3(world, (int)update_odd[j]), w);
+  for (uint j = g[1]; j < g[1] + g[2]; ++j)
+    if (detailed[update_odd[j]]) u = u + scale3(load3(world, (int)update_odd[j]), w);
   store3(x, (int)g[0], load3(x, (int)g[0]) + scale3(u, -1.0));
 }
 
 // Terms summed in pairs, (t0 + t1) + (t2 + t3) + ..., as the encoder did.
 __kernel void inverse_predict(__global const int* odd, const uint odd0, const uint odd_count, __global const uint* term_vertex,
-                              __global const double* weights, __global const double* world, __global double* x) {
+                              __global const double* weights, __global const double* world, __global const uchar* detailed,
+                              __global double* x) {
   const uint id = get_global_id(0);
   if (id >= odd_count) return;
   const uint i = odd0 + id;
@@ -296,7 +303,7 @@ __kernel void inverse_predict(__global const int* odd, const uint odd0, const ui
   uint j = 0;
   for (; j + 1 < count; j += 2) p = p + (scale3(load3(x, (int)t[j]), w[j]) + scale3(load3(x, (int)t[j + 1]), w[j + 1]));
   if (j < count) p = p + scale3(load3(x, (int)t[j]), w[j]);
-  store3(x, o[0], p + load3(world, (int)i));
+  store3(x, o[0], p + (detailed[i] ? load3(world, (int)i) : (double3)(0, 0, 0)));
 }
 
 // (vertex, slot) pairs: the position of a seam vertex at the level both sides of its seam have.
