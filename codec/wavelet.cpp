@@ -289,7 +289,10 @@ void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjac
     return static_cast<uint32_t>(rule_at[r]);
   };
   // Terms are appended a stencil at a time (one capacity check per stencil, not per term).
-  auto terms = [&](std::initializer_list<uint32_t> list) { L.term_vertex.insert(L.term_vertex.end(), list); };
+  // (push_back into the reserved capacity: an insert per stencil costs a call to memmove)
+  auto terms = [&](std::initializer_list<uint32_t> list) {
+    for (uint32_t v : list) L.term_vertex.push_back(v);
+  };
   auto term = [&](uint32_t v) { L.term_vertex.push_back(v); };
   L.odd.reserve(fine_n - coarse_n);
   L.term_vertex.reserve(8 * size_t{fine_n - coarse_n});  // the regular butterfly's count
@@ -391,12 +394,16 @@ void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjac
     // (coarse vertex, odd index) pairs, sorted: each vertex's new neighbours in level order (a counting
     // sort by coarse vertex; odd indices come in ascending order).
     auto updates = [&](const Odd& o, uint32_t e) { return mesh.curve[e] < 0 || (o.curve && mesh.curve[o.vertex] == mesh.curve[e]); };
-    std::vector<uint32_t> first(size_t{coarse_n} + 1, 0);
+    // Scratch kept per thread: the decoders build stencils tile after tile, and fresh memory costs a
+    // page fault per 4 KiB.
+    thread_local std::vector<uint32_t> first;
+    thread_local std::vector<std::pair<uint32_t, uint32_t>> around;
+    first.assign(size_t{coarse_n} + 1, 0);
     for (const Odd& o : L.odd)
       for (uint32_t e : {o.a, o.b})
         if (updates(o, e)) ++first[e + 1];
     for (uint32_t e = 0; e < coarse_n; ++e) first[e + 1] += first[e];
-    std::vector<std::pair<uint32_t, uint32_t>> around(first[coarse_n]);
+    around.resize(first[coarse_n]);
     for (uint32_t i = 0; i < L.odd.size(); ++i) {
       const Odd& o = L.odd[i];
       for (uint32_t e : {o.a, o.b})
@@ -435,7 +442,7 @@ void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjac
 ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight, Stencils stencils) : mesh_(mesh) {
   const int levels = static_cast<int>(mesh.level_end.size()) - 1;
   levels_.resize(static_cast<size_t>(std::max(0, levels)));
-  SplitAdjacency split;
+  thread_local SplitAdjacency split;  // its tables are scratch (see build_level's)
   for (int k = 1; k <= levels; ++k) {
     Level& L = levels_[static_cast<size_t>(k - 1)];
     const uint32_t coarse_n = mesh.level_end[static_cast<size_t>(k - 1)];

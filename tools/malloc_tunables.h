@@ -1,8 +1,11 @@
 // glibc malloc's tunables for the viewing programs (header-only: tools/launcher.cpp has no other
-// dependency). Transparent huge pages (hugetlb=1), and large blocks taken from and freed back to the
-// heap instead of mapped and unmapped each time (mmap_threshold and trim_threshold at 1 GiB), so that
+// dependency). Transparent huge pages (hugetlb=1), large blocks taken from and freed back to the heap
+// instead of mapped and unmapped each time (mmap_threshold and trim_threshold at 1 GiB), and one arena
+// for every thread (arena_max=1: the pool's threads build a batch plan's per-tile tables, and glibc
+// deletes a thread arena's extra heaps as soon as they are free, whatever the trim threshold), so that
 // one batch's freed tables serve the next batch's without new page faults. First touches of memory
-// cost a fault and the kernel's zeroing, which on this project's virtualised machine dominate a decode.
+// cost a fault and the kernel's zeroing, which on this project's virtualised machine dominate a decode
+// (20M-face sphere: a batch plan 1.9-2.0 s with an arena per thread, 1.6 s with one; BENCHMARKS.md).
 #pragma once
 
 #include <cstring>
@@ -13,7 +16,8 @@ namespace ooc::tools {
 // GLIBC_TUNABLES with these added to `current` (null: unset); a tunable `current` sets is kept.
 inline std::string viewer_malloc_tunables(const char* current) {
   std::string out = current ? current : "";
-  for (const char* tunable : {"glibc.malloc.hugetlb=1", "glibc.malloc.mmap_threshold=1073741824", "glibc.malloc.trim_threshold=1073741824"}) {
+  for (const char* tunable : {"glibc.malloc.hugetlb=1", "glibc.malloc.mmap_threshold=1073741824", "glibc.malloc.trim_threshold=1073741824",
+                              "glibc.malloc.arena_max=1"}) {
     const std::string name(tunable, std::strchr(tunable, '=') + 1);
     if (out.find(name) != std::string::npos) continue;
     out += (out.empty() ? "" : ":") + std::string(tunable);

@@ -7,15 +7,20 @@ namespace {
 
 TEST(MallocTunables, AddsWhatIsMissingAndKeepsWhatTheEnvironmentSets) {
   EXPECT_EQ(viewer_malloc_tunables(nullptr),
-            "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=1073741824:glibc.malloc.trim_threshold=1073741824");
+            "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=1073741824:glibc.malloc.trim_threshold=1073741824:"
+            "glibc.malloc.arena_max=1");
   EXPECT_EQ(viewer_malloc_tunables(""), viewer_malloc_tunables(nullptr));
   // The user's own choices stay, in their place; only the missing ones are appended.
   EXPECT_EQ(viewer_malloc_tunables("glibc.malloc.hugetlb=0"),
-            "glibc.malloc.hugetlb=0:glibc.malloc.mmap_threshold=1073741824:glibc.malloc.trim_threshold=1073741824");
+            "glibc.malloc.hugetlb=0:glibc.malloc.mmap_threshold=1073741824:glibc.malloc.trim_threshold=1073741824:"
+            "glibc.malloc.arena_max=1");
   EXPECT_EQ(viewer_malloc_tunables("glibc.malloc.check=3:glibc.malloc.trim_threshold=5"),
-            "glibc.malloc.check=3:glibc.malloc.trim_threshold=5:glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=1073741824");
-  // Applying it twice changes nothing (prefer_huge_pages() restarts only when it would).
+            "glibc.malloc.check=3:glibc.malloc.trim_threshold=5:glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=1073741824:"
+            "glibc.malloc.arena_max=1");
+  // Applying it twice changes nothing (prefer_huge_pages() restarts only when it would); the user's
+  // arena count stays.
   const std::string once = viewer_malloc_tunables("glibc.malloc.arena_max=2");
+  EXPECT_EQ(once.find("arena_max=1"), std::string::npos);
   EXPECT_EQ(viewer_malloc_tunables(once.c_str()), once);
 }
 
