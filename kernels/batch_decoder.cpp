@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cmath>
+#include <cstring>
 #include <unordered_map>
 
 #include "codec/coefficient_coder.h"
@@ -268,15 +269,6 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   }
 
   clock.lap("seams");
-  // Triangles of the shown levels.
-  p.triangles.resize(3 * triangles);
-  tbb::parallel_for(size_t{0}, n, [&](size_t i) {
-    const auto& faces = parsed[i].layout.mesh.faces.back();
-    uint32_t* out = p.triangles.data() + 3 * size_t{p.triangle_begin[i]};
-    for (const Triangle& t : faces)
-      for (int c = 0; c < 3; ++c) *out++ = p.vertex_begin[i] + t[static_cast<size_t>(c)];
-  });
-  clock.lap("triangles");
   p.meshes.reserve(n);
   for (ParsedTile& t : parsed) p.meshes.push_back(std::move(t.layout.mesh));
   parsed = {};
@@ -358,25 +350,36 @@ struct TrianglesAround {
   std::vector<uint32_t> begin;  // per vertex + 1
   Table<uint32_t> triangles;
 };
-TrianglesAround triangles_around(const BatchPlan& p) {
+TrianglesAround triangles_around(const BatchPlan& p, const Table<uint32_t>& triangles) {
   const uint32_t vertices = p.vertex_count();
   const size_t n = p.tile_ids.size();
   TrianglesAround a;
   a.begin.resize(size_t{vertices} + 1);
-  a.begin[vertices] = static_cast<uint32_t>(p.triangles.size());
-  a.triangles.resize(p.triangles.size());
+  a.begin[vertices] = static_cast<uint32_t>(triangles.size());
+  a.triangles.resize(triangles.size());
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
     const uint32_t v0 = p.vertex_begin[i], v1 = p.vertex_begin[i + 1];
     const size_t t0 = p.triangle_begin[i], t1 = p.triangle_begin[i + 1];
     std::vector<uint32_t> start(v1 - v0 + 1, 0);  // local vertex -> its first entry, from 3 t0
-    for (size_t k = 3 * t0; k < 3 * t1; ++k) ++start[p.triangles[k] - v0 + 1];
+    for (size_t k = 3 * t0; k < 3 * t1; ++k) ++start[triangles[k] - v0 + 1];
     start[0] = static_cast<uint32_t>(3 * t0);
     for (uint32_t v = 0; v < v1 - v0; ++v) start[v + 1] += start[v];
     std::copy(start.begin(), start.end() - 1, a.begin.begin() + v0);
     for (size_t t = t0; t < t1; ++t)
-      for (int c = 0; c < 3; ++c) a.triangles[start[p.triangles[3 * t + static_cast<size_t>(c)] - v0]++] = static_cast<uint32_t>(t);
+      for (int c = 0; c < 3; ++c) a.triangles[start[triangles[3 * t + static_cast<size_t>(c)] - v0]++] = static_cast<uint32_t>(t);
   });
   return a;
+}
+
+// The shown triangles of every tile with batch-wide vertex ids (3 per triangle), for the device.
+Table<uint32_t> batch_triangles(const BatchPlan& p) {
+  Table<uint32_t> out(3 * size_t{p.triangle_begin.back()});
+  tbb::parallel_for(size_t{0}, p.meshes.size(), [&](size_t i) {
+    uint32_t* o = out.data() + 3 * size_t{p.triangle_begin[i]};
+    for (const Triangle& t : p.meshes[i].faces.back())
+      for (size_t c = 0; c < 3; ++c) *o++ = p.vertex_begin[i] + t[c];
+  });
+  return out;
 }
 
 std::vector<TileGeometry> tile_outputs(const BatchPlan& plan) {
@@ -390,9 +393,9 @@ std::vector<TileGeometry> tile_outputs(const BatchPlan& plan) {
     const size_t v0 = plan.vertex_begin[t], v1 = plan.vertex_begin[t + 1];
     g.positions.resize(3 * (v1 - v0));
     g.normals.resize(3 * (v1 - v0));
-    const size_t t0 = plan.triangle_begin[t], t1 = plan.triangle_begin[t + 1];
-    g.triangles.resize(3 * (t1 - t0));
-    for (size_t i = 0; i < g.triangles.size(); ++i) g.triangles[i] = plan.triangles[3 * t0 + i] - static_cast<uint32_t>(v0);
+    const auto& faces = plan.meshes[t].faces.back();  // the tile's own ids
+    g.triangles.resize(3 * faces.size());
+    if (!faces.empty()) std::memcpy(g.triangles.data(), faces.data(), g.triangles.size() * sizeof(uint32_t));
   });
   return out;
 }
@@ -634,7 +637,7 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
                      groups = DeviceBuffer::of(ctx, plan.update_groups), update_odd = DeviceBuffer::of(ctx, plan.update_odd),
                      update_weight = DeviceBuffer::of(ctx, plan.update_weight), snapshots = DeviceBuffer::of(ctx, plan.snapshots),
                      seams = DeviceBuffer::of(ctx, plan.seams), seam_begin = DeviceBuffer::of(ctx, plan.seam_begin),
-                     triangles = DeviceBuffer::of(ctx, plan.triangles), base_vertex = DeviceBuffer::of(ctx, plan.base_vertex),
+                     base_vertex = DeviceBuffer::of(ctx, plan.base_vertex),
                      base_xyz = DeviceBuffer::of(ctx, plan.base_xyz);
   // x needs no initial value beyond the base vertices (decode_batch_cpu says why).
   const DeviceBuffer x(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(double));
@@ -675,7 +678,9 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   run(kernels_->to_float, scalars);
   set_args(kernels_->fix_seams, 0, seams, seam_begin, tiles, snap, positions);
   run(kernels_->fix_seams, tiles);
-  const TrianglesAround around = triangles_around(plan);
+  const Table<uint32_t> triangle_table = batch_triangles(plan);
+  const DeviceBuffer triangles = DeviceBuffer::of(ctx, triangle_table);
+  const TrianglesAround around = triangles_around(plan, triangle_table);
   const DeviceBuffer vt_begin = DeviceBuffer::of(ctx, around.begin), vt = DeviceBuffer::of(ctx, around.triangles);
   set_args(kernels_->vertex_normals, 0, positions, triangles, vt_begin, vt, vertices, normals);
   run(kernels_->vertex_normals, vertices);

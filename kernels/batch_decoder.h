@@ -110,7 +110,6 @@ struct BatchPlan {
   // the midpoint of vertices a and b (already fixed).
   std::vector<uint32_t> seams;
   std::vector<uint32_t> seam_begin;       // per batch tile + 1
-  Table<uint32_t> triangles;              // 3 per triangle, global vertex ids
 
   uint32_t vertex_count() const { return vertex_begin.empty() ? 0 : vertex_begin.back(); }
   uint32_t odd_count() const { return odd_begin.empty() ? 0 : odd_begin.back(); }
