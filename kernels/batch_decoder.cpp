@@ -577,10 +577,10 @@ void set_args(cl_kernel k, cl_uint i, const T& value, const Rest&... rest) {
 
 struct OpenClBatchDecoder::Kernels {
   cl_program program = nullptr;
-  cl_kernel scatter_base = nullptr, decode_chunks = nullptr, world_details = nullptr, inverse_update = nullptr, inverse_predict = nullptr, take_snapshots = nullptr,
-            to_float = nullptr, fix_seams = nullptr, vertex_normals = nullptr;
+  cl_kernel scatter_base = nullptr, decode_chunks = nullptr, world_details = nullptr, inverse_update = nullptr, inverse_predict = nullptr,
+            take_snapshots = nullptr, to_float = nullptr, fix_seams = nullptr, face_normals = nullptr, vertex_normals = nullptr;
   ~Kernels() {
-    for (cl_kernel k : {scatter_base, decode_chunks, world_details, inverse_update, inverse_predict, take_snapshots, to_float, fix_seams, vertex_normals})
+    for (cl_kernel k : {scatter_base, decode_chunks, world_details, inverse_update, inverse_predict, take_snapshots, to_float, fix_seams, face_normals, vertex_normals})
       if (k) clReleaseKernel(k);
     if (program) clReleaseProgram(program);
   }
@@ -600,6 +600,7 @@ OpenClBatchDecoder::OpenClBatchDecoder(const Context& context) : context_(contex
   kernels_->scatter_base = make("scatter_base");
   kernels_->decode_chunks = make("decode_chunks");
   kernels_->world_details = make("world_details");
+  kernels_->face_normals = make("face_normals");
   kernels_->inverse_update = make("inverse_update");
   kernels_->inverse_predict = make("inverse_predict");
   kernels_->take_snapshots = make("take_snapshots");
@@ -682,7 +683,11 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   const DeviceBuffer triangles = DeviceBuffer::of(ctx, triangle_table);
   const TrianglesAround around = triangles_around(plan, triangle_table);
   const DeviceBuffer vt_begin = DeviceBuffer::of(ctx, around.begin), vt = DeviceBuffer::of(ctx, around.triangles);
-  set_args(kernels_->vertex_normals, 0, positions, triangles, vt_begin, vt, vertices, normals);
+  const auto triangle_count = static_cast<uint32_t>(triangle_table.size() / 3);
+  const DeviceBuffer face_normal(ctx, CL_MEM_READ_WRITE, 3 * size_t{triangle_count} * sizeof(float));
+  set_args(kernels_->face_normals, 0, positions, triangles, triangle_count, face_normal);
+  run(kernels_->face_normals, triangle_count);
+  set_args(kernels_->vertex_normals, 0, face_normal, vt_begin, vt, vertices, normals);
   run(kernels_->vertex_normals, vertices);
   // Each tile's vertices straight into its output (reads queued in order, then one wait).
   std::vector<TileGeometry> out = tile_outputs(plan);

@@ -334,18 +334,24 @@ __kernel void fix_seams(__global const uint* seams, __global const uint* seam_be
   }
 }
 
+// Each triangle's unnormalised normal (twice its area), once: the vertices around it add the same value.
+__kernel void face_normals(__global const float* positions, __global const uint* triangles, const uint count,
+                           __global float* face_normal) {
+  const uint t = get_global_id(0);
+  if (t >= count) return;
+  __global const uint* v = triangles + 3 * t;
+  const float3 p0 = vload3(v[0], positions), p1 = vload3(v[1], positions), p2 = vload3(v[2], positions);
+  const float3 e1 = p1 - p0, e2 = p2 - p0;
+  vstore3((float3)(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x), t, face_normal);
+}
+
 // Area-weighted vertex normals from the triangles around each vertex, in the triangles' order.
-__kernel void vertex_normals(__global const float* positions, __global const uint* triangles, __global const uint* vt_begin,
-                             __global const uint* vt, const uint vertices, __global float* normals) {
+__kernel void vertex_normals(__global const float* face_normal, __global const uint* vt_begin, __global const uint* vt,
+                             const uint vertices, __global float* normals) {
   const uint v = get_global_id(0);
   if (v >= vertices) return;
   float3 n = (float3)(0, 0, 0);
-  for (uint j = vt_begin[v]; j < vt_begin[v + 1]; ++j) {
-    __global const uint* t = triangles + 3 * vt[j];
-    const float3 p0 = vload3(t[0], positions), p1 = vload3(t[1], positions), p2 = vload3(t[2], positions);
-    const float3 e1 = p1 - p0, e2 = p2 - p0;
-    n = n + (float3)(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x);
-  }
+  for (uint j = vt_begin[v]; j < vt_begin[v + 1]; ++j) n = n + vload3(vt[j], face_normal);
   const float len = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
   if (len > 0) n = (float3)(n.x / len, n.y / len, n.z / len);
   vstore3(n, v, normals);
