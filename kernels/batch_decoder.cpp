@@ -340,8 +340,6 @@ void for_range(uint32_t begin, uint32_t end, F&& f) {
   if (end > begin) tbb::parallel_for(begin, end, f);
 }
 
-// Every tile's output with its triangles (local indices) and its positions and normals sized, for
-// the decoders to write into: no batch-wide copy of them is kept.
 // Per vertex, the triangles around it in ascending order (CSR), for the OpenCL normals kernel: one
 // work-item per vertex sums its triangles' normals in that order, as decode_batch_cpu's per-tile pass
 // adds each triangle's normal to its corners. A tile's triangles use only its own vertices, so each
@@ -382,6 +380,8 @@ Table<uint32_t> batch_triangles(const BatchPlan& p) {
   return out;
 }
 
+// Every tile's output with its triangles (local indices) and its positions and normals sized, for
+// the decoders to write into: no batch-wide copy of them is kept.
 std::vector<TileGeometry> tile_outputs(const BatchPlan& plan) {
   const size_t n = plan.tile_ids.size();
   std::vector<TileGeometry> out(n);
