@@ -1,7 +1,8 @@
 // ooc-bench-plan FILE.ooc [--repeat N]: the host side of a whole-model decode, stage by stage. Parses
 // every tile at its finest level once, then times, best of N: the butterfly stencils of every tile on
-// one thread (ns per vertex a level adds), read off the split and from vertex fans (the reference
-// construction) alternated, and BatchPlan::build over all tiles in the pool, in ooc-extract's batches.
+// one thread (ns per vertex a level adds), in closed form, read off each level's split and from vertex
+// fans (the reference construction) alternated, and BatchPlan::build over all tiles in the pool, in
+// ooc-extract's batches.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -43,19 +44,21 @@ int main(int argc, char** argv) {
         ooc::fail(ooc::ErrorKind::corrupt, input + ": tile " + std::to_string(t) + ": " + why);
       odd += layouts[t].mesh.parents.size() - layouts[t].mesh.level_end[0];
     }
-    // The stencils both ways, alternated: read off the split (the default) and from vertex fans.
+    // The stencils three ways, alternated: in closed form (the default), read off each level's split,
+    // and from vertex fans.
     using Stencils = ooc::codec::ButterflyWavelet::Stencils;
-    double best_split = std::numeric_limits<double>::infinity(), best_fans = best_split, best_plan = best_split;
+    const Stencils ways[] = {Stencils::closed_form, Stencils::from_split, Stencils::from_fans};
+    double best[3] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+    double best_plan = best[0];
     for (int r = 0; r < repeat; ++r)
-      for (Stencils way : {Stencils::from_split, Stencils::from_fans}) {
+      for (int w = 0; w < 3; ++w) {
         const double t0 = now();
         size_t terms = 0;
         for (const auto& l : layouts) {
-          ooc::codec::ButterflyWavelet wavelet(l.mesh, 0.25, way);
+          ooc::codec::ButterflyWavelet wavelet(l.mesh, 0.25, ways[w]);
           for (const auto& level : wavelet.release_tables()) terms += level.term_vertex.size();
         }
-        double& best = way == Stencils::from_split ? best_split : best_fans;
-        best = std::min(best, now() - t0);
+        best[w] = std::min(best[w], now() - t0);
         if (terms == 0) std::printf("(no stencil terms)\n");
       }
     // In batches of about 2^22 output triangles, as ooc-extract decodes.
@@ -72,8 +75,9 @@ int main(int argc, char** argv) {
       best_plan = std::min(best_plan, now() - t0);
     }
     std::printf("tiles %u, vertices added by the levels %llu\n", n, static_cast<unsigned long long>(odd));
-    std::printf("stencils from the split (one thread): %.3f s, %.1f ns per added vertex\n", best_split, 1e9 * best_split / double(odd));
-    std::printf("stencils from fans (one thread): %.3f s, %.1f ns per added vertex\n", best_fans, 1e9 * best_fans / double(odd));
+    const char* names[] = {"in closed form", "from the split", "from fans"};
+    for (int w = 0; w < 3; ++w)
+      std::printf("stencils %s (one thread): %.3f s, %.1f ns per added vertex\n", names[w], best[w], 1e9 * best[w] / double(odd));
     std::printf("batch plans (pool): %.3f s\n", best_plan);
     return 0;
   });

@@ -6,6 +6,8 @@
 #include <span>
 #include <unordered_map>
 
+#include "codec/subdivision.h"
+
 namespace ooc::codec {
 
 namespace {
@@ -266,6 +268,238 @@ class SplitAdjacency {
   uint32_t side_c_ = UINT32_MAX, side_d_ = UINT32_MAX;
 };
 
+// The coarse mesh of every level carried from the base in closed form, for meshes in subdivide()'s
+// layout. A side t << 2 | j is triangle t's edge from corner j to corner j + 1; its twin is the other
+// triangle's side on that edge, which runs the other way. Level 0's twins come from sorting the
+// base's edges. The children of t are 4t..4t+3 and the halves of side j are side j of child j (from
+// corner j) and of child j + 1, so across the coarse twin (t', j') they meet side j' of children
+// j' + 1 and j' of t'; the middle child's sides meet the corner children's inner ones. Each level's
+// twins thus follow from the last's in one pass, with no search, and so do the rest: a vertex keeps its
+// valence (the base's; 6 inside and 4 on the boundary for every later vertex) and its place on the
+// boundary, a boundary edge's halves replace it in its ends' boundary neighbours, and a corner of t is
+// the same corner of its child there. Serves the meshes whose every edge has one or two triangles,
+// running opposite ways, and whose vertices have at most two boundary edges each, where every answer is
+// the one Coarse gives (tested); SplitAdjacency serves the others.
+class CarriedAdjacency {
+ public:
+  static constexpr uint32_t kNone = UINT32_MAX;
+
+  // Level 0 from the base; false when the base is not one this serves.
+  bool start(const SemiRegularMesh& mesh) {
+    const std::vector<Triangle>& base = mesh.faces[0];
+    const uint32_t n0 = mesh.level_end[0];
+    if (base.size() >= (size_t{1} << 26)) return false;
+    valence_.assign(n0, 0);
+    boundary_.assign(n0, 0);
+    fan_size_.assign(n0, 0);
+    twin_.assign(4 * base.size(), kNone);
+    boundary_pairs_.clear();
+    std::vector<std::pair<uint64_t, uint32_t>> sides;  // (edge, side), sorted: each edge's sides together
+    sides.reserve(3 * base.size());
+    for (size_t t = 0; t < base.size(); ++t) {
+      const Triangle& c = base[t];
+      if (c[0] == c[1] || c[1] == c[2] || c[2] == c[0] || c[0] >= n0 || c[1] >= n0 || c[2] >= n0) return false;
+      for (uint32_t j = 0; j < 3; ++j) {
+        sides.push_back({edge_key(c[j], c[(j + 1) % 3]), static_cast<uint32_t>(t) << 2 | j});
+        ++fan_size_[c[j]];
+      }
+    }
+    std::sort(sides.begin(), sides.end());
+    for (size_t i = 0; i < sides.size();) {
+      size_t end = i + 1;
+      while (end < sides.size() && sides[end].first == sides[i].first) ++end;
+      const auto x = static_cast<uint32_t>(sides[i].first >> 32), y = static_cast<uint32_t>(sides[i].first);
+      ++valence_[x];
+      ++valence_[y];
+      if (end - i == 1) {
+        boundary_[x] = boundary_[y] = 1;
+        if (!add_boundary_neighbour(x, y) || !add_boundary_neighbour(y, x)) return false;
+      } else if (end - i == 2) {
+        const uint32_t s = sides[i].second, u = sides[i + 1].second;
+        if (base[s >> 2][s & 3] == base[u >> 2][u & 3]) return false;  // both run the same way
+        twin_[s] = u;
+        twin_[u] = s;
+      } else {
+        return false;
+      }
+      i = end;
+    }
+    // A corner of every interior vertex of valence other than 6, whose ring Zorin's stencils read.
+    corner_side_.assign(n0, kNone);
+    extraordinary_.clear();
+    for (size_t t = 0; t < base.size(); ++t)
+      for (uint32_t j = 0; j < 3; ++j) {
+        const uint32_t v = base[t][j];
+        if (valence_[v] != 6 && !boundary_[v] && corner_side_[v] == kNone) {
+          corner_side_[v] = static_cast<uint32_t>(t) << 2 | j;
+          extraordinary_.push_back(v);
+        }
+      }
+    return true;
+  }
+
+  // Level k's new vertices from the split of level k - 1 (whose twins these are); false when level k
+  // is not laid out as subdivide() lays it out.
+  bool build(const SemiRegularMesh& mesh, int k) {
+    const std::vector<Triangle>& coarse = mesh.faces[static_cast<size_t>(k - 1)];
+    const std::vector<Triangle>& fine = mesh.faces[static_cast<size_t>(k)];
+    const uint32_t coarse_n = mesh.level_end[static_cast<size_t>(k - 1)], fine_n = mesh.level_end[static_cast<size_t>(k)];
+    const size_t faces = coarse.size();
+    if (fine.size() != 4 * faces || twin_.size() != 4 * faces || fine_n < coarse_n || valence_.size() != coarse_n) return false;
+    coarse_ = &coarse;
+    coarse_n_ = coarse_n;
+    side_of_.assign(fine_n - coarse_n, kNone);
+    for (size_t t = 0; t < faces; ++t) {
+      const Triangle& c = coarse[t];
+      const Triangle& mid = fine[4 * t + 3];
+      auto is = [](const Triangle& f, uint32_t x, uint32_t y, uint32_t z) { return f[0] == x && f[1] == y && f[2] == z; };
+      if (!is(fine[4 * t], c[0], mid[0], mid[2]) || !is(fine[4 * t + 1], mid[0], c[1], mid[1]) || !is(fine[4 * t + 2], mid[2], mid[1], c[2]))
+        return false;
+      for (uint32_t j = 0; j < 3; ++j) {
+        const uint32_t m = mid[j], x = c[j], y = c[(j + 1) % 3];
+        if (m < coarse_n || m >= fine_n || mesh.parents[m][0] != std::min(x, y) || mesh.parents[m][1] != std::max(x, y)) return false;
+        // The edge's vertex is set by its first side in triangle order and found again by its twin.
+        const uint32_t side = static_cast<uint32_t>(t) << 2 | j, twin = twin_[side];
+        uint32_t& slot = side_of_[m - coarse_n];
+        if (twin != kNone && (twin >> 2) < t) {
+          if (slot != twin) return false;
+        } else {
+          if (slot != kNone) return false;
+          slot = side;
+        }
+      }
+    }
+    valence_.resize(fine_n);
+    boundary_.resize(fine_n);
+    for (uint32_t i = 0; i < fine_n - coarse_n; ++i) {
+      if (side_of_[i] == kNone) return false;
+      const bool edge = twin_[side_of_[i]] == kNone;
+      boundary_[coarse_n + i] = edge ? 1 : 0;
+      valence_[coarse_n + i] = edge ? 4 : 6;
+    }
+    return true;
+  }
+
+  // After level k's stencils: the twins, boundary neighbours and corners of level k.
+  void advance(const SemiRegularMesh& mesh, int k) {
+    const std::vector<Triangle>& coarse = mesh.faces[static_cast<size_t>(k - 1)];
+    const size_t faces = coarse.size();
+    next_twin_.resize(16 * faces);
+    auto side = [](size_t t, uint32_t j) { return static_cast<uint32_t>(t) << 2 | j; };
+    for (size_t t = 0; t < faces; ++t) {
+      uint32_t* child = next_twin_.data() + 16 * t;  // child c's sides at 4c..4c+2
+      for (uint32_t j = 0; j < 3; ++j) {
+        const uint32_t twin = twin_[side(t, j)];
+        const uint32_t first = 4 * j + j, second = 4 * ((j + 1) % 3) + j;
+        if (twin == kNone) {
+          child[first] = child[second] = kNone;
+        } else {
+          const size_t u = twin >> 2;
+          const uint32_t i = twin & 3;
+          child[first] = side(4 * u + (i + 1) % 3, i);
+          child[second] = side(4 * u + i, i);
+        }
+      }
+      // Inner edges: child 0 side 1, child 1 side 2 and child 2 side 0 against the middle child's 2, 0, 1.
+      child[4 * 0 + 1] = side(4 * t + 3, 2), child[4 * 3 + 2] = side(4 * t, 1);
+      child[4 * 1 + 2] = side(4 * t + 3, 0), child[4 * 3 + 0] = side(4 * t + 1, 2);
+      child[4 * 2 + 0] = side(4 * t + 3, 1), child[4 * 3 + 1] = side(4 * t + 2, 0);
+      child[3] = child[7] = child[11] = child[15] = kNone;
+    }
+    // The halves of each boundary edge (x, y) split by m: m's neighbours are x and y, which see m instead.
+    for (uint32_t i = 0; i < side_of_.size(); ++i) {
+      const uint32_t s = side_of_[i];
+      if (twin_[s] != kNone) continue;
+      const Triangle& c = coarse[s >> 2];
+      const uint32_t x = c[s & 3], y = c[((s & 3) + 1) % 3], m = coarse_n_ + i;
+      boundary_pairs_[m] = {x, y};
+      replace_boundary_neighbour(x, y, m);
+      replace_boundary_neighbour(y, x, m);
+    }
+    twin_.swap(next_twin_);
+    for (uint32_t v : extraordinary_) {
+      const uint32_t s = corner_side_[v];
+      corner_side_[v] = side(4 * size_t{s >> 2} + (s & 3), s & 3);
+    }
+  }
+
+  uint32_t valence(uint32_t v) const { return valence_[v]; }
+  bool boundary(uint32_t v) const { return boundary_[v] != 0; }
+  // The (at most two) boundary neighbours of a vertex.
+  struct Neighbours {
+    std::array<uint32_t, 2> v{kNone, kNone};
+    const uint32_t* begin() const { return v.data(); }
+    const uint32_t* end() const { return v.data() + (v[0] == kNone ? 0 : v[1] == kNone ? 1 : 2); }
+  };
+  Neighbours boundary_neighbours(uint32_t v) const {
+    auto it = boundary_pairs_.find(v);
+    return it == boundary_pairs_.end() ? Neighbours{} : Neighbours{it->second};
+  }
+  // Neighbours of v in CCW order from s0, as ring_of_fan gives them: the fan walked from a corner of v,
+  // each triangle (v, next, prev) followed by the one across its side (prev, v).
+  std::vector<uint32_t> ring(uint32_t v, uint32_t s0) const {
+    if (v >= corner_side_.size() || corner_side_[v] == kNone) return {};
+    std::vector<uint32_t> next;
+    uint32_t s = corner_side_[v];
+    for (uint32_t i = 0; i < fan_size_[v]; ++i) {
+      const Triangle& c = (*coarse_)[s >> 2];
+      next.push_back(c[((s & 3) + 1) % 3]);
+      s = twin_[(s & ~3u) | ((s & 3) + 2) % 3];
+      if (s == kNone) return {};
+      if (s == corner_side_[v]) {
+        if (next.size() != fan_size_[v]) return {};  // one of several fans at v
+        const auto at = std::find(next.begin(), next.end(), s0);
+        if (at == next.end()) return {};
+        std::rotate(next.begin(), at, next.end());
+        return next;
+      }
+    }
+    return {};
+  }
+  void across(uint32_t odd, uint32_t a, uint32_t /*b*/, uint32_t& c, uint32_t& d) {
+    const uint32_t s = side_of_[odd - coarse_n_], twin = twin_[s];
+    const bool forward = (*coarse_)[s >> 2][s & 3] == a;
+    side_c_ = forward ? s : twin;
+    side_d_ = forward ? twin : s;
+    c = apex(side_c_);
+    d = apex(side_d_);
+  }
+  // After across(): the apexes across the other two sides of each of the edge's triangles.
+  void wings(uint32_t, uint32_t, uint32_t, uint32_t, uint32_t w[4]) const {
+    w[0] = apex(twin_[turn(side_c_, 1)]), w[1] = apex(twin_[turn(side_c_, 2)]);
+    w[2] = apex(twin_[turn(side_d_, 1)]), w[3] = apex(twin_[turn(side_d_, 2)]);
+  }
+
+ private:
+  static uint32_t turn(uint32_t side, uint32_t by) { return (side & ~3u) | ((side & 3) + by) % 3; }
+  // The corner of side's triangle that is not on the side.
+  uint32_t apex(uint32_t side) const { return side == kNone ? kNone : (*coarse_)[side >> 2][((side & 3) + 2) % 3]; }
+  bool add_boundary_neighbour(uint32_t v, uint32_t n) {
+    auto& pair = boundary_pairs_.try_emplace(v, std::array<uint32_t, 2>{kNone, kNone}).first->second;
+    if (pair[0] == kNone) pair[0] = n;
+    else if (pair[1] == kNone) pair[1] = n;
+    else return false;
+    return true;
+  }
+  void replace_boundary_neighbour(uint32_t v, uint32_t from, uint32_t to) {
+    auto& pair = boundary_pairs_[v];
+    if (pair[0] == from) pair[0] = to;
+    else if (pair[1] == from) pair[1] = to;
+  }
+
+  const std::vector<Triangle>* coarse_ = nullptr;
+  uint32_t coarse_n_ = 0;
+  std::vector<uint32_t> twin_, next_twin_;  // per side t << 2 | j of the coarse level (j = 3 unused)
+  std::vector<uint32_t> side_of_;           // per vertex of the level: a side of its edge
+  std::vector<uint32_t> valence_;
+  std::vector<uint8_t> boundary_;
+  std::vector<uint32_t> fan_size_;          // per base vertex: its triangles (the same at every level)
+  std::vector<uint32_t> corner_side_;       // per base vertex: a side from it, if extraordinary
+  std::vector<uint32_t> extraordinary_;
+  std::unordered_map<uint32_t, std::array<uint32_t, 2>> boundary_pairs_;
+  uint32_t side_c_ = kNone, side_d_ = kNone;
+};
+
 // The prediction stencils and update sets of one level, from its coarse mesh's adjacency `cm`
 // (Coarse or SplitAdjacency, which answer alike).
 template <class Adjacency>
@@ -442,12 +676,25 @@ void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjac
 ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight, Stencils stencils) : mesh_(mesh) {
   const int levels = static_cast<int>(mesh.level_end.size()) - 1;
   levels_.resize(static_cast<size_t>(std::max(0, levels)));
-  thread_local SplitAdjacency split;  // its tables are scratch (see build_level's)
+  // Their tables are scratch (see build_level's).
+  thread_local CarriedAdjacency carried;
+  thread_local SplitAdjacency split;
+  const bool uniform = mesh.hierarchy.empty();
+  bool carry = stencils == Stencils::closed_form && uniform && levels >= 1 && !mesh.faces.empty() && carried.start(mesh);
   for (int k = 1; k <= levels; ++k) {
     Level& L = levels_[static_cast<size_t>(k - 1)];
     const uint32_t coarse_n = mesh.level_end[static_cast<size_t>(k - 1)];
     const uint32_t fine_n = mesh.level_end[static_cast<size_t>(k)];
-    if (stencils == Stencils::from_split && mesh.hierarchy.empty() && mesh.faces.size() > static_cast<size_t>(k) &&
+    const bool split_layout = uniform && mesh.faces.size() > static_cast<size_t>(k);
+    if (carry && split_layout && carried.build(mesh, k)) {
+      build_level(mesh, k, update_weight, carried, L);
+      ++levels_from_split_;
+      ++levels_carried_;
+      if (k < levels) carried.advance(mesh, k);
+      continue;
+    }
+    carry = false;  // the next levels need this level's twins
+    if (stencils != Stencils::from_fans && split_layout &&
         split.build(mesh, mesh.faces[static_cast<size_t>(k - 1)], mesh.faces[static_cast<size_t>(k)], coarse_n, fine_n)) {
       build_level(mesh, k, update_weight, split, L);
       ++levels_from_split_;

@@ -44,17 +44,23 @@ class ButterflyWavelet {
   // 3.0) codes 0-5% smaller than 0.125 at equal PSNR on the public meshes, all but horse at 75 dB
   // (BENCHMARKS.md).
   //
-  // Stencils: from_split reads each level's coarse adjacency off the 1:4 split (subdivide()'s layout of
-  // the faces, which every uniform mesh here has) and falls back to from_fans, which builds vertex fans
-  // of the coarse level, where a level is laid out otherwise (adaptive meshes) or an edge has more than
-  // two triangles. Both give the same tables when the levels' vertices split distinct coarse edges, as
-  // subdivide() and the remesher make them (tested); from_fans is the reference.
-  enum class Stencils { from_split, from_fans };
-  ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight = 0.25, Stencils stencils = Stencils::from_split);
+  // Stencils: closed_form carries each edge's two triangles from level to level by the 1:4 split's
+  // layout (subdivide()'s, which every uniform mesh here has), from the base's alone; from_split reads
+  // them off each level's split; from_fans builds vertex fans of each coarse level. Each falls back to
+  // the next where it cannot serve a level: closed_form where an edge has more than two triangles or two
+  // running the same way, or a vertex more than two boundary edges; from_split where a level is laid out
+  // otherwise (adaptive meshes) or an edge has more than two triangles. All give the same tables when the
+  // levels' vertices split distinct coarse edges, as subdivide() and the remesher make them (tested);
+  // from_fans is the reference.
+  enum class Stencils { closed_form, from_split, from_fans };
+  ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight = 0.25, Stencils stencils = Stencils::closed_form);
 
   int levels() const { return static_cast<int>(levels_.size()); }
-  // How many levels took their stencils from the split (Stencils::from_split); the others from fans.
+  // How many levels took their stencils from the split's layout (closed_form or from_split); the others
+  // from fans.
   int levels_from_split() const { return levels_from_split_; }
+  // Of those, how many the closed form served (Stencils::closed_form).
+  int levels_carried() const { return levels_carried_; }
   // Coefficients of the mesh positions (all levels present in the mesh).
   WaveletCoefficients forward(const std::vector<Vec3d>& positions) const;
   // Positions of all vertices up to `level` (details of higher levels ignored; details[k-1] may be
@@ -97,6 +103,7 @@ class ButterflyWavelet {
   const SemiRegularMesh& mesh_;
   std::vector<Level> levels_;
   int levels_from_split_ = 0;
+  int levels_carried_ = 0;
 };
 
 }  // namespace ooc::codec

@@ -159,36 +159,45 @@ TEST(Wavelet, SeamCoefficientsAndReconstructionsAgreeOnBothSides) {
   EXPECT_GT(compared, 500u);
 }
 
-// The stencils read off the 1:4 split (the default) are the tables the vertex fans give, field for field,
-// on every kind of level: closed and open, with seams (curves and corners), extraordinary vertices,
-// and on meshes the split cannot read (an edge of three triangles, a bow-tie vertex, a flipped
-// triangle), where it falls back to the fans for the levels it refuses.
-// Returns how many levels the split served.
-int expect_same_stencils(const codec::SemiRegularMesh& m, const std::string& what) {
-  codec::ButterflyWavelet split(m, 0.25, codec::ButterflyWavelet::Stencils::from_split);
-  codec::ButterflyWavelet fans(m, 0.25, codec::ButterflyWavelet::Stencils::from_fans);
+// The stencils of the closed form (the default) and those read off the 1:4 split are the tables the
+// vertex fans give, field for field, on every kind of level: closed and open, with seams (curves and
+// corners), extraordinary vertices, and on meshes the faster ways cannot read (an edge of three
+// triangles, a bow-tie vertex, a flipped triangle), where they fall back for the levels they refuse.
+struct Served {
+  int carried = 0;  // levels the closed form served
+  int split = 0;    // levels from_split served
+};
+void expect_same_tables(const codec::ButterflyWavelet::Level& x, const codec::ButterflyWavelet::Level& y, const std::string& what) {
+  EXPECT_EQ(x.odd.size(), y.odd.size()) << what;
+  for (size_t i = 0; i < std::min(x.odd.size(), y.odd.size()); ++i) {
+    const auto& p = x.odd[i];
+    const auto& q = y.odd[i];
+    EXPECT_TRUE(p.vertex == q.vertex && p.first == q.first && p.count == q.count && p.weights == q.weights && p.curve == q.curve &&
+                p.a == q.a && p.b == q.b && p.c == q.c && p.d == q.d)
+        << what << " vertex " << p.vertex;
+  }
+  EXPECT_EQ(x.term_vertex, y.term_vertex) << what;
+  EXPECT_EQ(x.weights, y.weights) << what;
+  EXPECT_EQ(x.update_vertex, y.update_vertex) << what;
+  EXPECT_EQ(x.update_weight, y.update_weight) << what;
+  EXPECT_EQ(x.update_begin, y.update_begin) << what;
+  EXPECT_EQ(x.update_odd, y.update_odd) << what;
+}
+Served expect_same_stencils(const codec::SemiRegularMesh& m, const std::string& what) {
+  using Stencils = codec::ButterflyWavelet::Stencils;
+  codec::ButterflyWavelet closed(m, 0.25, Stencils::closed_form);
+  codec::ButterflyWavelet split(m, 0.25, Stencils::from_split);
+  codec::ButterflyWavelet fans(m, 0.25, Stencils::from_fans);
   EXPECT_EQ(fans.levels_from_split(), 0);
-  const int served = split.levels_from_split();
-  const auto a = split.release_tables(), b = fans.release_tables();
-  EXPECT_EQ(a.size(), b.size()) << what;
-  if (a.size() != b.size()) return served;
-  for (size_t k = 0; k < a.size(); ++k) {
-    const auto& x = a[k];
-    const auto& y = b[k];
-    EXPECT_EQ(x.odd.size(), y.odd.size()) << what << " level " << k + 1;
-    for (size_t i = 0; i < std::min(x.odd.size(), y.odd.size()); ++i) {
-      const auto& p = x.odd[i];
-      const auto& q = y.odd[i];
-      EXPECT_TRUE(p.vertex == q.vertex && p.first == q.first && p.count == q.count && p.weights == q.weights && p.curve == q.curve &&
-                  p.a == q.a && p.b == q.b && p.c == q.c && p.d == q.d)
-          << what << " level " << k + 1 << " vertex " << p.vertex;
-    }
-    EXPECT_EQ(x.term_vertex, y.term_vertex) << what << " level " << k + 1;
-    EXPECT_EQ(x.weights, y.weights) << what << " level " << k + 1;
-    EXPECT_EQ(x.update_vertex, y.update_vertex) << what << " level " << k + 1;
-    EXPECT_EQ(x.update_weight, y.update_weight) << what << " level " << k + 1;
-    EXPECT_EQ(x.update_begin, y.update_begin) << what << " level " << k + 1;
-    EXPECT_EQ(x.update_odd, y.update_odd) << what << " level " << k + 1;
+  EXPECT_EQ(split.levels_carried(), 0);
+  EXPECT_GE(closed.levels_from_split(), closed.levels_carried());
+  const Served served{closed.levels_carried(), split.levels_from_split()};
+  const auto a = closed.release_tables(), b = split.release_tables(), c = fans.release_tables();
+  EXPECT_EQ(a.size(), c.size()) << what;
+  EXPECT_EQ(b.size(), c.size()) << what;
+  for (size_t k = 0; k < c.size(); ++k) {
+    if (k < a.size()) expect_same_tables(a[k], c[k], what + " level " + std::to_string(k + 1) + " (closed form)");
+    if (k < b.size()) expect_same_tables(b[k], c[k], what + " level " + std::to_string(k + 1) + " (split)");
   }
   return served;
 }
@@ -216,21 +225,28 @@ TEST(Wavelet, StencilsFromTheSplitAreTheStencilsFromTheFans) {
   // An octahedron (closed, valence 4 everywhere), the hexagon of the butterfly test (open, one curve),
   // a strip of two hexagons with three curve slots, and meshes the split cannot read or that have odd
   // vertices: three triangles on one edge, a bow-tie (two fans at one vertex), a flipped triangle.
-  // The last field: whether the split serves every level (else none).
-  const std::vector<std::tuple<std::string, codec::BaseTopology, bool>> bases = {
-      {"octahedron", topology(6, {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}}), true},
-      {"hexagon", topology(7, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 5}, {0, 5, 6}, {0, 6, 1}}), true},
-      {"strip", topology(10, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 5}, {0, 5, 6}, {0, 6, 1}, {7, 3, 2}, {7, 4, 3}, {7, 8, 4}, {7, 9, 8}, {7, 2, 9}}), true},
-      {"three triangles on an edge", topology(5, {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}}), false},
-      {"bow-tie", topology(5, {{0, 1, 2}, {0, 3, 4}}), true},
+  // The last fields: whether the closed form and the split serve every level (else none).
+  const std::vector<std::tuple<std::string, codec::BaseTopology, bool, bool>> bases = {
+      {"octahedron", topology(6, {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}}), true, true},
+      {"hexagon", topology(7, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 5}, {0, 5, 6}, {0, 6, 1}}), true, true},
+      {"strip", topology(10, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 5}, {0, 5, 6}, {0, 6, 1}, {7, 3, 2}, {7, 4, 3}, {7, 8, 4}, {7, 9, 8}, {7, 2, 9}}),
+       true, true},
+      // Two closed fans at vertex 0 (two octahedra's caps glued at their apex): a ring is refused.
+      {"closed bow-tie",
+       topology(9, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 1}, {1, 4, 3}, {1, 3, 2}, {0, 5, 6}, {0, 6, 7}, {0, 7, 8}, {0, 8, 5}, {5, 8, 7}, {5, 7, 6}}),
+       true, true},
+      {"three triangles on an edge", topology(5, {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}}), false, false},
+      {"bow-tie", topology(5, {{0, 1, 2}, {0, 3, 4}}), false, true},
       // One curve through the bow-tie's centre, which is then no corner: it has four curve neighbours.
-      {"bow-tie on one curve", topology(5, {{0, 1, 2}, {0, 3, 4}}, 1), true},
-      {"flipped triangle", topology(4, {{0, 1, 2}, {0, 1, 3}}), true},
+      {"bow-tie on one curve", topology(5, {{0, 1, 2}, {0, 3, 4}}, 1), false, true},
+      {"flipped triangle", topology(4, {{0, 1, 2}, {0, 1, 3}}), false, true},
   };
-  for (const auto& [name, base, split] : bases)
+  for (const auto& [name, base, carried, split] : bases)
     for (int levels : {1, 2, 4}) {
       const std::string what = name + " at " + std::to_string(levels) + " levels";
-      EXPECT_EQ(expect_same_stencils(codec::subdivide(base, levels), what), split ? levels : 0) << what;
+      const Served served = expect_same_stencils(codec::subdivide(base, levels), what);
+      EXPECT_EQ(served.carried, carried ? levels : 0) << what;
+      EXPECT_EQ(served.split, split ? levels : 0) << what;
     }
 }
 
@@ -243,7 +259,9 @@ TEST(Wavelet, StencilsFromTheSplitAreTheStencilsFromTheFansOnRemeshedScans) {
       const auto& m = model.patches[i].result.mesh;
       const std::string what = "patch " + std::to_string(i) + (adaptive > 0 ? " (adaptive)" : "");
       // Uniform levels are in the split's layout; adaptive ones (their hierarchy) are not.
-      EXPECT_EQ(expect_same_stencils(m, what), adaptive > 0 ? 0 : m.levels) << what;
+      const Served served = expect_same_stencils(m, what);
+      EXPECT_EQ(served.carried, adaptive > 0 ? 0 : m.levels) << what;
+      EXPECT_EQ(served.split, adaptive > 0 ? 0 : m.levels) << what;
     }
   }
 }
