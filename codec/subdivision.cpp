@@ -130,13 +130,21 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
       tri_edge[keys[i].second] = static_cast<uint32_t>(edge_lo.size() - 1);
     }
   }
+  const uint32_t total = level_sizes(n0, edge_lo.size(), f0, levels).back();
+  if (total != UINT32_MAX) {
+    m.parents.reserve(total);
+    m.corner.reserve(total);
+    m.curve.reserve(total);
+  }
   for (int level = 1; level <= levels; ++level) {
     const std::vector<Triangle>& coarse = m.faces.back();
     const size_t edges = edge_lo.size(), faces = coarse.size();
+    // The finest level's edges split nothing: their tables are not built.
+    const bool last = level == levels;
     std::vector<uint32_t> mid(edges, UINT32_MAX);
-    std::vector<uint32_t> fine_lo(2 * edges + 3 * faces);
-    std::vector<int32_t> fine_slot(2 * edges + 3 * faces, -1);
-    std::vector<uint32_t> fine_tri_edge(12 * faces);
+    std::vector<uint32_t> fine_lo(last ? 0 : 2 * edges + 3 * faces);
+    std::vector<int32_t> fine_slot(last ? 0 : 2 * edges + 3 * faces, -1);
+    std::vector<uint32_t> fine_tri_edge(last ? 0 : 12 * faces);
     std::vector<Triangle> fine;
     fine.reserve(faces * 4);
     auto split = [&](uint32_t e, uint32_t a, uint32_t b) {
@@ -146,6 +154,7 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
       m.parents.push_back({std::min(a, b), std::max(a, b)});
       m.corner.push_back(0);
       m.curve.push_back(edge_slot[e]);
+      if (last) return v;
       // Both halves run from an old vertex to the new one, which has the larger index.
       fine_lo[2 * e] = edge_lo[e];
       fine_lo[2 * e + 1] = std::max(a, b);
@@ -156,6 +165,11 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
       const Triangle& c = coarse[t];
       const uint32_t e01 = tri_edge[3 * t], e12 = tri_edge[3 * t + 1], e20 = tri_edge[3 * t + 2];
       const uint32_t ab = split(e01, c[0], c[1]), bc = split(e12, c[1], c[2]), ca = split(e20, c[2], c[0]);
+      fine.push_back({c[0], ab, ca});
+      fine.push_back({ab, c[1], bc});
+      fine.push_back({ca, bc, c[2]});
+      fine.push_back({ab, bc, ca});
+      if (last) continue;
       // The half of coarse edge e at its end x.
       auto half = [&](uint32_t e, uint32_t x) { return 2 * e + (x == edge_lo[e] ? 0u : 1u); };
       const auto inner = static_cast<uint32_t>(2 * edges + 3 * t);
@@ -163,10 +177,6 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
       fine_lo[i_a] = std::min(ab, ca);
       fine_lo[i_b] = std::min(ab, bc);
       fine_lo[i_c] = std::min(bc, ca);
-      fine.push_back({c[0], ab, ca});
-      fine.push_back({ab, c[1], bc});
-      fine.push_back({ca, bc, c[2]});
-      fine.push_back({ab, bc, ca});
       uint32_t* te = &fine_tri_edge[12 * t];
       te[0] = half(e01, c[0]), te[1] = i_a, te[2] = half(e20, c[0]);
       te[3] = half(e01, c[1]), te[4] = half(e12, c[1]), te[5] = i_b;
