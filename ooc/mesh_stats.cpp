@@ -79,19 +79,28 @@ class CornerStore {
 
   uint32_t buckets() const { return buckets_; }
 
-  // The corners of bucket b, sorted by vertex.
+  // The corners of bucket b, grouped by vertex in ascending order (a counting sort: bucket b holds
+  // the vertices v with v % buckets == b, so v / buckets numbers them densely).
   std::vector<Corner> take(uint32_t b) {
-    std::vector<Corner> out;
+    std::vector<Corner> in;
     if (buckets_ == 1) {
-      out.swap(memory_);
+      in.swap(memory_);
     } else {
       files_[b]->commit();
       const auto bytes = read_file(files_[b]->final_path(), UINT64_MAX);
-      out.resize(bytes.size() / sizeof(Corner));
-      std::memcpy(out.data(), bytes.data(), out.size() * sizeof(Corner));
+      in.resize(bytes.size() / sizeof(Corner));
+      std::memcpy(in.data(), bytes.data(), in.size() * sizeof(Corner));
       std::remove(files_[b]->final_path().c_str());
     }
-    std::sort(out.begin(), out.end(), [](const Corner& x, const Corner& y) { return x.v < y.v; });
+    if (in.empty()) return in;
+    std::vector<uint32_t> key(in.size());
+    uint32_t top = 0;
+    for (size_t i = 0; i < in.size(); ++i) top = std::max(top, key[i] = in[i].v / buckets_);
+    std::vector<uint64_t> start(size_t{top} + 2, 0);
+    for (uint32_t k : key) ++start[size_t{k} + 1];
+    for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+    std::vector<Corner> out(in.size());
+    for (size_t i = 0; i < in.size(); ++i) out[start[key[i]]++] = in[i];
     return out;
   }
 
