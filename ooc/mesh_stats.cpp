@@ -3,7 +3,10 @@
 // that edge multiplicities, orientation, fans and valences need.
 #include "ooc/mesh_stats.h"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cstdlib>
 #include <cstring>
 #include <numeric>
@@ -46,6 +49,91 @@ class UnionFind {
 
  private:
   std::vector<uint32_t> parent_;
+};
+
+// What the vertices of a chunk add to the statistics, from the triangles around each.
+struct Counts {
+  // `recording`: how many boundary edges the chunks have kept between them; none is kept past
+  // kMaxBoundaryEdges (the loops are not counted then).
+  static constexpr uint64_t kMaxBoundaryEdges = uint64_t{32} << 20;
+  Counts(uint32_t max_valence, std::atomic<uint64_t>* recording) : valence_histogram(max_valence + 1, 0), recording_(recording) {}
+  uint64_t zero_area_triangles = 0, duplicate_triangles = 0, edges = 0, boundary_edges = 0, non_manifold_edges = 0,
+           misoriented_edges = 0, non_manifold_vertices = 0;
+  std::vector<uint64_t> valence_histogram;
+  std::vector<std::pair<uint32_t, uint32_t>> boundary;  // (v, x), v < x
+
+  // Everything about one vertex v from the triangles around it.
+  void vertex(const Corner* cs, size_t n, const std::vector<Vec3f>& positions) {
+    const uint32_t v = cs[0].v;
+    // (neighbour, triangle k, direction): direction 0 when the triangle runs v -> x, 1 when x -> v.
+    scratch.clear();
+    for (size_t k = 0; k < n; ++k) {
+      scratch.push_back({cs[k].next, static_cast<uint32_t>(k), 0});
+      scratch.push_back({cs[k].prev, static_cast<uint32_t>(k), 1});
+      // Duplicate triangles: counted once, at the triangle's smallest vertex.
+      if (v < cs[k].next && v < cs[k].prev) {
+        dups.push_back({std::min(cs[k].next, cs[k].prev), std::max(cs[k].next, cs[k].prev)});
+      }
+      if (!positions.empty()) {
+        const Vec3d p0(positions[v]), p1(positions[cs[k].next]), p2(positions[cs[k].prev]);
+        if (v < cs[k].next && v < cs[k].prev && squared_length(cross(p1 - p0, p2 - p0)) == 0.0) ++zero_area_triangles;
+      }
+    }
+    std::sort(dups.begin(), dups.end());
+    for (size_t i = 1; i < dups.size(); ++i)
+      if (dups[i] == dups[i - 1]) ++duplicate_triangles;
+    dups.clear();
+
+    std::sort(scratch.begin(), scratch.end(), [](const Ref& x, const Ref& y) { return x.x < y.x; });
+    fan.assign(n, 0);
+    std::iota(fan.begin(), fan.end(), 0u);
+    auto fan_find = [&](uint32_t x) {
+      while (fan[x] != x) x = fan[x] = fan[fan[x]];
+      return x;
+    };
+    uint32_t valence = 0;
+    for (size_t i = 0; i < scratch.size();) {
+      size_t j = i;
+      uint32_t out = 0;
+      while (j < scratch.size() && scratch[j].x == scratch[i].x) {
+        out += scratch[j].dir == 0;
+        if (j > i) {
+          const uint32_t a = fan_find(scratch[i].tri), b = fan_find(scratch[j].tri);
+          if (a != b) fan[std::max(a, b)] = std::min(a, b);
+        }
+        ++j;
+      }
+      const uint32_t x = scratch[i].x;
+      const size_t m = j - i;
+      ++valence;
+      if (v < x) {
+        ++edges;
+        if (m == 1) {
+          ++boundary_edges;
+          if (recording_->fetch_add(1, std::memory_order_relaxed) < kMaxBoundaryEdges) boundary.push_back({v, x});
+        } else if (m >= 3) {
+          ++non_manifold_edges;
+        } else if (out != 1) {
+          ++misoriented_edges;
+        }
+      }
+      i = j;
+    }
+    uint32_t fans = 0;
+    for (uint32_t k = 0; k < n; ++k) fans += fan_find(k) == k;
+    if (fans > 1) ++non_manifold_vertices;
+    ++valence_histogram[std::min(valence, (static_cast<uint32_t>(valence_histogram.size()) - 1))];
+  }
+
+
+ private:
+  struct Ref {
+    uint32_t x, tri, dir;
+  };
+  std::atomic<uint64_t>* recording_;
+  std::vector<Ref> scratch;
+  std::vector<uint32_t> fan;
+  std::vector<std::pair<uint32_t, uint32_t>> dups;
 };
 
 // Collects corners, in memory or in bucket files.
@@ -156,12 +244,25 @@ class StatsBuilder final : public MeshSink {
     for (uint32_t b = 0; b < corners_.buckets(); ++b) {
       throw_if_interrupted();
       const std::vector<Corner> cs = corners_.take(b);
+      // Chunks of whole vertices, counted in parallel and added up in chunk order.
+      std::vector<size_t> chunk_begin{0};
       for (size_t i = 0; i < cs.size();) {
-        size_t j = i;
-        while (j < cs.size() && cs[j].v == cs[i].v) ++j;
-        vertex(cs.data() + i, j - i, positions);
+        size_t j = std::min(cs.size(), i + kChunkCorners);
+        while (j < cs.size() && cs[j].v == cs[j - 1].v) ++j;
+        chunk_begin.push_back(j);
         i = j;
       }
+      std::vector<Counts> counts(chunk_begin.size() - 1, Counts(options_.max_valence, &boundary_recorded_));
+      tbb::parallel_for(size_t{0}, counts.size(), [&](size_t c) {
+        Counts& out = counts[c];
+        for (size_t i = chunk_begin[c]; i < chunk_begin[c + 1];) {
+          size_t j = i;
+          while (j < chunk_begin[c + 1] && cs[j].v == cs[i].v) ++j;
+          out.vertex(cs.data() + i, j - i, positions);
+          i = j;
+        }
+      });
+      for (const Counts& c : counts) add(c);
     }
     // Components and unreferenced vertices.
     for (uint64_t v = 0; v < stats_.vertices; ++v) {
@@ -176,72 +277,21 @@ class StatsBuilder final : public MeshSink {
   }
 
  private:
-  // Everything about one vertex v from the triangles around it.
-  void vertex(const Corner* cs, size_t n, const std::vector<Vec3f>& positions) {
-    const uint32_t v = cs[0].v;
-    // (neighbour, triangle k, direction): direction 0 when the triangle runs v -> x, 1 when x -> v.
-    scratch_.clear();
-    for (size_t k = 0; k < n; ++k) {
-      scratch_.push_back({cs[k].next, static_cast<uint32_t>(k), 0});
-      scratch_.push_back({cs[k].prev, static_cast<uint32_t>(k), 1});
-      // Duplicate triangles: counted once, at the triangle's smallest vertex.
-      if (v < cs[k].next && v < cs[k].prev) {
-        dups_.push_back({std::min(cs[k].next, cs[k].prev), std::max(cs[k].next, cs[k].prev)});
-      }
-      if (!positions.empty()) {
-        const Vec3d p0(positions[v]), p1(positions[cs[k].next]), p2(positions[cs[k].prev]);
-        if (v < cs[k].next && v < cs[k].prev && squared_length(cross(p1 - p0, p2 - p0)) == 0.0) ++stats_.zero_area_triangles;
-      }
-    }
-    std::sort(dups_.begin(), dups_.end());
-    for (size_t i = 1; i < dups_.size(); ++i)
-      if (dups_[i] == dups_[i - 1]) ++stats_.duplicate_triangles;
-    dups_.clear();
-
-    std::sort(scratch_.begin(), scratch_.end(), [](const Ref& x, const Ref& y) { return x.x < y.x; });
-    fan_.assign(n, 0);
-    std::iota(fan_.begin(), fan_.end(), 0u);
-    auto fan_find = [&](uint32_t x) {
-      while (fan_[x] != x) x = fan_[x] = fan_[fan_[x]];
-      return x;
-    };
-    uint32_t valence = 0;
-    for (size_t i = 0; i < scratch_.size();) {
-      size_t j = i;
-      uint32_t out = 0;
-      while (j < scratch_.size() && scratch_[j].x == scratch_[i].x) {
-        out += scratch_[j].dir == 0;
-        if (j > i) {
-          const uint32_t a = fan_find(scratch_[i].tri), b = fan_find(scratch_[j].tri);
-          if (a != b) fan_[std::max(a, b)] = std::min(a, b);
-        }
-        ++j;
-      }
-      const uint32_t x = scratch_[i].x;
-      const size_t m = j - i;
-      ++valence;
-      if (v < x) {
-        ++stats_.edges;
-        if (m == 1) {
-          ++stats_.boundary_edges;
-          if (boundary_.size() < kMaxBoundaryEdges) boundary_.push_back({v, x});
-          else boundary_overflow_ = true;
-        } else if (m >= 3) {
-          ++stats_.non_manifold_edges;
-        } else if (out != 1) {
-          ++stats_.misoriented_edges;
-        }
-      }
-      i = j;
-    }
-    uint32_t fans = 0;
-    for (uint32_t k = 0; k < n; ++k) fans += fan_find(k) == k;
-    if (fans > 1) ++stats_.non_manifold_vertices;
-    ++stats_.valence_histogram[std::min(valence, options_.max_valence)];
+  // The counts of a chunk of vertices added to the statistics (the boundary edges in chunk order).
+  void add(const Counts& c) {
+    stats_.zero_area_triangles += c.zero_area_triangles;
+    stats_.duplicate_triangles += c.duplicate_triangles;
+    stats_.edges += c.edges;
+    stats_.boundary_edges += c.boundary_edges;
+    stats_.non_manifold_edges += c.non_manifold_edges;
+    stats_.misoriented_edges += c.misoriented_edges;
+    stats_.non_manifold_vertices += c.non_manifold_vertices;
+    for (size_t k = 0; k < c.valence_histogram.size(); ++k) stats_.valence_histogram[k] += c.valence_histogram[k];
+    boundary_.insert(boundary_.end(), c.boundary.begin(), c.boundary.end());
   }
 
   void count_boundary_loops() {
-    if (boundary_overflow_) return;
+    if (stats_.boundary_edges > Counts::kMaxBoundaryEdges) return;
     std::unordered_map<uint32_t, uint32_t> id;
     id.reserve(boundary_.size() * 2);
     for (const auto& [a, b] : boundary_) {
@@ -268,10 +318,7 @@ class StatsBuilder final : public MeshSink {
     stats_.duplicate_positions = d;
   }
 
-  struct Ref {
-    uint32_t x, tri, dir;
-  };
-  static constexpr size_t kMaxBoundaryEdges = size_t{32} << 20;
+  static constexpr size_t kChunkCorners = size_t{1} << 16;
 
   MeshStatistics& stats_;
   const MeshStatsOptions& options_;
@@ -280,11 +327,8 @@ class StatsBuilder final : public MeshSink {
   std::vector<Vec3f> positions_;
   std::vector<bool> referenced_;
   UnionFind uf_;
-  std::vector<Ref> scratch_;
-  std::vector<uint32_t> fan_;
-  std::vector<std::pair<uint32_t, uint32_t>> dups_;
   std::vector<std::pair<uint32_t, uint32_t>> boundary_;
-  bool boundary_overflow_ = false;
+  std::atomic<uint64_t> boundary_recorded_{0};
 };
 
 }  // namespace
