@@ -6,7 +6,8 @@
 # ooc's "decode" is the kernels' part (entropy decoding, dequantization, inverse lifting, seams,
 # normals); "whole" adds building the batch plan (parsing, base meshes, subdivision topology and
 # stencils on the host). draco_decoder's time is its process wall time, writing a PLY (ooc-extract's
-# wall time, also writing a PLY, is beside it). Best of 3 runs each. Also the bytes of each file.
+# wall time, also writing a PLY, is beside it). Best of 3 rounds, each round one run of each decoder.
+# Also the bytes of each file.
 # Usage: bench/bench_decode.sh [MESH...]  (default: the public meshes and a 2M-face synthetic sphere)
 source "$(dirname "$0")/common.sh"
 meshes="$root/../shared/meshes"
@@ -35,29 +36,33 @@ for mesh in "${inputs[@]}"; do
   ooc="$dec/$name.ooc"
   "$build/tools/ooc-build" "$mesh" -o "$ooc" -q
   input_tri=$(LC_ALL=C sed -n '/^end_header/q; p' "$mesh" | awk '$1 == "element" && $2 == "face" {print $3}')
+  draco_encoder -i "$mesh" -o "$dec/$name.drc" -cl 10 -qp 14 > /dev/null
   declare -A stage=()
+  declare -A decode=() whole=() wall=()
   for device in cpu opencl; do
     "$build/tools/ooc-extract" "$ooc" -o "$dec/$name-$device.ply" --device "$device" > /dev/null  # warm (kernel cache)
-    decode=(); whole=(); wall=()
-    for run in 1 2 3; do
+  done
+  # Rounds of one run each (C++, OpenCL, draco_decoder), so that a slow spell of this shared machine
+  # falls on all three alike.
+  dwall=()
+  for run in 1 2 3; do
+    for device in cpu opencl; do
       timed "extract-$name-$device" "$build/tools/ooc-extract" "$ooc" -o "$dec/$name-$device.ply" --device "$device"
       line=$(grep "^time: device" "$work/out-extract-$name-$device.log")
       plan=$(sed -E 's/.*plan \(parse, base, topology\) ([0-9.]+) s.*/\1/' <<< "$line")
       d=$(sed -E 's/.*, decode ([0-9.]+) s .*/\1/' <<< "$line")
-      decode+=("$d"); whole+=("$(awk -v a="$plan" -v b="$d" 'BEGIN {print a + b}')"); wall+=("$WALL")
+      decode[$device]+="$d "; whole[$device]+="$(awk -v a="$plan" -v b="$d" 'BEGIN {print a + b}') "; wall[$device]+="$WALL "
     done
-    out_tri=$(grep "^output:" "$work/out-extract-$name-$device.log" | sed -E 's/.* vertices, ([0-9]+) triangles;.*/\1/')
-    stage[$device-decode]=$(printf "%s\n" "${decode[@]}" | best)
-    stage[$device-whole]=$(printf "%s\n" "${whole[@]}" | best)
-    stage[$device-wall]=$(printf "%s\n" "${wall[@]}" | best)
-  done
-  cmp -s "$dec/$name-cpu.ply" "$dec/$name-opencl.ply" || echo "bench_decode: $name: the OpenCL and C++ outputs differ" >&2
-  draco_encoder -i "$mesh" -o "$dec/$name.drc" -cl 10 -qp 14 > /dev/null
-  dwall=()
-  for run in 1 2 3; do
     timed "draco-$name" draco_decoder -i "$dec/$name.drc" -o "$dec/$name-draco.ply"
     dwall+=("$WALL")
   done
+  for device in cpu opencl; do
+    stage[$device-decode]=$(printf "%s\n" ${decode[$device]} | best)
+    stage[$device-whole]=$(printf "%s\n" ${whole[$device]} | best)
+    stage[$device-wall]=$(printf "%s\n" ${wall[$device]} | best)
+  done
+  out_tri=$(grep "^output:" "$work/out-extract-$name-cpu.log" | sed -E 's/.* vertices, ([0-9]+) triangles;.*/\1/')
+  cmp -s "$dec/$name-cpu.ply" "$dec/$name-opencl.ply" || echo "bench_decode: $name: the OpenCL and C++ outputs differ" >&2
   draco_wall=$(printf "%s\n" "${dwall[@]}" | best)
   mo=$("$build/bench/ooc-bench-meshopt" "$mesh")
   mo_bytes=$(sed -E 's/.*index ([0-9]+) bytes, vertex \(16-bit xyz\) ([0-9]+) bytes.*/\1 \2/' <<< "$mo" | awk '{print $1 + $2}')
