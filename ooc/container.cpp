@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 
@@ -869,12 +870,23 @@ std::unique_ptr<Container> Container::open(const std::string& path, std::shared_
     c->index_.box.hi[k] = h.box_hi[k];
   }
   c->index_.lattice_step = h.lattice_step;
+  c->major_ = h.major;
+  c->minor_ = h.minor;
   c->data_offset_ = h.data_offset;
   c->data_bytes_ = h.data_bytes;
   c->cache_ = std::move(cache);
   if (c->cache_) c->cache_id_ = c->cache_->new_owner();
   if (entries == TileEntries::all) c->load_all_tiles();
   return c;
+}
+
+bool is_container_file(const std::string& path) {
+  char magic[sizeof kMagic] = {};
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return false;
+  const bool read = std::fread(magic, 1, sizeof magic, f) == sizeof magic;
+  std::fclose(f);
+  return read && std::memcmp(magic, kMagic, sizeof kMagic) == 0;
 }
 
 void Container::load_block(size_t block) const {

@@ -161,6 +161,9 @@ class Container {
   bool tile_loaded(uint32_t tile) const;
   const std::string& path() const { return path_; }
   uint64_t file_bytes() const { return file_bytes_; }
+  uint64_t data_bytes() const { return data_bytes_; }  // the tile data (the pages)
+  int major_version() const { return major_; }
+  int minor_version() const { return minor_; }
   uint64_t page_count() const { return index_.page_checksum.size(); }
   // The first bytes of a tile: levels 0..level (clamped).
   std::vector<uint8_t> read_levels(uint32_t tile, int level) const;
@@ -184,6 +187,7 @@ class Container {
   std::string path_;
   int fd_ = -1;
   uint64_t file_bytes_ = 0, data_offset_ = 0, data_bytes_ = 0;
+  int major_ = 0, minor_ = 0;
   uint64_t cache_id_ = 0;
   std::shared_ptr<PageCache> cache_;
   // Tile entries are filled in place by load_block(), once per block under its flag; nothing else in
@@ -195,6 +199,10 @@ class Container {
   mutable std::unique_ptr<std::atomic<bool>[]> block_loaded_;
   mutable std::atomic<uint64_t> bytes_read_{0};
 };
+
+// Whether a file begins with the container's magic (false when it cannot be read): what tools that take
+// meshes or containers look at before choosing a reader.
+bool is_container_file(const std::string& path);
 
 // Index (de)serialization, exposed for tests and fuzzing. serialize_index() gives the index followed by
 // the tile blocks, as they follow the tile data in a file; parse_index() reads the same (every block)

@@ -50,7 +50,7 @@ ooc_test(partition_tests
   partition/build_tool_test.cpp
 )
 target_link_libraries(partition_tests PRIVATE ooc::partition nlohmann_json::nlohmann_json)
-add_dependencies(partition_tests ooc-build ooc-extract ooc-remesh)
+add_dependencies(partition_tests ooc-build ooc-extract ooc-remesh ooc-info)
 
 ooc_test(codec_tests
   codec/range_coder_test.cpp

@@ -58,6 +58,48 @@ TEST(BuildTool, DumpWritesEveryPatchAndAManifest) {
   EXPECT_FALSE(manifest["tree"].empty());
 }
 
+// ooc-info on what ooc-build wrote: the container's sizes and levels add up, --verify reads every page,
+// and a flipped byte in the tile data is found by --verify (the index alone does not cover it).
+TEST(BuildTool, InfoSummarizesAndVerifiesAContainer) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 30000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  auto r = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 4000 -q");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string info = tool_path("ooc-info");
+  r = run_command(info + " --json " + dir.file("m.ooc"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["format"], "ooc container");
+  EXPECT_EQ(j["file_bytes"].get<uint64_t>(), read_text(dir.file("m.ooc")).size());
+  EXPECT_EQ(j["input_faces"].get<uint64_t>(), 30000u);
+  EXPECT_GE(j["tiles"].get<uint64_t>(), 4u);
+  uint64_t level_bytes = 0;
+  for (const auto& b : j["level_bytes"]) level_bytes += b.get<uint64_t>();
+  EXPECT_EQ(level_bytes, j["tile_data_bytes"].get<uint64_t>());
+  const auto& triangles = j["level_triangles"];
+  ASSERT_GE(triangles.size(), 2u);
+  for (size_t k = 1; k < triangles.size(); ++k) EXPECT_EQ(triangles[k].get<uint64_t>(), 4 * triangles[k - 1].get<uint64_t>()) << "level " << k;
+  EXPECT_EQ(j["level_error"].back().get<double>(), 0.0);
+  r = run_command(info + " --verify " + dir.file("m.ooc"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("format: ooc container 5."), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("pages verified: " + std::to_string(j["pages"].get<uint64_t>()) + " of "), std::string::npos) << r.output;
+  // One byte of the tile data (it starts after the 168-byte header) flipped.
+  std::string bytes = read_text(dir.file("m.ooc"));
+  bytes[200] = static_cast<char>(bytes[200] ^ 0x10);
+  write_bytes(dir.file("flipped.ooc"), bytes);
+  r = run_command(info + " " + dir.file("flipped.ooc"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  r = run_command(info + " --verify " + dir.file("flipped.ooc"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("page 0"), std::string::npos) << r.output;
+  r = run_command(info + " --verify " + dir.file("m.ply"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;  // a usage error
+  EXPECT_NE(r.output.find("not an ooc container"), std::string::npos) << r.output;
+}
+
 TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
   ScratchDir dir;
   write_bytes(dir.file("bad.ply"), "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
