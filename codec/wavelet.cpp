@@ -124,6 +124,25 @@ struct Coarse {
   }
 };
 
+// A side of a coarse triangle, t << 2 | j: its edge from corner j to corner j + 1.
+constexpr uint32_t side_id(size_t t, uint32_t j) { return static_cast<uint32_t>(t) << 2 | j; }
+
+// Whether coarse triangle t (corners c) is split in `fine` as subdivide() splits it: children 4t..4t+3
+// are (c0, ab, ca), (ab, c1, bc), (ca, bc, c2), (ab, bc, ca), and each side's vertex (ab, bc, ca) is a
+// vertex of the level, [coarse_n, fine_n), whose parents are the side's ends.
+bool split_as_subdivide(const SemiRegularMesh& mesh, const std::vector<Triangle>& fine, size_t t, const Triangle& c, uint32_t coarse_n,
+                        uint32_t fine_n) {
+  const Triangle& mid = fine[4 * t + 3];
+  auto is = [](const Triangle& f, uint32_t x, uint32_t y, uint32_t z) { return f[0] == x && f[1] == y && f[2] == z; };
+  if (!is(fine[4 * t], c[0], mid[0], mid[2]) || !is(fine[4 * t + 1], mid[0], c[1], mid[1]) || !is(fine[4 * t + 2], mid[2], mid[1], c[2]))
+    return false;
+  for (size_t j = 0; j < 3; ++j) {
+    const uint32_t m = mid[j], x = c[j], y = c[(j + 1) % 3];
+    if (m < coarse_n || m >= fine_n || mesh.parents[m][0] != std::min(x, y) || mesh.parents[m][1] != std::max(x, y)) return false;
+  }
+  return true;
+}
+
 // The coarse mesh of a level read off its 1:4 split, in subdivide()'s layout: the children of coarse
 // triangle t are fine triangles 4t..4t+3, (c0, ab, ca), (ab, c1, bc), (ca, bc, c2), (ab, bc, ca), where
 // ab is the vertex that splits edge (c0, c1). Each coarse edge has one vertex that splits it, so the
@@ -146,15 +165,10 @@ class SplitAdjacency {
       const Triangle& c = coarse[t];
       const Triangle& mid = fine[4 * t + 3];
       if (c[0] == c[1] || c[1] == c[2] || c[2] == c[0] || c[0] >= coarse_n || c[1] >= coarse_n || c[2] >= coarse_n) return false;
-      auto is = [](const Triangle& f, uint32_t x, uint32_t y, uint32_t z) { return f[0] == x && f[1] == y && f[2] == z; };
-      if (!is(fine[4 * t], c[0], mid[0], mid[2]) || !is(fine[4 * t + 1], mid[0], c[1], mid[1]) || !is(fine[4 * t + 2], mid[2], mid[1], c[2]))
-        return false;
-      for (int j = 0; j < 3; ++j) {
-        const uint32_t m = mid[static_cast<size_t>(j)];
-        const uint32_t x = c[static_cast<size_t>(j)], y = c[static_cast<size_t>((j + 1) % 3)];
-        if (m < coarse_n || m >= fine_n || mesh.parents[m][0] != std::min(x, y) || mesh.parents[m][1] != std::max(x, y)) return false;
-        uint32_t* slot = &edge_tri_[2 * size_t{m - coarse_n}];
-        const uint32_t side = static_cast<uint32_t>(t) << 2 | static_cast<uint32_t>(j);
+      if (!split_as_subdivide(mesh, fine, t, c, coarse_n, fine_n)) return false;
+      for (uint32_t j = 0; j < 3; ++j) {
+        uint32_t* slot = &edge_tri_[2 * size_t{mid[j] - coarse_n}];
+        const uint32_t side = side_id(t, j);
         if (slot[0] == UINT32_MAX) slot[0] = side;
         else if (slot[1] == UINT32_MAX) slot[1] = side;
         else return false;  // a third triangle on one edge: Coarse's rule for it is the last fan entry
@@ -300,7 +314,7 @@ class CarriedAdjacency {
       const Triangle& c = base[t];
       if (c[0] == c[1] || c[1] == c[2] || c[2] == c[0] || c[0] >= n0 || c[1] >= n0 || c[2] >= n0) return false;
       for (uint32_t j = 0; j < 3; ++j) {
-        sides.push_back({edge_key(c[j], c[(j + 1) % 3]), static_cast<uint32_t>(t) << 2 | j});
+        sides.push_back({edge_key(c[j], c[(j + 1) % 3]), side_id(t, j)});
         ++fan_size_[c[j]];
       }
     }
@@ -331,7 +345,7 @@ class CarriedAdjacency {
       for (uint32_t j = 0; j < 3; ++j) {
         const uint32_t v = base[t][j];
         if (valence_[v] != 6 && !boundary_[v] && corner_side_[v] == kNone) {
-          corner_side_[v] = static_cast<uint32_t>(t) << 2 | j;
+          corner_side_[v] = side_id(t, j);
           extraordinary_.push_back(v);
         }
       }
@@ -350,17 +364,11 @@ class CarriedAdjacency {
     coarse_n_ = coarse_n;
     side_of_.assign(fine_n - coarse_n, kNone);
     for (size_t t = 0; t < faces; ++t) {
-      const Triangle& c = coarse[t];
-      const Triangle& mid = fine[4 * t + 3];
-      auto is = [](const Triangle& f, uint32_t x, uint32_t y, uint32_t z) { return f[0] == x && f[1] == y && f[2] == z; };
-      if (!is(fine[4 * t], c[0], mid[0], mid[2]) || !is(fine[4 * t + 1], mid[0], c[1], mid[1]) || !is(fine[4 * t + 2], mid[2], mid[1], c[2]))
-        return false;
+      if (!split_as_subdivide(mesh, fine, t, coarse[t], coarse_n, fine_n)) return false;
       for (uint32_t j = 0; j < 3; ++j) {
-        const uint32_t m = mid[j], x = c[j], y = c[(j + 1) % 3];
-        if (m < coarse_n || m >= fine_n || mesh.parents[m][0] != std::min(x, y) || mesh.parents[m][1] != std::max(x, y)) return false;
         // The edge's vertex is set by its first side in triangle order and found again by its twin.
-        const uint32_t side = static_cast<uint32_t>(t) << 2 | j, twin = twin_[side];
-        uint32_t& slot = side_of_[m - coarse_n];
+        const uint32_t side = side_id(t, j), twin = twin_[side];
+        uint32_t& slot = side_of_[fine[4 * t + 3][j] - coarse_n];
         if (twin != kNone && (twin >> 2) < t) {
           if (slot != twin) return false;
         } else {
@@ -385,25 +393,24 @@ class CarriedAdjacency {
     const std::vector<Triangle>& coarse = mesh.faces[static_cast<size_t>(k - 1)];
     const size_t faces = coarse.size();
     next_twin_.resize(16 * faces);
-    auto side = [](size_t t, uint32_t j) { return static_cast<uint32_t>(t) << 2 | j; };
     for (size_t t = 0; t < faces; ++t) {
       uint32_t* child = next_twin_.data() + 16 * t;  // child c's sides at 4c..4c+2
       for (uint32_t j = 0; j < 3; ++j) {
-        const uint32_t twin = twin_[side(t, j)];
+        const uint32_t twin = twin_[side_id(t, j)];
         const uint32_t first = 4 * j + j, second = 4 * ((j + 1) % 3) + j;
         if (twin == kNone) {
           child[first] = child[second] = kNone;
         } else {
           const size_t u = twin >> 2;
           const uint32_t i = twin & 3;
-          child[first] = side(4 * u + (i + 1) % 3, i);
-          child[second] = side(4 * u + i, i);
+          child[first] = side_id(4 * u + (i + 1) % 3, i);
+          child[second] = side_id(4 * u + i, i);
         }
       }
       // Inner edges: child 0 side 1, child 1 side 2 and child 2 side 0 against the middle child's 2, 0, 1.
-      child[4 * 0 + 1] = side(4 * t + 3, 2), child[4 * 3 + 2] = side(4 * t, 1);
-      child[4 * 1 + 2] = side(4 * t + 3, 0), child[4 * 3 + 0] = side(4 * t + 1, 2);
-      child[4 * 2 + 0] = side(4 * t + 3, 1), child[4 * 3 + 1] = side(4 * t + 2, 0);
+      child[4 * 0 + 1] = side_id(4 * t + 3, 2), child[4 * 3 + 2] = side_id(4 * t, 1);
+      child[4 * 1 + 2] = side_id(4 * t + 3, 0), child[4 * 3 + 0] = side_id(4 * t + 1, 2);
+      child[4 * 2 + 0] = side_id(4 * t + 3, 1), child[4 * 3 + 1] = side_id(4 * t + 2, 0);
       child[3] = child[7] = child[11] = child[15] = kNone;
     }
     // The halves of each boundary edge (x, y) split by m: m's neighbours are x and y, which see m instead.
@@ -419,7 +426,7 @@ class CarriedAdjacency {
     twin_.swap(next_twin_);
     for (uint32_t v : extraordinary_) {
       const uint32_t s = corner_side_[v];
-      corner_side_[v] = side(4 * size_t{s >> 2} + (s & 3), s & 3);
+      corner_side_[v] = side_id(4 * size_t{s >> 2} + (s & 3), s & 3);
     }
   }
 

@@ -66,44 +66,44 @@ struct Counts {
   void vertex(const Corner* cs, size_t n, const std::vector<Vec3f>& positions) {
     const uint32_t v = cs[0].v;
     // (neighbour, triangle k, direction): direction 0 when the triangle runs v -> x, 1 when x -> v.
-    scratch.clear();
+    scratch_.clear();
     for (size_t k = 0; k < n; ++k) {
-      scratch.push_back({cs[k].next, static_cast<uint32_t>(k), 0});
-      scratch.push_back({cs[k].prev, static_cast<uint32_t>(k), 1});
+      scratch_.push_back({cs[k].next, static_cast<uint32_t>(k), 0});
+      scratch_.push_back({cs[k].prev, static_cast<uint32_t>(k), 1});
       // Duplicate triangles: counted once, at the triangle's smallest vertex.
       if (v < cs[k].next && v < cs[k].prev) {
-        dups.push_back({std::min(cs[k].next, cs[k].prev), std::max(cs[k].next, cs[k].prev)});
+        dups_.push_back({std::min(cs[k].next, cs[k].prev), std::max(cs[k].next, cs[k].prev)});
       }
       if (!positions.empty()) {
         const Vec3d p0(positions[v]), p1(positions[cs[k].next]), p2(positions[cs[k].prev]);
         if (v < cs[k].next && v < cs[k].prev && squared_length(cross(p1 - p0, p2 - p0)) == 0.0) ++zero_area_triangles;
       }
     }
-    std::sort(dups.begin(), dups.end());
-    for (size_t i = 1; i < dups.size(); ++i)
-      if (dups[i] == dups[i - 1]) ++duplicate_triangles;
-    dups.clear();
+    std::sort(dups_.begin(), dups_.end());
+    for (size_t i = 1; i < dups_.size(); ++i)
+      if (dups_[i] == dups_[i - 1]) ++duplicate_triangles;
+    dups_.clear();
 
-    std::sort(scratch.begin(), scratch.end(), [](const Ref& x, const Ref& y) { return x.x < y.x; });
-    fan.assign(n, 0);
-    std::iota(fan.begin(), fan.end(), 0u);
+    std::sort(scratch_.begin(), scratch_.end(), [](const Ref& x, const Ref& y) { return x.x < y.x; });
+    fan_.assign(n, 0);
+    std::iota(fan_.begin(), fan_.end(), 0u);
     auto fan_find = [&](uint32_t x) {
-      while (fan[x] != x) x = fan[x] = fan[fan[x]];
+      while (fan_[x] != x) x = fan_[x] = fan_[fan_[x]];
       return x;
     };
     uint32_t valence = 0;
-    for (size_t i = 0; i < scratch.size();) {
+    for (size_t i = 0; i < scratch_.size();) {
       size_t j = i;
       uint32_t out = 0;
-      while (j < scratch.size() && scratch[j].x == scratch[i].x) {
-        out += scratch[j].dir == 0;
+      while (j < scratch_.size() && scratch_[j].x == scratch_[i].x) {
+        out += scratch_[j].dir == 0;
         if (j > i) {
-          const uint32_t a = fan_find(scratch[i].tri), b = fan_find(scratch[j].tri);
-          if (a != b) fan[std::max(a, b)] = std::min(a, b);
+          const uint32_t a = fan_find(scratch_[i].tri), b = fan_find(scratch_[j].tri);
+          if (a != b) fan_[std::max(a, b)] = std::min(a, b);
         }
         ++j;
       }
-      const uint32_t x = scratch[i].x;
+      const uint32_t x = scratch_[i].x;
       const size_t m = j - i;
       ++valence;
       if (v < x) {
@@ -125,15 +125,14 @@ struct Counts {
     ++valence_histogram[std::min(valence, (static_cast<uint32_t>(valence_histogram.size()) - 1))];
   }
 
-
  private:
   struct Ref {
     uint32_t x, tri, dir;
   };
   std::atomic<uint64_t>* recording_;
-  std::vector<Ref> scratch;
-  std::vector<uint32_t> fan;
-  std::vector<std::pair<uint32_t, uint32_t>> dups;
+  std::vector<Ref> scratch_;
+  std::vector<uint32_t> fan_;
+  std::vector<std::pair<uint32_t, uint32_t>> dups_;
 };
 
 // Collects corners, in memory or in bucket files.
