@@ -95,6 +95,15 @@ TEST(BuildTool, InfoSummarizesAndVerifiesAContainer) {
   r = run_command(info + " --verify " + dir.file("flipped.ooc"));
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("page 0"), std::string::npos) << r.output;
+  // Truncated inside the header, and a file with the magic but nothing after it.
+  write_bytes(dir.file("short.ooc"), bytes.substr(0, 100));
+  r = run_command(info + " " + dir.file("short.ooc"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("short.ooc: truncated inside the header"), std::string::npos) << r.output;
+  write_bytes(dir.file("magic.ooc"), bytes.substr(0, 8));
+  r = run_command(info + " --json " + dir.file("magic.ooc"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("magic.ooc: not an ooc container"), std::string::npos) << r.output;
   r = run_command(info + " --verify " + dir.file("m.ply"));
   EXPECT_EQ(r.exit_code, 2) << r.output;  // a usage error
   EXPECT_NE(r.output.find("not an ooc container"), std::string::npos) << r.output;
