@@ -1,6 +1,7 @@
 // The front of a viewing program (ooc-view, ooc-serve, ooc-extract): starts the program itself,
 // libexec/<this file's name> beside this file, with glibc's malloc tuned through GLIBC_TUNABLES
-// (tools/malloc_tunables.h: huge pages, freed large blocks kept in the heap) unless OOC_HUGE_PAGES=0.
+// (tools/malloc_tunables.h: huge pages, freed large blocks kept in the heap, one arena unless the build
+// defines OOC_GLIBC_MALLOC_ARENAS for this program) unless OOC_HUGE_PAGES=0.
 // The tunables must be set before the process starts, and starting the program once from here,
 // rather than having it restart itself, loads its large libraries (llvmpipe's LLVM) once: about
 // 0.1 s. The program keeps this process id (exec), so signals and exit codes are its own.
@@ -28,7 +29,12 @@ int main(int /*argc*/, char** argv) {
   const std::string program = path.substr(0, slash) + "/libexec/" + path.substr(slash + 1);
   const char* choice = std::getenv("OOC_HUGE_PAGES");
   if (!(choice && std::strcmp(choice, "0") == 0)) {
-    const std::string wanted = ooc::tools::viewer_malloc_tunables(std::getenv("GLIBC_TUNABLES"));
+#ifdef OOC_GLIBC_MALLOC_ARENAS
+    constexpr auto arenas = ooc::tools::MallocArenas::glibc_default;
+#else
+    constexpr auto arenas = ooc::tools::MallocArenas::one;
+#endif
+    const std::string wanted = ooc::tools::viewer_malloc_tunables(std::getenv("GLIBC_TUNABLES"), arenas);
     setenv("GLIBC_TUNABLES", wanted.c_str(), 1);
   }
   execv(program.c_str(), argv);

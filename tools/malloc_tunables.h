@@ -1,11 +1,14 @@
 // glibc malloc's tunables for the viewing programs (header-only: tools/launcher.cpp has no other
 // dependency). Transparent huge pages (hugetlb=1), large blocks taken from and freed back to the heap
-// instead of mapped and unmapped each time (mmap_threshold and trim_threshold at 1 GiB), and one arena
-// for every thread (arena_max=1: the pool's threads build a batch plan's per-tile tables, and glibc
-// deletes a thread arena's extra heaps as soon as they are free, whatever the trim threshold), so that
-// one batch's freed tables serve the next batch's without new page faults. First touches of memory
-// cost a fault and the kernel's zeroing, which on this project's virtualised machine dominate a decode
-// (20M-face sphere: a batch plan 1.9-2.0 s with an arena per thread, 1.6 s with one; BENCHMARKS.md).
+// instead of mapped and unmapped each time (mmap_threshold and trim_threshold at 1 GiB), and for the
+// programs that decode one model and end (ooc-view, ooc-extract) one arena for every thread
+// (arena_max=1: the pool's threads build a batch plan's per-tile tables, and glibc deletes a thread
+// arena's extra heaps as soon as they are free, whatever the trim threshold), so that one batch's freed
+// tables serve the next batch's without new page faults. First touches of memory cost a fault and the
+// kernel's zeroing, which on this project's virtualised machine dominate a decode (20M-face sphere: a
+// batch plan 1.9-2.0 s with an arena per thread, 1.6 s with one; BENCHMARKS.md). The render service
+// keeps glibc's arenas: its request threads and llvmpipe's allocate at once, and behind one arena's
+// lock it answered 6-9% fewer cached frames per second (its later decodes fault no more either way).
 #pragma once
 
 #include <cstring>
@@ -13,12 +16,15 @@
 
 namespace ooc::tools {
 
+enum class MallocArenas { one, glibc_default };
+
 // GLIBC_TUNABLES with these added to `current` (null: unset); a tunable `current` sets is kept.
-inline std::string viewer_malloc_tunables(const char* current) {
+inline std::string viewer_malloc_tunables(const char* current, MallocArenas arenas) {
   std::string out = current ? current : "";
   for (const char* tunable : {"glibc.malloc.hugetlb=1", "glibc.malloc.mmap_threshold=1073741824", "glibc.malloc.trim_threshold=1073741824",
                               "glibc.malloc.arena_max=1"}) {
     const std::string name(tunable, std::strchr(tunable, '=') + 1);
+    if (arenas == MallocArenas::glibc_default && name == "glibc.malloc.arena_max=") continue;
     if (out.find(name) != std::string::npos) continue;
     out += (out.empty() ? "" : ":") + std::string(tunable);
   }
