@@ -75,8 +75,10 @@ std::vector<BoundaryBinding> bindings_for(const std::vector<BoundaryCurve>& curv
 
 class Remesher {
  public:
-  Remesher(const RemeshInput& in, const RemeshOptions& opt)
-      : in_(in), opt_(opt), surface_(in.positions, in.triangles), voronoi_(surface_, opt.curvature_weight) {}
+  // `surface` is in's, and `voronoi` is over it (each run of a patch's fidelity rounds shares them: the
+  // searches start from scratch, so the results do not depend on an earlier run).
+  Remesher(const RemeshInput& in, const RemeshOptions& opt, const PatchSurface& surface, Voronoi& voronoi)
+      : in_(in), opt_(opt), surface_(surface), voronoi_(voronoi) {}
 
   RemeshResult run() {
     RemeshResult r;
@@ -564,8 +566,8 @@ class Remesher {
 
   const RemeshInput& in_;
   RemeshOptions opt_;
-  PatchSurface surface_;
-  Voronoi voronoi_;
+  const PatchSurface& surface_;
+  Voronoi& voronoi_;
   std::vector<Seed> seeds_;
   std::vector<std::pair<int, double>> seed_curve_;  // curve and parameter of the boundary seeds
   std::vector<uint32_t> corner_seeds_;              // seeds at the ends of open curves
@@ -765,7 +767,9 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
 }  // namespace
 
 RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options) {
-  RemeshResult r = Remesher(input, options).run();
+  const PatchSurface surface(input.positions, input.triangles);
+  Voronoi voronoi(surface, options.curvature_weight);
+  RemeshResult r = Remesher(input, options, surface, voronoi).run();
   if (options.adaptive > 0) return r;
   RemeshOptions again = options;
   double error = 0;
@@ -773,7 +777,7 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
   std::vector<uint32_t> missed = options.fidelity_rounds > 0 ? missed_vertices(input, r, again, error, false, hits) : std::vector<uint32_t>{};
   for (int round = 0; round < options.fidelity_rounds && !missed.empty(); ++round) {
     again.extra_seeds.insert(again.extra_seeds.end(), missed.begin(), missed.end());
-    RemeshResult next = Remesher(input, again).run();
+    RemeshResult next = Remesher(input, again, surface, voronoi).run();
     double next_error = 0;
     std::vector<ClosestHit> next_hits;
     std::vector<uint32_t> next_missed = missed_vertices(input, next, again, next_error, true, next_hits);
