@@ -15,6 +15,7 @@
 
 #include "ooc/error.h"
 #include "ooc/io.h"
+#include "ooc/vertex_triangles.h"
 
 namespace ooc {
 namespace {
@@ -200,8 +201,15 @@ class CornerStore {
 
 class StatsBuilder final : public MeshSink {
  public:
-  StatsBuilder(MeshStatistics& stats, const MeshStatsOptions& options, uint64_t expected_triangles, bool keep_positions)
-      : stats_(stats), options_(options), corners_(3 * expected_triangles, options), keep_positions_(keep_positions) {}
+  // `collect_corners` false: finish() gets the triangles and finds each vertex's corners through a
+  // vertex-to-triangle table instead of storing them (the mesh is in memory already).
+  StatsBuilder(MeshStatistics& stats, const MeshStatsOptions& options, uint64_t expected_triangles, bool keep_positions,
+               bool collect_corners = true)
+      : stats_(stats),
+        options_(options),
+        corners_(collect_corners ? 3 * expected_triangles : 0, options),
+        keep_positions_(keep_positions),
+        collect_corners_(collect_corners) {}
 
   void on_header(const MeshHeader& h) override { stats_.header = h; }
 
@@ -231,35 +239,58 @@ class StatsBuilder final : public MeshSink {
         ++stats_.degenerate_triangles;
         continue;
       }
+      if (!collect_corners_) continue;
       corners_.add({a, b, c});
       corners_.add({b, c, a});
       corners_.add({c, a, b});
     }
   }
 
-  void finish(const std::vector<Vec3f>* positions_in) {
+  // `triangles`: the mesh's, when the builder does not collect corners.
+  void finish(const std::vector<Vec3f>* positions_in, std::span<const Triangle> triangles = {}) {
     const std::vector<Vec3f>& positions = positions_in ? *positions_in : positions_;
     stats_.valence_histogram.assign(options_.max_valence + 1, 0);
-    for (uint32_t b = 0; b < corners_.buckets(); ++b) {
+    if (collect_corners_) {
+      for (uint32_t b = 0; b < corners_.buckets(); ++b) {
+        throw_if_interrupted();
+        const std::vector<Corner> cs = corners_.take(b);
+        // Chunks of whole vertices, counted in parallel and added up in chunk order.
+        std::vector<size_t> chunk_begin{0};
+        for (size_t i = 0; i < cs.size();) {
+          size_t j = std::min(cs.size(), i + kChunkCorners);
+          while (j < cs.size() && cs[j].v == cs[j - 1].v) ++j;
+          chunk_begin.push_back(j);
+          i = j;
+        }
+        std::vector<Counts> counts(chunk_begin.size() - 1, Counts(options_.max_valence, &boundary_recorded_));
+        tbb::parallel_for(size_t{0}, counts.size(),
+                          [&](size_t c) { count_vertices(cs.data() + chunk_begin[c], chunk_begin[c + 1] - chunk_begin[c], positions, counts[c]); });
+        for (const Counts& c : counts) add(c);
+      }
+    } else {
+      // The same corners in the same order (by vertex, then by triangle), each chunk of whole vertices
+      // made from the table where it is counted.
       throw_if_interrupted();
-      const std::vector<Corner> cs = corners_.take(b);
-      // Chunks of whole vertices, counted in parallel and added up in chunk order.
+      const VertexTriangles fans(triangles, referenced_.size());
       std::vector<size_t> chunk_begin{0};
-      for (size_t i = 0; i < cs.size();) {
-        size_t j = std::min(cs.size(), i + kChunkCorners);
-        while (j < cs.size() && cs[j].v == cs[j - 1].v) ++j;
-        chunk_begin.push_back(j);
-        i = j;
+      for (size_t v = 0; v < referenced_.size();) {
+        size_t w = v + 1;
+        while (w < referenced_.size() && fans.first[w] - fans.first[v] < kChunkCorners) ++w;
+        chunk_begin.push_back(w);
+        v = w;
       }
       std::vector<Counts> counts(chunk_begin.size() - 1, Counts(options_.max_valence, &boundary_recorded_));
       tbb::parallel_for(size_t{0}, counts.size(), [&](size_t c) {
-        Counts& out = counts[c];
-        for (size_t i = chunk_begin[c]; i < chunk_begin[c + 1];) {
-          size_t j = i;
-          while (j < chunk_begin[c + 1] && cs[j].v == cs[i].v) ++j;
-          out.vertex(cs.data() + i, j - i, positions);
-          i = j;
-        }
+        std::vector<Corner> cs;
+        cs.reserve(fans.first[chunk_begin[c + 1]] - fans.first[chunk_begin[c]]);
+        for (auto v = static_cast<uint32_t>(chunk_begin[c]); v < chunk_begin[c + 1]; ++v)
+          for (uint32_t t : fans.around(v)) {
+            const Triangle& tri = triangles[t];
+            if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) continue;
+            const int k = tri[0] == v ? 0 : tri[1] == v ? 1 : 2;
+            cs.push_back({v, tri[(k + 1) % 3], tri[(k + 2) % 3]});
+          }
+        count_vertices(cs.data(), cs.size(), positions, counts[c]);
       });
       for (const Counts& c : counts) add(c);
     }
@@ -276,6 +307,16 @@ class StatsBuilder final : public MeshSink {
   }
 
  private:
+  // Counts each vertex of corners grouped by vertex.
+  static void count_vertices(const Corner* cs, size_t n, const std::vector<Vec3f>& positions, Counts& out) {
+    for (size_t i = 0; i < n;) {
+      size_t j = i;
+      while (j < n && cs[j].v == cs[i].v) ++j;
+      out.vertex(cs + i, j - i, positions);
+      i = j;
+    }
+  }
+
   // The counts of a chunk of vertices added to the statistics (the boundary edges in chunk order).
   void add(const Counts& c) {
     stats_.zero_area_triangles += c.zero_area_triangles;
@@ -323,6 +364,7 @@ class StatsBuilder final : public MeshSink {
   const MeshStatsOptions& options_;
   CornerStore corners_;
   bool keep_positions_;
+  bool collect_corners_;
   std::vector<Vec3f> positions_;
   std::vector<bool> referenced_;
   UnionFind uf_;
@@ -351,13 +393,13 @@ MeshStatistics compute_mesh_statistics(const std::string& path, const MeshStatsO
 
 MeshStatistics compute_mesh_statistics(const TriangleMesh& mesh, const MeshStatsOptions& options) {
   MeshStatistics stats;
-  StatsBuilder builder(stats, options, mesh.triangles.size(), false);
+  StatsBuilder builder(stats, options, mesh.triangles.size(), false, false);
   builder.on_vertices(0, std::span<const float>(reinterpret_cast<const float*>(mesh.positions.data()), 3 * mesh.positions.size()));
   builder.on_triangles(
       std::span<const uint32_t>(reinterpret_cast<const uint32_t*>(mesh.triangles.data()), 3 * mesh.triangles.size()));
   stats.read.vertices = mesh.positions.size();
   stats.read.triangles = mesh.triangles.size();
-  builder.finish(&mesh.positions);
+  builder.finish(&mesh.positions, mesh.triangles);
   return stats;
 }
 

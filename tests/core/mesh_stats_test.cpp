@@ -1,3 +1,4 @@
+#include "ooc/mesh_io.h"
 #include "ooc/mesh_stats.h"
 #include "ooc/synth.h"
 #include "tests/test_support.h"
@@ -66,6 +67,54 @@ TEST(MeshStats, SpilledBucketsGiveTheSameAnswer) {
   EXPECT_EQ(a.valence_histogram, b.valence_histogram);
   EXPECT_EQ(b.boundary_loops, 4u);
   EXPECT_EQ(list_dir(dir.path()), std::vector<std::string>{"m.ply"}) << "spill files removed";
+}
+
+// Every count that a file's statistics and an in-memory mesh's share, field by field.
+void expect_same_counts(const MeshStatistics& a, const MeshStatistics& b) {
+  EXPECT_EQ(a.vertices, b.vertices);
+  EXPECT_EQ(a.triangles, b.triangles);
+  EXPECT_EQ(a.unreferenced_vertices, b.unreferenced_vertices);
+  EXPECT_EQ(a.degenerate_triangles, b.degenerate_triangles);
+  EXPECT_EQ(a.zero_area_triangles, b.zero_area_triangles);
+  EXPECT_EQ(a.duplicate_triangles, b.duplicate_triangles);
+  EXPECT_EQ(a.edges, b.edges);
+  EXPECT_EQ(a.boundary_edges, b.boundary_edges);
+  EXPECT_EQ(a.non_manifold_edges, b.non_manifold_edges);
+  EXPECT_EQ(a.misoriented_edges, b.misoriented_edges);
+  EXPECT_EQ(a.non_manifold_vertices, b.non_manifold_vertices);
+  EXPECT_EQ(a.components, b.components);
+  EXPECT_EQ(a.boundary_loops, b.boundary_loops);
+  EXPECT_EQ(a.duplicate_positions, b.duplicate_positions);
+  EXPECT_EQ(a.valence_histogram, b.valence_histogram);
+}
+
+// A mesh in memory finds its corners through a vertex-to-triangle table instead of storing (or
+// spilling) them: the same statistics as its file's, for a messy mesh and for a sphere with holes
+// under a budget that would spill a file's corners, and nothing written beside it.
+TEST(MeshStats, AMeshInMemoryCountsAsItsFileDoes) {
+  ScratchDir dir;
+  TriangleMesh messy;
+  messy.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}, {5, 5, 5}, {2, 0, 0}, {0, 0, 0}, {3, 3, 3}, {4, 3, 3}, {3, 4, 3}};
+  messy.triangles = {{0, 1, 2}, {1, 3, 2}, {1, 2, 4}, {0, 0, 1}, {0, 1, 6}, {2, 1, 3}, {8, 9, 10}, {10, 9, 8}, {4, 4, 4}};
+  write_ply(dir.file("messy.ply"), messy);
+  const MeshStatistics from_file = compute_mesh_statistics(dir.file("messy.ply"));
+  const MeshStatistics from_memory = compute_mesh_statistics(messy);
+  expect_same_counts(from_file, from_memory);
+  EXPECT_EQ(from_memory.components, 2u);  // the quad with its faces, and the triangle given both ways (5 and 7: unreferenced)
+  EXPECT_EQ(from_memory.degenerate_triangles, 2u);
+
+  SynthOptions o;
+  o.faces = 400000;
+  o.holes = 4;
+  write_synthetic_ply(dir.file("m.ply"), o, false);
+  MeshStatsOptions small;
+  small.memory_bytes = 1 << 20;  // a file's corners would spill into many buckets
+  small.temp_dir = dir.path();
+  const MeshStatistics whole = compute_mesh_statistics(dir.file("m.ply"));
+  const MeshStatistics loaded = compute_mesh_statistics(load_mesh(dir.file("m.ply")), small);
+  expect_same_counts(whole, loaded);
+  EXPECT_EQ(loaded.boundary_loops, 4u);
+  EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"m.ply", "messy.ply"}));
 }
 
 }  // namespace
