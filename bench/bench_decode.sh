@@ -5,8 +5,11 @@
 # meshoptimizer's index and vertex decoders (ooc-bench-meshopt, 16-bit positions).
 # ooc's "decode" is the kernels' part (entropy decoding, dequantization, inverse lifting, seams,
 # normals); "whole" adds building the batch plan (parsing, base meshes, subdivision topology and
-# stencils on the host). draco_decoder's time is its process wall time, writing a PLY (ooc-extract's
-# wall time, also writing a PLY, is beside it). Best of 3 rounds, each round one run of each decoder.
+# stencils on the host). draco_decoder's "decode" is the time it reports itself ("N ms to decode": the
+# decoding of the file's bytes, in memory); its wall adds reading the file, writing a PLY and the process
+# (ooc-extract's wall, also writing a PLY, with normals, and printing the output's statistics, is beside
+# it). The ratios divide ooc's whole decode by draco's own decode time, both in output triangles per
+# second. Best of 3 rounds, each round one run of each decoder.
 # Also the bytes of each file.
 # Usage: bench/bench_decode.sh [MESH...]  (default: the public meshes and a 2M-face synthetic sphere)
 source "$(dirname "$0")/common.sh"
@@ -29,8 +32,8 @@ fi
 best() { sort -g | head -1; }
 rate() { awk -v t="$1" -v s="$2" 'BEGIN {printf "%.1f", t / s / 1e6}'; }
 
-printf "| mesh | input tri | ooc bytes | ooc out tri | ooc C++ decode | ooc C++ whole | ooc OpenCL decode | ooc OpenCL whole | ooc-extract wall (OpenCL) | draco bytes | draco_decoder wall | meshopt bytes | meshopt decode | ooc OpenCL whole / draco |\n"
-printf "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+printf "| mesh | input tri | ooc bytes | ooc out tri | ooc C++ decode | ooc C++ whole | ooc OpenCL decode | ooc OpenCL whole | ooc-extract wall (OpenCL) | draco bytes | draco_decoder decode | draco_decoder wall | meshopt bytes | meshopt decode | ooc C++ whole / draco decode | ooc OpenCL whole / draco decode |\n"
+printf "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
 for mesh in "${inputs[@]}"; do
   name=$(basename "$mesh" .ply)
   ooc="$dec/$name.ooc"
@@ -44,7 +47,7 @@ for mesh in "${inputs[@]}"; do
   done
   # Rounds of one run each (C++, OpenCL, draco_decoder), so that a slow spell of this shared machine
   # falls on all three alike.
-  dwall=()
+  dwall=() ddecode=()
   for run in 1 2 3; do
     for device in cpu opencl; do
       timed "extract-$name-$device" "$build/tools/ooc-extract" "$ooc" -o "$dec/$name-$device.ply" --device "$device"
@@ -55,6 +58,9 @@ for mesh in "${inputs[@]}"; do
     done
     timed "draco-$name" draco_decoder -i "$dec/$name.drc" -o "$dec/$name-draco.ply"
     dwall+=("$WALL")
+    ms=$(sed -nE 's/.*\(([0-9]+) ms to decode\).*/\1/p' "$work/out-draco-$name.log")
+    [[ -n "$ms" ]] || { echo "bench_decode: draco_decoder did not report its decode time" >&2; exit 1; }
+    ddecode+=("$(awk -v ms="$ms" 'BEGIN {print ms / 1000}')")
   done
   for device in cpu opencl; do
     stage[$device-decode]=$(printf "%s\n" ${decode[$device]} | best)
@@ -64,13 +70,18 @@ for mesh in "${inputs[@]}"; do
   out_tri=$(grep "^output:" "$work/out-extract-$name-cpu.log" | sed -E 's/.* vertices, ([0-9]+) triangles;.*/\1/')
   cmp -s "$dec/$name-cpu.ply" "$dec/$name-opencl.ply" || echo "bench_decode: $name: the OpenCL and C++ outputs differ" >&2
   draco_wall=$(printf "%s\n" "${dwall[@]}" | best)
+  draco_decode=$(printf "%s\n" "${ddecode[@]}" | best)
+  # draco_decoder reports whole milliseconds: a 0 ms decode counts as 0.5 ms.
+  draco_decode=$(awk -v d="$draco_decode" 'BEGIN {print (d > 0 ? d : 0.0005)}')
+  draco_rate=$(rate "$input_tri" "$draco_decode")
   mo=$("$build/bench/ooc-bench-meshopt" "$mesh")
   mo_bytes=$(sed -E 's/.*index ([0-9]+) bytes, vertex \(16-bit xyz\) ([0-9]+) bytes.*/\1 \2/' <<< "$mo" | awk '{print $1 + $2}')
   mo_rate=$(sed -E 's/.* = ([0-9.]+) M triangles\/s.*/\1/' <<< "$mo")
-  printf "| %s | %s | %s | %s | %s M/s | %s M/s | %s M/s | %s M/s | %s s | %s | %s s (%s M/s) | %s | %s M/s | %s |\n" \
+  printf "| %s | %s | %s | %s | %s M/s | %s M/s | %s M/s | %s M/s | %s s | %s | %s s (%s M/s) | %s s | %s | %s M/s | %s | %s |\n" \
     "$name" "$input_tri" "$(stat -c %s "$ooc")" "$out_tri" \
     "$(rate "$out_tri" "${stage[cpu-decode]}")" "$(rate "$out_tri" "${stage[cpu-whole]}")" \
     "$(rate "$out_tri" "${stage[opencl-decode]}")" "$(rate "$out_tri" "${stage[opencl-whole]}")" "${stage[opencl-wall]}" \
-    "$(stat -c %s "$dec/$name.drc")" "$draco_wall" "$(rate "$input_tri" "$draco_wall")" "$mo_bytes" "$mo_rate" \
-    "$(awk -v o="$(rate "$out_tri" "${stage[opencl-whole]}")" -v d="$(rate "$input_tri" "$draco_wall")" 'BEGIN {printf "%.1f x", o / d}')"
+    "$(stat -c %s "$dec/$name.drc")" "$draco_decode" "$draco_rate" "$draco_wall" "$mo_bytes" "$mo_rate" \
+    "$(awk -v t="$out_tri" -v s="${stage[cpu-whole]}" -v i="$input_tri" -v d="$draco_decode" 'BEGIN {printf "%.1f x", (t / s) / (i / d)}')" \
+    "$(awk -v t="$out_tri" -v s="${stage[opencl-whole]}" -v i="$input_tri" -v d="$draco_decode" 'BEGIN {printf "%.1f x", (t / s) / (i / d)}')"
 done
