@@ -551,7 +551,12 @@ class DeviceBuffer {
   static DeviceBuffer of(const Context& ctx, const T& v) {
     return DeviceBuffer(ctx, CL_MEM_READ_ONLY | CL_MEM_USE_HOST_PTR, v.size() * sizeof(typename T::value_type), v.empty() ? nullptr : v.data());
   }
+  DeviceBuffer() = default;
   DeviceBuffer(DeviceBuffer&& o) noexcept : mem_(o.mem_) { o.mem_ = nullptr; }
+  DeviceBuffer& operator=(DeviceBuffer&& o) noexcept {
+    std::swap(mem_, o.mem_);
+    return *this;
+  }
   ~DeviceBuffer() {
     if (mem_) clReleaseMemObject(mem_);
   }
@@ -575,6 +580,27 @@ void set_args(cl_kernel k, cl_uint i, const T& value, const Rest&... rest) {
 
 }  // namespace
 
+// The decoder's scratch buffers, one per role, kept between batches and regrown with a quarter to spare
+// when a batch needs more.
+struct OpenClBatchDecoder::Scratch {
+  enum Role { x, q, world, detailed, snap, positions, normals, face_normal, roles };
+  struct Slot {
+    DeviceBuffer buffer;
+    size_t bytes = 0;
+  };
+  Slot slots[roles];
+
+  const DeviceBuffer& get(const Context& ctx, Role role, cl_mem_flags flags, size_t bytes) {
+    Slot& s = slots[role];
+    if (bytes > s.bytes || s.buffer.get() == nullptr) {
+      s.buffer = DeviceBuffer();  // the old one goes first
+      s.bytes = std::max<size_t>(bytes + bytes / 4, 64);
+      s.buffer = DeviceBuffer(ctx, flags, s.bytes);
+    }
+    return s.buffer;
+  }
+};
+
 struct OpenClBatchDecoder::Kernels {
   cl_program program = nullptr;
   cl_kernel scatter_base = nullptr, decode_chunks = nullptr, world_details = nullptr, inverse_update = nullptr, inverse_predict = nullptr,
@@ -586,7 +612,8 @@ struct OpenClBatchDecoder::Kernels {
   }
 };
 
-OpenClBatchDecoder::OpenClBatchDecoder(const Context& context) : context_(context), kernels_(std::make_unique<Kernels>()) {
+OpenClBatchDecoder::OpenClBatchDecoder(const Context& context)
+    : context_(context), kernels_(std::make_unique<Kernels>()), scratch_(std::make_unique<Scratch>()) {
   cl_device_fp_config fp64 = 0;
   clGetDeviceInfo(context.device(), CL_DEVICE_DOUBLE_FP_CONFIG, sizeof fp64, &fp64, nullptr);
   if (fp64 == 0) fail(ErrorKind::unsupported, "OpenCL device " + context.info().name + " has no double precision, which the decoder needs");
@@ -641,16 +668,17 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
                      base_vertex = DeviceBuffer::of(ctx, plan.base_vertex),
                      base_xyz = DeviceBuffer::of(ctx, plan.base_xyz);
   // x needs no initial value beyond the base vertices (decode_batch_cpu says why).
-  const DeviceBuffer x(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(double));
+  Scratch& scratch = *scratch_;
+  const DeviceBuffer& x = scratch.get(ctx, Scratch::x, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(double));
   const auto base_count = static_cast<uint32_t>(plan.base_vertex.size());
   set_args(kernels_->scatter_base, 0, base_vertex, base_xyz, base_count, x);
   run(kernels_->scatter_base, base_count);
-  const DeviceBuffer q(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(int32_t));
-  const DeviceBuffer world(ctx, CL_MEM_READ_WRITE, 3 * size_t{plan.odd_count()} * sizeof(double));
-  const DeviceBuffer detailed(ctx, CL_MEM_READ_WRITE, size_t{plan.odd_count()});
-  const DeviceBuffer snap(ctx, CL_MEM_READ_WRITE, 3 * size_t{plan.snapshot_count()} * sizeof(double));
-  const DeviceBuffer positions(ctx, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(float));
-  const DeviceBuffer normals(ctx, CL_MEM_WRITE_ONLY, 3 * size_t{vertices} * sizeof(float));
+  const DeviceBuffer& q = scratch.get(ctx, Scratch::q, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(int32_t));
+  const DeviceBuffer& world = scratch.get(ctx, Scratch::world, CL_MEM_READ_WRITE, 3 * size_t{plan.odd_count()} * sizeof(double));
+  const DeviceBuffer& detailed = scratch.get(ctx, Scratch::detailed, CL_MEM_READ_WRITE, size_t{plan.odd_count()});
+  const DeviceBuffer& snap = scratch.get(ctx, Scratch::snap, CL_MEM_READ_WRITE, 3 * size_t{plan.snapshot_count()} * sizeof(double));
+  const DeviceBuffer& positions = scratch.get(ctx, Scratch::positions, CL_MEM_READ_WRITE, 3 * size_t{vertices} * sizeof(float));
+  const DeviceBuffer& normals = scratch.get(ctx, Scratch::normals, CL_MEM_WRITE_ONLY, 3 * size_t{vertices} * sizeof(float));
 
   auto snapshot = [&](int m) {
     const uint32_t first = plan.snapshot_begin[static_cast<size_t>(m)], count = plan.snapshot_begin[static_cast<size_t>(m) + 1] - first;
@@ -684,7 +712,7 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   const TrianglesAround around = triangles_around(plan, triangle_table);
   const DeviceBuffer vt_begin = DeviceBuffer::of(ctx, around.begin), vt = DeviceBuffer::of(ctx, around.triangles);
   const auto triangle_count = static_cast<uint32_t>(triangle_table.size() / 3);
-  const DeviceBuffer face_normal(ctx, CL_MEM_READ_WRITE, 3 * size_t{triangle_count} * sizeof(float));
+  const DeviceBuffer& face_normal = scratch.get(ctx, Scratch::face_normal, CL_MEM_READ_WRITE, 3 * size_t{triangle_count} * sizeof(float));
   set_args(kernels_->face_normals, 0, positions, triangles, triangle_count, face_normal);
   run(kernels_->face_normals, triangle_count);
   set_args(kernels_->vertex_normals, 0, face_normal, vt_begin, vt, vertices, normals);

@@ -151,13 +151,18 @@ class OpenClBatchDecoder {
   OpenClBatchDecoder(const OpenClBatchDecoder&) = delete;
   OpenClBatchDecoder& operator=(const OpenClBatchDecoder&) = delete;
   // With OOC_KERNEL_PROFILE set in the environment, each kernel launch waits for the device and prints
-  // its time to stderr (for profiling; off otherwise).
+  // its time to stderr (for profiling; off otherwise). One call at a time per decoder: its kernels'
+  // arguments and its device scratch buffers are its own. The scratch buffers (the working positions,
+  // details, normals) are kept between calls and grown when a batch needs more, because a fresh
+  // buffer's first touches cost page faults on a CPU device (a 20M batch of 2M vertices: ~200 MB).
   std::vector<TileGeometry> decode(const BatchPlan& plan) const;
 
  private:
   struct Kernels;
+  struct Scratch;
   const Context& context_;
   std::unique_ptr<Kernels> kernels_;
+  std::unique_ptr<Scratch> scratch_;
 };
 
 }  // namespace ooc::kernels

@@ -87,6 +87,8 @@ TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
   const double diagonal = container->index().box.diagonal();
   const auto params = codec::container_params(*container);
   const auto cl = kernels::Context::open();
+  // One decoder for every plan below, the largest first: its scratch buffers, kept between calls, hold
+  // the previous plan's values when the next one starts.
   const kernels::OpenClBatchDecoder gpu(*cl);
   for (int mode = 0; mode < 4; ++mode) {
     const auto tiles = choose(*container, mode == 0 ? 3 : mode == 1 ? 0 : -1, static_cast<uint32_t>(mode));
