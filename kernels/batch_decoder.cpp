@@ -604,16 +604,21 @@ struct OpenClBatchDecoder::Scratch {
 struct OpenClBatchDecoder::Kernels {
   cl_program program = nullptr;
   cl_kernel scatter_base = nullptr, decode_chunks = nullptr, world_details = nullptr, inverse_update = nullptr, inverse_predict = nullptr,
-            take_snapshots = nullptr, to_float = nullptr, fix_seams = nullptr, face_normals = nullptr, vertex_normals = nullptr;
+            take_snapshots = nullptr, to_float = nullptr, fix_seams = nullptr, face_normals = nullptr, vertex_normals = nullptr,
+            tile_normals = nullptr;
   ~Kernels() {
-    for (cl_kernel k : {scatter_base, decode_chunks, world_details, inverse_update, inverse_predict, take_snapshots, to_float, fix_seams, face_normals, vertex_normals})
+    for (cl_kernel k : {scatter_base, decode_chunks, world_details, inverse_update, inverse_predict, take_snapshots, to_float, fix_seams, face_normals,
+                        vertex_normals, tile_normals})
       if (k) clReleaseKernel(k);
     if (program) clReleaseProgram(program);
   }
 };
 
-OpenClBatchDecoder::OpenClBatchDecoder(const Context& context)
+OpenClBatchDecoder::OpenClBatchDecoder(const Context& context, Normals normals)
     : context_(context), kernels_(std::make_unique<Kernels>()), scratch_(std::make_unique<Scratch>()) {
+  cl_device_type type = 0;
+  clGetDeviceInfo(context.device(), CL_DEVICE_TYPE, sizeof type, &type, nullptr);
+  per_tile_normals_ = normals == Normals::per_tile || (normals == Normals::for_device && (type & CL_DEVICE_TYPE_CPU) != 0);
   cl_device_fp_config fp64 = 0;
   clGetDeviceInfo(context.device(), CL_DEVICE_DOUBLE_FP_CONFIG, sizeof fp64, &fp64, nullptr);
   if (fp64 == 0) fail(ErrorKind::unsupported, "OpenCL device " + context.info().name + " has no double precision, which the decoder needs");
@@ -634,6 +639,7 @@ OpenClBatchDecoder::OpenClBatchDecoder(const Context& context)
   kernels_->to_float = make("to_float");
   kernels_->fix_seams = make("fix_seams");
   kernels_->vertex_normals = make("vertex_normals");
+  kernels_->tile_normals = make("tile_normals");
 }
 
 OpenClBatchDecoder::~OpenClBatchDecoder() = default;
@@ -644,11 +650,11 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   const uint32_t vertices = plan.vertex_count();
   const auto tiles = static_cast<uint32_t>(plan.tile_ids.size());
   static const bool profile = std::getenv("OOC_KERNEL_PROFILE") != nullptr;
-  auto run = [&](cl_kernel k, uint32_t items) {
+  auto run = [&](cl_kernel k, uint32_t items, size_t local = 64) {
     if (items == 0) return;
     // Work-groups of 64 (the kernels ignore the items past the end): left to itself PoCL's CPU device
     // makes tiny groups, whose overhead dominates these short kernels.
-    const size_t local = 64, global = (items + local - 1) / local * local;
+    const size_t global = (items + local - 1) / local * local;
     const auto t0 = std::chrono::steady_clock::now();
     check(clEnqueueNDRangeKernel(queue, k, 1, nullptr, &global, &local, 0, nullptr, nullptr), "clEnqueueNDRangeKernel");
     if (profile) {
@@ -709,14 +715,24 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   run(kernels_->fix_seams, tiles);
   const Table<uint32_t> triangle_table = batch_triangles(plan);
   const DeviceBuffer triangles = DeviceBuffer::of(ctx, triangle_table);
-  const TrianglesAround around = triangles_around(plan, triangle_table);
-  const DeviceBuffer vt_begin = DeviceBuffer::of(ctx, around.begin), vt = DeviceBuffer::of(ctx, around.triangles);
-  const auto triangle_count = static_cast<uint32_t>(triangle_table.size() / 3);
-  const DeviceBuffer& face_normal = scratch.get(ctx, Scratch::face_normal, CL_MEM_READ_WRITE, 3 * size_t{triangle_count} * sizeof(float));
-  set_args(kernels_->face_normals, 0, positions, triangles, triangle_count, face_normal);
-  run(kernels_->face_normals, triangle_count);
-  set_args(kernels_->vertex_normals, 0, face_normal, vt_begin, vt, vertices, normals);
-  run(kernels_->vertex_normals, vertices);
+  TrianglesAround around;
+  DeviceBuffer vt_begin, vt, triangle_begin, vertex_begin;
+  if (per_tile_normals_) {
+    triangle_begin = DeviceBuffer::of(ctx, plan.triangle_begin);
+    vertex_begin = DeviceBuffer::of(ctx, plan.vertex_begin);
+    set_args(kernels_->tile_normals, 0, positions, triangles, triangle_begin, vertex_begin, tiles, normals);
+    run(kernels_->tile_normals, tiles, 1);  // one tile per work-group, so that the tiles spread over the cores
+  } else {
+    around = triangles_around(plan, triangle_table);
+    vt_begin = DeviceBuffer::of(ctx, around.begin);
+    vt = DeviceBuffer::of(ctx, around.triangles);
+    const auto triangle_count = static_cast<uint32_t>(triangle_table.size() / 3);
+    const DeviceBuffer& face_normal = scratch.get(ctx, Scratch::face_normal, CL_MEM_READ_WRITE, 3 * size_t{triangle_count} * sizeof(float));
+    set_args(kernels_->face_normals, 0, positions, triangles, triangle_count, face_normal);
+    run(kernels_->face_normals, triangle_count);
+    set_args(kernels_->vertex_normals, 0, face_normal, vt_begin, vt, vertices, normals);
+    run(kernels_->vertex_normals, vertices);
+  }
   // Each tile's vertices straight into its output (reads queued in order, then one wait).
   std::vector<TileGeometry> out = tile_outputs(plan);
   for (size_t t = 0; t < out.size(); ++t) {

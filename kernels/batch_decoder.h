@@ -144,9 +144,13 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan);
 
 class OpenClBatchDecoder {
  public:
+  // How the vertex normals are summed: per vertex over a vertex-to-triangle table built on the host
+  // (many work-items: GPUs), or per tile over its triangles (a few long work-items: CPU devices, which
+  // then need no table). The same sums in the same order either way.
+  enum class Normals { for_device, per_vertex, per_tile };
   // Builds kernels/decode.cl for the context's device; throws Error(unsupported) when the device
   // lacks double precision or the build fails.
-  explicit OpenClBatchDecoder(const Context& context);
+  explicit OpenClBatchDecoder(const Context& context, Normals normals = Normals::for_device);
   ~OpenClBatchDecoder();
   OpenClBatchDecoder(const OpenClBatchDecoder&) = delete;
   OpenClBatchDecoder& operator=(const OpenClBatchDecoder&) = delete;
@@ -161,6 +165,7 @@ class OpenClBatchDecoder {
   struct Kernels;
   struct Scratch;
   const Context& context_;
+  bool per_tile_normals_ = false;
   std::unique_ptr<Kernels> kernels_;
   std::unique_ptr<Scratch> scratch_;
 };

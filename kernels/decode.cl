@@ -345,6 +345,30 @@ __kernel void face_normals(__global const float* positions, __global const uint*
   vstore3((float3)(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x), t, face_normal);
 }
 
+// A CPU device's vertex normals, one work-item per tile: the tile's triangles in order, each adding its
+// unnormalised normal (as face_normals computes it) to its three corners, then every vertex normalised.
+// The same sums in the same order as vertex_normals' (and the C++ path's), without a vertex-to-triangle
+// table; a tile's triangles use only its own vertices, so the work-items never meet.
+__kernel void tile_normals(__global const float* positions, __global const uint* triangles, __global const uint* triangle_begin,
+                           __global const uint* vertex_begin, const uint tiles, __global float* normals) {
+  const uint t = get_global_id(0);
+  if (t >= tiles) return;
+  for (uint v = vertex_begin[t]; v < vertex_begin[t + 1]; ++v) vstore3((float3)(0, 0, 0), v, normals);
+  for (uint i = triangle_begin[t]; i < triangle_begin[t + 1]; ++i) {
+    __global const uint* v = triangles + 3 * i;
+    const float3 p0 = vload3(v[0], positions), p1 = vload3(v[1], positions), p2 = vload3(v[2], positions);
+    const float3 e1 = p1 - p0, e2 = p2 - p0;
+    const float3 c = (float3)(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x);
+    for (uint k = 0; k < 3; ++k) vstore3(vload3(v[k], normals) + c, v[k], normals);
+  }
+  for (uint v = vertex_begin[t]; v < vertex_begin[t + 1]; ++v) {
+    float3 n = vload3(v, normals);
+    const float len = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
+    if (len > 0) n = (float3)(n.x / len, n.y / len, n.z / len);
+    vstore3(n, v, normals);
+  }
+}
+
 // Area-weighted vertex normals from the triangles around each vertex, in the triangles' order.
 __kernel void vertex_normals(__global const float* face_normal, __global const uint* vt_begin, __global const uint* vt,
                              const uint vertices, __global float* normals) {

@@ -90,6 +90,9 @@ TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
   // One decoder for every plan below, the largest first: its scratch buffers, kept between calls, hold
   // the previous plan's values when the next one starts.
   const kernels::OpenClBatchDecoder gpu(*cl);
+  // Both ways of summing the normals, whichever the device picks: the same bits.
+  const kernels::OpenClBatchDecoder per_vertex(*cl, kernels::OpenClBatchDecoder::Normals::per_vertex);
+  const kernels::OpenClBatchDecoder per_tile(*cl, kernels::OpenClBatchDecoder::Normals::per_tile);
   for (int mode = 0; mode < 4; ++mode) {
     const auto tiles = choose(*container, mode == 0 ? 3 : mode == 1 ? 0 : -1, static_cast<uint32_t>(mode));
     const BatchPlan plan = BatchPlan::build(kernels::read_requests(*container, tiles), params, container->path());
@@ -110,6 +113,13 @@ TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
     }
     const auto device = gpu.decode(plan);
     EXPECT_LE(largest_difference(cpu, device), 1e-6 * diagonal) << "mode " << mode;
+    for (const auto& other : {per_vertex.decode(plan), per_tile.decode(plan)}) {
+      ASSERT_EQ(other.size(), device.size());
+      for (size_t t = 0; t < device.size(); ++t) {
+        EXPECT_TRUE(other[t].positions == device[t].positions) << "mode " << mode << ", tile " << t;
+        EXPECT_TRUE(other[t].normals == device[t].normals) << "mode " << mode << ", tile " << t;
+      }
+    }
     // Crack-free on the device too: welding gives the same connectivity as the C++ path's.
     const TriangleMesh device_welded = kernels::weld_geometry(plan, device);
     EXPECT_EQ(device_welded.positions.size(), welded.positions.size()) << "mode " << mode;
