@@ -4,6 +4,7 @@
 #include "ooc/mesh_stats.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <atomic>
@@ -352,7 +353,7 @@ class StatsBuilder final : public MeshSink {
       const float c[3] = {positions[i].x + 0.0f, positions[i].y + 0.0f, positions[i].z + 0.0f};
       std::memcpy(keys[i].data(), c, 12);
     }
-    std::sort(keys.begin(), keys.end());
+    tbb::parallel_sort(keys.begin(), keys.end());  // the same count as any sort: equal keys end up together
     uint64_t d = 0;
     for (size_t i = 1; i < keys.size(); ++i) d += keys[i] == keys[i - 1];
     stats_.duplicate_positions = d;
