@@ -334,15 +334,25 @@ __kernel void fix_seams(__global const uint* seams, __global const uint* seam_be
   }
 }
 
-// Each triangle's unnormalised normal (twice its area), once: the vertices around it add the same value.
+// A triangle's unnormalised normal (twice its area), from its corners in the positions.
+float3 triangle_normal(__global const float* positions, __global const uint* v) {
+  const float3 p0 = vload3(v[0], positions), p1 = vload3(v[1], positions), p2 = vload3(v[2], positions);
+  const float3 e1 = p1 - p0, e2 = p2 - p0;
+  return (float3)(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x);
+}
+
+// A summed normal made unit (a zero sum stays zero).
+float3 unit_normal(float3 n) {
+  const float len = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
+  return len > 0 ? (float3)(n.x / len, n.y / len, n.z / len) : n;
+}
+
+// Each triangle's unnormalised normal, once: the vertices around it add the same value.
 __kernel void face_normals(__global const float* positions, __global const uint* triangles, const uint count,
                            __global float* face_normal) {
   const uint t = get_global_id(0);
   if (t >= count) return;
-  __global const uint* v = triangles + 3 * t;
-  const float3 p0 = vload3(v[0], positions), p1 = vload3(v[1], positions), p2 = vload3(v[2], positions);
-  const float3 e1 = p1 - p0, e2 = p2 - p0;
-  vstore3((float3)(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x), t, face_normal);
+  vstore3(triangle_normal(positions, triangles + 3 * t), t, face_normal);
 }
 
 // A CPU device's vertex normals, one work-item per tile: the tile's triangles in order, each adding its
@@ -356,17 +366,10 @@ __kernel void tile_normals(__global const float* positions, __global const uint*
   for (uint v = vertex_begin[t]; v < vertex_begin[t + 1]; ++v) vstore3((float3)(0, 0, 0), v, normals);
   for (uint i = triangle_begin[t]; i < triangle_begin[t + 1]; ++i) {
     __global const uint* v = triangles + 3 * i;
-    const float3 p0 = vload3(v[0], positions), p1 = vload3(v[1], positions), p2 = vload3(v[2], positions);
-    const float3 e1 = p1 - p0, e2 = p2 - p0;
-    const float3 c = (float3)(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x);
+    const float3 c = triangle_normal(positions, v);
     for (uint k = 0; k < 3; ++k) vstore3(vload3(v[k], normals) + c, v[k], normals);
   }
-  for (uint v = vertex_begin[t]; v < vertex_begin[t + 1]; ++v) {
-    float3 n = vload3(v, normals);
-    const float len = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
-    if (len > 0) n = (float3)(n.x / len, n.y / len, n.z / len);
-    vstore3(n, v, normals);
-  }
+  for (uint v = vertex_begin[t]; v < vertex_begin[t + 1]; ++v) vstore3(unit_normal(vload3(v, normals)), v, normals);
 }
 
 // Area-weighted vertex normals from the triangles around each vertex, in the triangles' order.
@@ -376,7 +379,5 @@ __kernel void vertex_normals(__global const float* face_normal, __global const u
   if (v >= vertices) return;
   float3 n = (float3)(0, 0, 0);
   for (uint j = vt_begin[v]; j < vt_begin[v + 1]; ++j) n = n + vload3(vt[j], face_normal);
-  const float len = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
-  if (len > 0) n = (float3)(n.x / len, n.y / len, n.z / len);
-  vstore3(n, v, normals);
+  vstore3(unit_normal(n), v, normals);
 }
