@@ -26,6 +26,9 @@ struct Corner {
 };
 static_assert(sizeof(Corner) == 12);
 
+// A triangle that repeats a vertex: counted as degenerate and left out of the edge counts.
+bool repeats_a_vertex(uint32_t a, uint32_t b, uint32_t c) { return a == b || b == c || a == c; }
+
 class UnionFind {
  public:
   explicit UnionFind(size_t n = 0) { grow(n); }
@@ -236,7 +239,7 @@ class StatsBuilder final : public MeshSink {
       referenced_[a] = referenced_[b] = referenced_[c] = true;
       uf_.unite(a, b);
       uf_.unite(b, c);
-      if (a == b || b == c || a == c) {
+      if (repeats_a_vertex(a, b, c)) {
         ++stats_.degenerate_triangles;
         continue;
       }
@@ -263,10 +266,9 @@ class StatsBuilder final : public MeshSink {
           chunk_begin.push_back(j);
           i = j;
         }
-        std::vector<Counts> counts(chunk_begin.size() - 1, Counts(options_.max_valence, &boundary_recorded_));
-        tbb::parallel_for(size_t{0}, counts.size(),
-                          [&](size_t c) { count_vertices(cs.data() + chunk_begin[c], chunk_begin[c + 1] - chunk_begin[c], positions, counts[c]); });
-        for (const Counts& c : counts) add(c);
+        count_chunks(chunk_begin.size() - 1, [&](size_t c, Counts& out) {
+          count_vertices(cs.data() + chunk_begin[c], chunk_begin[c + 1] - chunk_begin[c], positions, out);
+        });
       }
     } else {
       // The same corners in the same order (by vertex, then by triangle), each chunk of whole vertices
@@ -280,20 +282,18 @@ class StatsBuilder final : public MeshSink {
         chunk_begin.push_back(w);
         v = w;
       }
-      std::vector<Counts> counts(chunk_begin.size() - 1, Counts(options_.max_valence, &boundary_recorded_));
-      tbb::parallel_for(size_t{0}, counts.size(), [&](size_t c) {
+      count_chunks(chunk_begin.size() - 1, [&](size_t c, Counts& out) {
         std::vector<Corner> cs;
         cs.reserve(fans.first[chunk_begin[c + 1]] - fans.first[chunk_begin[c]]);
         for (auto v = static_cast<uint32_t>(chunk_begin[c]); v < chunk_begin[c + 1]; ++v)
           for (uint32_t t : fans.around(v)) {
             const Triangle& tri = triangles[t];
-            if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) continue;
+            if (repeats_a_vertex(tri[0], tri[1], tri[2])) continue;
             const int k = tri[0] == v ? 0 : tri[1] == v ? 1 : 2;
             cs.push_back({v, tri[(k + 1) % 3], tri[(k + 2) % 3]});
           }
-        count_vertices(cs.data(), cs.size(), positions, counts[c]);
+        count_vertices(cs.data(), cs.size(), positions, out);
       });
-      for (const Counts& c : counts) add(c);
     }
     // Components and unreferenced vertices.
     for (uint64_t v = 0; v < stats_.vertices; ++v) {
@@ -308,6 +308,14 @@ class StatsBuilder final : public MeshSink {
   }
 
  private:
+  // `count(c, out)` for chunks 0 .. n - 1 in parallel, then their counts added up in chunk order.
+  template <class CountChunk>
+  void count_chunks(size_t n, const CountChunk& count) {
+    std::vector<Counts> counts(n, Counts(options_.max_valence, &boundary_recorded_));
+    tbb::parallel_for(size_t{0}, n, [&](size_t c) { count(c, counts[c]); });
+    for (const Counts& c : counts) add(c);
+  }
+
   // Counts each vertex of corners grouped by vertex.
   static void count_vertices(const Corner* cs, size_t n, const std::vector<Vec3f>& positions, Counts& out) {
     for (size_t i = 0; i < n;) {
