@@ -31,6 +31,8 @@ else
 fi
 best() { sort -g | head -1; }
 rate() { awk -v t="$1" -v s="$2" 'BEGIN {printf "%.1f", t / s / 1e6}'; }
+# times_draco OUT_TRI SECONDS INPUT_TRI DRACO_SECONDS: ooc's output triangles/s over draco's.
+times_draco() { awk -v t="$1" -v s="$2" -v i="$3" -v d="$4" 'BEGIN {printf "%.1f x", (t / s) / (i / d)}'; }
 
 printf "| mesh | input tri | ooc bytes | ooc out tri | ooc C++ decode | ooc C++ whole | ooc OpenCL decode | ooc OpenCL whole | ooc-extract wall (OpenCL) | draco bytes | draco_decoder decode | draco_decoder wall | meshopt bytes | meshopt decode | ooc C++ whole / draco decode | ooc OpenCL whole / draco decode |\n"
 printf "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
@@ -82,6 +84,6 @@ for mesh in "${inputs[@]}"; do
     "$(rate "$out_tri" "${stage[cpu-decode]}")" "$(rate "$out_tri" "${stage[cpu-whole]}")" \
     "$(rate "$out_tri" "${stage[opencl-decode]}")" "$(rate "$out_tri" "${stage[opencl-whole]}")" "${stage[opencl-wall]}" \
     "$(stat -c %s "$dec/$name.drc")" "$draco_decode" "$draco_rate" "$draco_wall" "$mo_bytes" "$mo_rate" \
-    "$(awk -v t="$out_tri" -v s="${stage[cpu-whole]}" -v i="$input_tri" -v d="$draco_decode" 'BEGIN {printf "%.1f x", (t / s) / (i / d)}')" \
-    "$(awk -v t="$out_tri" -v s="${stage[opencl-whole]}" -v i="$input_tri" -v d="$draco_decode" 'BEGIN {printf "%.1f x", (t / s) / (i / d)}')"
+    "$(times_draco "$out_tri" "${stage[cpu-whole]}" "$input_tri" "$draco_decode")" \
+    "$(times_draco "$out_tri" "${stage[opencl-whole]}" "$input_tri" "$draco_decode")"
 done
