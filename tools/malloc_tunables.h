@@ -1,6 +1,9 @@
 // glibc malloc's tunables for the viewing programs (header-only: tools/launcher.cpp has no other
 // dependency). Transparent huge pages (hugetlb=1), large blocks taken from and freed back to the heap
-// instead of mapped and unmapped each time (mmap_threshold and trim_threshold at 1 GiB), and for the
+// instead of mapped and unmapped each time (mmap_threshold and trim_threshold at 1 GiB), the heap grown
+// 64 MiB at a time (top_pad: glibc's default 128 KiB steps leave the heap too short for its 2 MiB pages
+// to be huge, so a small model's first decode took a fault per 4 KiB: bunny's whole decode 18-27 ms ->
+// 12-16 ms; BENCHMARKS.md), and for the
 // programs that decode one model and end (ooc-view, ooc-extract) one arena for every thread
 // (arena_max=1: the pool's threads build a batch plan's per-tile tables, and glibc deletes a thread
 // arena's extra heaps as soon as they are free, whatever the trim threshold), so that one batch's freed
@@ -22,7 +25,7 @@ enum class MallocArenas { one, glibc_default };
 inline std::string viewer_malloc_tunables(const char* current, MallocArenas arenas) {
   std::string out = current ? current : "";
   for (const char* tunable : {"glibc.malloc.hugetlb=1", "glibc.malloc.mmap_threshold=1073741824", "glibc.malloc.trim_threshold=1073741824",
-                              "glibc.malloc.arena_max=1"}) {
+                              "glibc.malloc.top_pad=67108864", "glibc.malloc.arena_max=1"}) {
     const std::string name(tunable, std::strchr(tunable, '=') + 1);
     if (arenas == MallocArenas::glibc_default && name == "glibc.malloc.arena_max=") continue;
     if (out.find(name) != std::string::npos) continue;
