@@ -1,4 +1,4 @@
-// ooc-bench-plan FILE.ooc [--repeat N]: the host side of a whole-model decode, stage by stage. Parses
+// ooc-bench-plan FILE.ooc [--repeat N] [--closed-form-only]: the host side of a whole-model decode, stage by stage. Parses
 // every tile at its finest level once, then times, best of N: the butterfly stencils of every tile on
 // one thread (ns per vertex a level adds), in closed form, read off each level's split and from vertex
 // fans (the reference construction) alternated, and BatchPlan::build over all tiles in the pool, in
@@ -27,6 +27,8 @@ int main(int argc, char** argv) {
   int repeat = 3;
   app.add_option("input", input, "Container (.ooc)")->required();
   app.add_option("--repeat", repeat, "Runs of each stage (the best is printed)")->check(CLI::Range(1, 100));
+  bool closed_form_only = false;
+  app.add_flag("--closed-form-only", closed_form_only, "Time the stencils in closed form only (the decoders' construction), not the other two nor the batch plans");
   return ooc::tools::run(app, argc, argv, [&] {
     const auto container = ooc::Container::open(input);
     const auto params = ooc::codec::container_params(*container);
@@ -51,7 +53,7 @@ int main(int argc, char** argv) {
     double best[3] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
     double best_plan = best[0];
     for (int r = 0; r < repeat; ++r)
-      for (int w = 0; w < 3; ++w) {
+      for (int w = 0; w < (closed_form_only ? 1 : 3); ++w) {
         const double t0 = now();
         size_t terms = 0;
         for (const auto& l : layouts) {
@@ -62,7 +64,7 @@ int main(int argc, char** argv) {
         if (terms == 0) std::printf("(no stencil terms)\n");
       }
     // In batches of about 2^22 output triangles, as ooc-extract decodes.
-    for (int r = 0; r < repeat; ++r) {
+    for (int r = 0; r < (closed_form_only ? 0 : repeat); ++r) {
       const double t0 = now();
       for (uint32_t first = 0; first < n;) {
         uint32_t last = first;
@@ -76,9 +78,9 @@ int main(int argc, char** argv) {
     }
     std::printf("tiles %u, vertices added by the levels %llu\n", n, static_cast<unsigned long long>(odd));
     const char* names[] = {"in closed form", "from the split", "from fans"};
-    for (int w = 0; w < 3; ++w)
+    for (int w = 0; w < (closed_form_only ? 1 : 3); ++w)
       std::printf("stencils %s (one thread): %.3f s, %.1f ns per added vertex\n", names[w], best[w], 1e9 * best[w] / double(odd));
-    std::printf("batch plans (pool): %.3f s\n", best_plan);
+    if (!closed_form_only) std::printf("batch plans (pool): %.3f s\n", best_plan);
     return 0;
   });
 }
