@@ -380,8 +380,8 @@ Table<uint32_t> batch_triangles(const BatchPlan& p) {
   return out;
 }
 
-// Every tile's output with its triangles (local indices) and its positions and normals sized, for
-// the decoders to write into: no batch-wide copy of them is kept.
+// Every tile's output with its triangles (local indices) and its positions and normals sized (not
+// initialised), for the decoders to write into: no batch-wide copy of them is kept.
 std::vector<TileGeometry> tile_outputs(const BatchPlan& plan) {
   const size_t n = plan.tile_ids.size();
   std::vector<TileGeometry> out(n);
@@ -501,9 +501,10 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
     }
     // Normals: each triangle's (unnormalised) normal added to its three corners, triangles in order,
     // so that every vertex sums its triangles in ascending order, as the OpenCL kernel does.
-    float* normals = out[t].normals.data();  // zero-filled by tile_outputs
+    float* normals = out[t].normals.data();
+    std::fill(normals, normals + out[t].normals.size(), 0.0f);  // here, where the sums will find it in the cache
     auto at_local = [&](uint32_t v) { return Vec3f{positions[3 * v], positions[3 * v + 1], positions[3 * v + 2]}; };
-    const std::vector<uint32_t>& tris = out[t].triangles;  // local ids
+    const Table<uint32_t>& tris = out[t].triangles;  // local ids
     for (size_t i = 0; i < tris.size(); i += 3) {
       const Vec3f p0 = at_local(tris[i]), p1 = at_local(tris[i + 1]), p2 = at_local(tris[i + 2]);
       const Vec3f c = cross(p1 - p0, p2 - p0);

@@ -47,14 +47,6 @@ struct TileRequest {
   std::vector<int> neighbour_levels;
 };
 
-struct TileGeometry {
-  uint32_t tile = 0;
-  int shown_level = 0, complete_levels = 0;
-  std::vector<float> positions;      // xyz per vertex (the subdivision's numbering)
-  std::vector<float> normals;        // xyz per vertex, unit length (zero for an isolated vertex)
-  std::vector<uint32_t> triangles;   // 3 per triangle of the shown level, indices into positions
-};
-
 // A vector whose resize() leaves trivial elements uninitialised: the plan's large tables are each
 // written exactly once, in parallel, and zero-filling them first would be a serial pass over fresh
 // memory (page faults), most of the plan's time outside the parsing.
@@ -69,6 +61,16 @@ struct UninitializedAllocator : std::allocator<T> {
 };
 template <class T>
 using Table = std::vector<T, UninitializedAllocator<T>>;
+
+// A decoded tile. Its arrays are Tables: the decoders write every entry, so that sizing them costs no
+// zero-filling pass over fresh memory (at 20M faces, 600 MB of positions and normals a model).
+struct TileGeometry {
+  uint32_t tile = 0;
+  int shown_level = 0, complete_levels = 0;
+  Table<float> positions;      // xyz per vertex (the subdivision's numbering)
+  Table<float> normals;        // xyz per vertex, unit length (zero for an isolated vertex)
+  Table<uint32_t> triangles;   // 3 per triangle of the shown level, indices into positions
+};
 
 // The flat tables of a batch (global vertex ids: a tile's vertices are contiguous, in its numbering).
 struct BatchPlan {
