@@ -1,8 +1,9 @@
-// ooc-bench-plan FILE.ooc [--repeat N] [--closed-form-only]: the host side of a whole-model decode, stage by stage. Parses
-// every tile at its finest level once, then times, best of N: the butterfly stencils of every tile on
-// one thread (ns per vertex a level adds), in closed form, read off each level's split and from vertex
-// fans (the reference construction) alternated, and BatchPlan::build over all tiles in the pool, in
-// ooc-extract's batches.
+// ooc-bench-plan FILE.ooc [--repeat N] [--closed-form-only]: the host side of a whole-model decode,
+// stage by stage. Parses every tile at its finest level once, then times, best of N: the butterfly
+// stencils of every tile on one thread (ns per vertex a level adds), in closed form as the decoders
+// build them (the split's layout taken as given), in closed form with the layout checked, read off each
+// level's split and from vertex fans (the reference construction), alternated; and BatchPlan::build
+// over all tiles in the pool, in ooc-extract's batches.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -28,7 +29,7 @@ int main(int argc, char** argv) {
   app.add_option("input", input, "Container (.ooc)")->required();
   app.add_option("--repeat", repeat, "Runs of each stage (the best is printed)")->check(CLI::Range(1, 100));
   bool closed_form_only = false;
-  app.add_flag("--closed-form-only", closed_form_only, "Time the stencils in closed form only (the decoders' construction), not the other two nor the batch plans");
+  app.add_flag("--closed-form-only", closed_form_only, "Time only the decoders' stencils (in closed form, the layout taken as given), not the other ways nor the batch plans");
   return ooc::tools::run(app, argc, argv, [&] {
     const auto container = ooc::Container::open(input);
     const auto params = ooc::codec::container_params(*container);
@@ -46,18 +47,19 @@ int main(int argc, char** argv) {
         ooc::fail(ooc::ErrorKind::corrupt, input + ": tile " + std::to_string(t) + ": " + why);
       odd += layouts[t].mesh.parents.size() - layouts[t].mesh.level_end[0];
     }
-    // The stencils three ways, alternated: in closed form (the default), read off each level's split,
-    // and from vertex fans.
+    // The stencils four ways, alternated.
     using Stencils = ooc::codec::ButterflyWavelet::Stencils;
-    const Stencils ways[] = {Stencils::closed_form, Stencils::from_split, Stencils::from_fans};
-    double best[3] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+    const Stencils ways[] = {Stencils::closed_form_of_subdivide, Stencils::closed_form, Stencils::from_split, Stencils::from_fans};
+    constexpr int kWays = 4;
+    double best[kWays];
+    std::fill(best, best + kWays, std::numeric_limits<double>::infinity());
     double best_plan = best[0];
     for (int r = 0; r < repeat; ++r)
-      for (int w = 0; w < (closed_form_only ? 1 : 3); ++w) {
+      for (int w = 0; w < (closed_form_only ? 1 : kWays); ++w) {
         const double t0 = now();
         size_t terms = 0;
         for (const auto& l : layouts) {
-          ooc::codec::ButterflyWavelet wavelet(l.mesh, 0.25, ways[w]);
+          ooc::codec::ButterflyWavelet wavelet(l.mesh, ooc::codec::ButterflyWavelet::kUpdateWeight, ways[w]);
           for (const auto& level : wavelet.release_tables()) terms += level.term_vertex.size();
         }
         best[w] = std::min(best[w], now() - t0);
@@ -77,8 +79,8 @@ int main(int argc, char** argv) {
       best_plan = std::min(best_plan, now() - t0);
     }
     std::printf("tiles %u, vertices added by the levels %llu\n", n, static_cast<unsigned long long>(odd));
-    const char* names[] = {"in closed form", "from the split", "from fans"};
-    for (int w = 0; w < (closed_form_only ? 1 : 3); ++w)
+    const char* names[] = {"in closed form, the split's layout taken as given (the decoders')", "in closed form", "from the split", "from fans"};
+    for (int w = 0; w < (closed_form_only ? 1 : kWays); ++w)
       std::printf("stencils %s (one thread): %.3f s, %.1f ns per added vertex\n", names[w], best[w], 1e9 * best[w] / double(odd));
     if (!closed_form_only) std::printf("batch plans (pool): %.3f s\n", best_plan);
     return 0;

@@ -353,8 +353,9 @@ class CarriedAdjacency {
   }
 
   // Level k's new vertices from the split of level k - 1 (whose twins these are); false when level k
-  // is not laid out as subdivide() lays it out.
-  bool build(const SemiRegularMesh& mesh, int k) {
+  // is not laid out as subdivide() lays it out. `check_layout` false: the caller vouches that it is
+  // (the mesh is subdivide()'s own), and only the new vertices' range is checked of each split.
+  bool build(const SemiRegularMesh& mesh, int k, bool check_layout) {
     const std::vector<Triangle>& coarse = mesh.faces[static_cast<size_t>(k - 1)];
     const std::vector<Triangle>& fine = mesh.faces[static_cast<size_t>(k)];
     const uint32_t coarse_n = mesh.level_end[static_cast<size_t>(k - 1)], fine_n = mesh.level_end[static_cast<size_t>(k)];
@@ -364,7 +365,12 @@ class CarriedAdjacency {
     coarse_n_ = coarse_n;
     side_of_.assign(fine_n - coarse_n, kNone);
     for (size_t t = 0; t < faces; ++t) {
-      if (!split_as_subdivide(mesh, fine, t, coarse[t], coarse_n, fine_n)) return false;
+      if (check_layout) {
+        if (!split_as_subdivide(mesh, fine, t, coarse[t], coarse_n, fine_n)) return false;
+      } else {
+        for (const uint32_t m : fine[4 * t + 3])
+          if (m < coarse_n || m >= fine_n) return false;
+      }
       for (uint32_t j = 0; j < 3; ++j) {
         // The edge's vertex is set by its first side in triangle order and found again by its twin.
         const uint32_t side = side_id(t, j), twin = twin_[side];
@@ -684,13 +690,14 @@ ButterflyWavelet::ButterflyWavelet(const SemiRegularMesh& mesh, double update_we
   thread_local CarriedAdjacency carried;
   thread_local SplitAdjacency split;
   const bool uniform = mesh.hierarchy.empty();
-  bool carry = stencils == Stencils::closed_form && uniform && levels >= 1 && !mesh.faces.empty() && carried.start(mesh);
+  const bool closed_form = stencils == Stencils::closed_form || stencils == Stencils::closed_form_of_subdivide;
+  bool carry = closed_form && uniform && levels >= 1 && !mesh.faces.empty() && carried.start(mesh);
   for (int k = 1; k <= levels; ++k) {
     Level& L = levels_[static_cast<size_t>(k - 1)];
     const uint32_t coarse_n = mesh.level_end[static_cast<size_t>(k - 1)];
     const uint32_t fine_n = mesh.level_end[static_cast<size_t>(k)];
     const bool split_layout = uniform && mesh.faces.size() > static_cast<size_t>(k);
-    if (carry && split_layout && carried.build(mesh, k)) {
+    if (carry && split_layout && carried.build(mesh, k, stencils != Stencils::closed_form_of_subdivide)) {
       build_level(mesh, k, update_weight, carried, L);
       ++levels_from_split_;
       ++levels_carried_;

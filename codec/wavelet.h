@@ -51,9 +51,13 @@ class ButterflyWavelet {
   // running the same way, or a vertex more than two boundary edges; from_split where a level is laid out
   // otherwise (adaptive meshes) or an edge has more than two triangles. All give the same tables when the
   // levels' vertices split distinct coarse edges, as subdivide() and the remesher make them (tested);
-  // from_fans is the reference.
-  enum class Stencils { closed_form, from_split, from_fans };
-  ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight = 0.25, Stencils stencils = Stencils::closed_form);
+  // from_fans is the reference. closed_form_of_subdivide is closed_form for a mesh the caller knows to be
+  // subdivide()'s output, unmodified (the decoders' meshes, parsed from a tile): the layout of each
+  // level's split, which closed_form checks triangle by triangle (a tenth of its time), is then taken as
+  // given; the tables are the same (tested).
+  enum class Stencils { closed_form, from_split, from_fans, closed_form_of_subdivide };
+  static constexpr double kUpdateWeight = 0.25;
+  ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight = kUpdateWeight, Stencils stencils = Stencils::closed_form);
 
   int levels() const { return static_cast<int>(levels_.size()); }
   // How many levels took their stencils from the split's layout (closed_form or from_split); the others

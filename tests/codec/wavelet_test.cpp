@@ -183,8 +183,19 @@ void expect_same_tables(const codec::ButterflyWavelet::Level& x, const codec::Bu
   EXPECT_EQ(x.update_begin, y.update_begin) << what;
   EXPECT_EQ(x.update_odd, y.update_odd) << what;
 }
-Served expect_same_stencils(const codec::SemiRegularMesh& m, const std::string& what) {
+// of_subdivide: m is subdivide()'s output, so the decoders' construction (the layout taken as given)
+// must serve the same levels with the same tables too.
+Served expect_same_stencils(const codec::SemiRegularMesh& m, const std::string& what, bool of_subdivide = false) {
   using Stencils = codec::ButterflyWavelet::Stencils;
+  if (of_subdivide) {
+    codec::ButterflyWavelet given(m, 0.25, Stencils::closed_form_of_subdivide), checked(m, 0.25, Stencils::closed_form);
+    EXPECT_EQ(given.levels_carried(), checked.levels_carried()) << what;
+    EXPECT_EQ(given.levels_from_split(), checked.levels_from_split()) << what;
+    const auto a = given.release_tables(), b = checked.release_tables();
+    EXPECT_EQ(a.size(), b.size()) << what;
+    for (size_t k = 0; k < std::min(a.size(), b.size()); ++k)
+      expect_same_tables(a[k], b[k], what + " level " + std::to_string(k + 1) + " (closed form, layout given)");
+  }
   codec::ButterflyWavelet closed(m, 0.25, Stencils::closed_form);
   codec::ButterflyWavelet split(m, 0.25, Stencils::from_split);
   codec::ButterflyWavelet fans(m, 0.25, Stencils::from_fans);
@@ -224,29 +235,33 @@ codec::BaseTopology topology(uint32_t vertices, std::vector<Triangle> triangles,
 TEST(Wavelet, StencilsFromTheSplitAreTheStencilsFromTheFans) {
   // An octahedron (closed, valence 4 everywhere), the hexagon of the butterfly test (open, one curve),
   // a strip of two hexagons with three curve slots, and meshes the split cannot read or that have odd
-  // vertices: three triangles on one edge, a bow-tie (two fans at one vertex), a flipped triangle.
-  // The last fields: whether the closed form and the split serve every level (else none).
-  const std::vector<std::tuple<std::string, codec::BaseTopology, bool, bool>> bases = {
-      {"octahedron", topology(6, {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}}), true, true},
-      {"hexagon", topology(7, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 5}, {0, 5, 6}, {0, 6, 1}}), true, true},
+  // vertices: three triangles on one edge, a bow-tie (two fans at one vertex), a flipped triangle, a
+  // pillow. The last fields: how many levels the closed form and the split serve (kAll: every level).
+  constexpr int kAll = 99;
+  const std::vector<std::tuple<std::string, codec::BaseTopology, int, int>> bases = {
+      {"octahedron", topology(6, {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}}), kAll, kAll},
+      {"hexagon", topology(7, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 5}, {0, 5, 6}, {0, 6, 1}}), kAll, kAll},
       {"strip", topology(10, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 5}, {0, 5, 6}, {0, 6, 1}, {7, 3, 2}, {7, 4, 3}, {7, 8, 4}, {7, 9, 8}, {7, 2, 9}}),
-       true, true},
+       kAll, kAll},
       // Two closed fans at vertex 0 (two octahedra's caps glued at their apex): a ring is refused.
       {"closed bow-tie",
        topology(9, {{0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 1}, {1, 4, 3}, {1, 3, 2}, {0, 5, 6}, {0, 6, 7}, {0, 7, 8}, {0, 8, 5}, {5, 8, 7}, {5, 7, 6}}),
-       true, true},
-      {"three triangles on an edge", topology(5, {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}}), false, false},
-      {"bow-tie", topology(5, {{0, 1, 2}, {0, 3, 4}}), false, true},
+       kAll, kAll},
+      {"three triangles on an edge", topology(5, {{0, 1, 2}, {1, 0, 3}, {0, 1, 4}}), 0, 0},
+      {"bow-tie", topology(5, {{0, 1, 2}, {0, 3, 4}}), 0, kAll},
       // One curve through the bow-tie's centre, which is then no corner: it has four curve neighbours.
-      {"bow-tie on one curve", topology(5, {{0, 1, 2}, {0, 3, 4}}, 1), false, true},
-      {"flipped triangle", topology(4, {{0, 1, 2}, {0, 1, 3}}), false, true},
+      {"bow-tie on one curve", topology(5, {{0, 1, 2}, {0, 3, 4}}, 1), 0, kAll},
+      {"flipped triangle", topology(4, {{0, 1, 2}, {0, 1, 3}}), 0, kAll},
+      // Two triangles on the same three vertices, facing away from each other (subdivide() takes its
+      // hashing path): level 1 is served, and it puts four triangles on the edges of its middle ones.
+      {"pillow", topology(3, {{0, 1, 2}, {0, 2, 1}}), 1, 1},
   };
   for (const auto& [name, base, carried, split] : bases)
     for (int levels : {1, 2, 4}) {
       const std::string what = name + " at " + std::to_string(levels) + " levels";
-      const Served served = expect_same_stencils(codec::subdivide(base, levels), what);
-      EXPECT_EQ(served.carried, carried ? levels : 0) << what;
-      EXPECT_EQ(served.split, split ? levels : 0) << what;
+      const Served served = expect_same_stencils(codec::subdivide(base, levels), what, true);
+      EXPECT_EQ(served.carried, std::min(carried, levels)) << what;
+      EXPECT_EQ(served.split, std::min(split, levels)) << what;
     }
 }
 
