@@ -623,7 +623,8 @@ bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int
                    std::span<QuantizedDetail>(q.data() + chunk.first_vertex, chunk.vertices));
     }
   out.coefficients = dequantized(mesh, layout.base_positions, q, layout.steps, layout.shown_level, params.quantizer);
-  const ButterflyWavelet wavelet(mesh, ButterflyWavelet::kUpdateWeight, ButterflyWavelet::Stencils::closed_form_of_subdivide);  // parse_tile's
+  // The mesh is parse_tile()'s, made by subdivide(): its stencils need no layout check.
+  const ButterflyWavelet wavelet(mesh, ButterflyWavelet::kUpdateWeight, ButterflyWavelet::Stencils::closed_form_of_subdivide);
   const std::vector<Vec3d> x = wavelet.inverse(out.coefficients, layout.shown_level);
   for (size_t v = 0; v < x.size(); ++v) mesh.positions[v] = Vec3f(x[v]);
   out.complete_levels = layout.complete_levels;

@@ -73,6 +73,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   });
   clock.lap("parse and subdivide");
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
+    // parse_tile()'s meshes are subdivide()'s: their stencils need no layout check.
     ButterflyWavelet wavelet(parsed[i].layout.mesh, ButterflyWavelet::kUpdateWeight, ButterflyWavelet::Stencils::closed_form_of_subdivide);
     parsed[i].tables = wavelet.release_tables();
   });
