@@ -36,4 +36,3 @@ add_library(ooc_service STATIC render_service.cpp)
 target_link_libraries(ooc_service PUBLIC ooc_tool_support ooc::renderer ooc::kernels PkgConfig::HTTPLIB)
 ooc_set_warnings(ooc_service)
 ooc_viewing_tool(ooc-serve ooc_serve.cpp ooc_service)
-target_compile_definitions(ooc-serve PRIVATE OOC_GLIBC_MALLOC_ARENAS)  # its launcher: tools/malloc_tunables.h says why

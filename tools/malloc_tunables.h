@@ -13,12 +13,32 @@
 // lock it answered 6-9% fewer cached frames per second (its later decodes fault no more either way).
 #pragma once
 
+#include <unistd.h>
+
+#include <climits>
 #include <cstring>
 #include <string>
 
 namespace ooc::tools {
 
 enum class MallocArenas { one, glibc_default };
+
+// The arenas of a program, by its file name: the render service keeps glibc's (above: why), every other
+// program one. The front (tools/launcher.cpp) and the program's own restart (tools::prefer_huge_pages)
+// both ask here, so that they agree.
+inline MallocArenas malloc_arenas_for(const std::string& program) {
+  return program == "ooc-serve" ? MallocArenas::glibc_default : MallocArenas::one;
+}
+
+// This process's executable (/proc/self/exe, links resolved); empty when it cannot be read.
+inline std::string own_executable() {
+  char self[PATH_MAX];
+  const ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+  return n > 0 ? std::string(self, static_cast<size_t>(n)) : std::string();
+}
+
+// A path's last component.
+inline std::string file_name_of(const std::string& path) { return path.substr(path.rfind('/') + 1); }
 
 // GLIBC_TUNABLES with these added to `current` (null: unset); a tunable `current` sets is kept.
 inline std::string viewer_malloc_tunables(const char* current, MallocArenas arenas) {

@@ -16,7 +16,7 @@
 #include "tools/tool_support.h"
 
 int main(int argc, char** argv) {
-  ooc::tools::prefer_huge_pages(argv, ooc::tools::MallocArenas::glibc_default);  // tools/malloc_tunables.h says why
+  ooc::tools::prefer_huge_pages(argv);
   CLI::App app("Serve offscreen renders of ooc containers over HTTP: GET /render, /models, /healthz.", "ooc-serve");
   std::vector<std::string> model_args;
   ooc::tools::ServiceOptions options;

@@ -133,12 +133,12 @@ int parse_levels(const std::string& text, int most) {
   return text == "auto" ? -1 : std::stoi(text);
 }
 
-void prefer_huge_pages(char** argv, MallocArenas arenas) {
+void prefer_huge_pages(char** argv) {
   const char* choice = std::getenv("OOC_HUGE_PAGES");
   if (choice && std::string(choice) == "0") return;
   const char* tunables = std::getenv("GLIBC_TUNABLES");
   const std::string current = tunables ? tunables : "";
-  const std::string wanted = viewer_malloc_tunables(tunables, arenas);
+  const std::string wanted = viewer_malloc_tunables(tunables, malloc_arenas_for(file_name_of(own_executable())));
   if (wanted == current) return;  // already chosen (or restarted)
   if (setenv("GLIBC_TUNABLES", wanted.c_str(), 1) != 0) return;
   execv("/proc/self/exe", argv);

@@ -32,14 +32,14 @@ namespace ooc::tools {
 uint64_t parse_count(const std::string& text, const std::string& what);
 
 // Restarts the program (same arguments) with glibc's malloc tuned for the viewing programs
-// (tools/malloc_tunables.h: transparent huge pages, freed large blocks kept in the heap, `arenas`) unless the
+// (tools/malloc_tunables.h: transparent huge pages, freed large blocks kept in the heap, the program's arenas) unless the
 // environment already sets those tunables, or sets OOC_HUGE_PAGES=0. First touches of memory cost a
 // page fault and the kernel's zeroing, and on this machine's virtualised kernel they dominate a fresh
 // process's first frame (decode tables, llvmpipe's buffers). Call it first in main(). Returns when no
 // restart is needed or possible. The installed programs start through tools/launcher.cpp, which sets
 // the tunables first, so that this restart (a second load of the large libraries, ~0.1 s) only
 // happens when libexec/ is run directly.
-void prefer_huge_pages(char** argv, MallocArenas arenas = MallocArenas::one);
+void prefer_huge_pages(char** argv);
 
 // --levels of ooc-build and ooc-remesh: "auto" (-1: ooc::codec::automatic_levels() decides once the
 // partition is known) or a count from 0 to `most`. Throws invalid_argument naming the option; the

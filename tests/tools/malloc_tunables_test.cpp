@@ -34,6 +34,13 @@ TEST(MallocTunables, TheServiceKeepsGlibcsArenas) {
             "glibc.malloc.top_pad=67108864");
   const std::string once = viewer_malloc_tunables(nullptr, MallocArenas::glibc_default);
   EXPECT_EQ(viewer_malloc_tunables(once.c_str(), MallocArenas::glibc_default), once);
+  // The front and the program's own restart choose by the program's file name.
+  EXPECT_EQ(malloc_arenas_for(file_name_of("/usr/lib/ooc/libexec/ooc-serve")), MallocArenas::glibc_default);
+  EXPECT_EQ(malloc_arenas_for(file_name_of("build/tools/ooc-serve")), MallocArenas::glibc_default);
+  EXPECT_EQ(malloc_arenas_for("ooc-view"), MallocArenas::one);
+  EXPECT_EQ(malloc_arenas_for("ooc-extract"), MallocArenas::one);
+  EXPECT_EQ(malloc_arenas_for("ooc-bench-plan"), MallocArenas::one);
+  EXPECT_EQ(file_name_of("ooc-serve"), "ooc-serve");
 }
 
 }  // namespace
