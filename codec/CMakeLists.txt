@@ -18,3 +18,6 @@ add_library(ooc::codec ALIAS ooc_codec)
 target_include_directories(ooc_codec PUBLIC ${OOC_INCLUDE_ROOT})
 target_link_libraries(ooc_codec PUBLIC ooc::core ooc::partition PRIVATE tsl::robin_map)
 ooc_set_warnings(ooc_codec)
+# The base coder's interior positions are double arithmetic that every decoder must repeat bit for bit
+# (base_coder.h): no fused multiply-adds, whatever the target.
+set_source_files_properties(base_coder.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")

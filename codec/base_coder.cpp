@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -22,10 +23,11 @@ struct Models {
   BitModel free_new[3];
   BitModel more[2];
   BitModel orientation;
-  BitModel fresh[2];
+  BitModel fresh[10];
   BitModel candidate[8];
   BitModel corner;
   BitModel residual_prefix[3][41];
+  BitModel frame_prefix[3][41];
   BitModel slot_prefix[33];
 };
 
@@ -93,13 +95,18 @@ class Neighbours {
   std::unique_ptr<tsl::robin_map<uint32_t, uint32_t>> index_;
 };
 
+// Positions stay well inside the doubles' integers (so that rounding to the lattice is exact and
+// defined); residuals fit the Exp-Golomb code's 40 prefix bits.
+constexpr double kLatticeLimit = 0x1p52, kResidualLimit = 0x1p38;
+constexpr int kEdgeTrianglesSeen = 4;  // per edge, for the parallelograms
+
 // Encoder and decoder share the traversal; Encode selects who knows the symbols.
 template <bool Encode>
 class Traversal {
  public:
   // Encoder.
-  Traversal(const BaseTopology& in, const std::vector<LatticePoint>& lattice, std::vector<uint8_t>& out)
-      : in_(&in), in_lattice_(&lattice), enc_(std::make_unique<RangeEncoder>(out)) {}
+  Traversal(const BaseTopology& in, const std::vector<LatticeCoordinates>& position, int tangent_steps, std::vector<uint8_t>& out)
+      : in_(&in), in_position_(&position), tangent_steps_(tangent_steps), enc_(std::make_unique<RangeEncoder>(out)) {}
   // Decoder.
   Traversal(std::span<const uint8_t> in, uint32_t vertices, uint32_t triangles)
       : dec_(std::make_unique<RangeDecoder>(in)), max_vertices_(vertices), max_triangles_(triangles) {}
@@ -128,18 +135,19 @@ class Traversal {
       while (head_ < tris_.size()) {
         const Triangle t = tris_[head_++];
         for (int k = 0; k < 3; ++k)
-          if (!grow(t[k], t[(k + 1) % 3], t[(k + 2) % 3])) return fail(why, "corrupt base mesh (connectivity)");
+          if (!grow(t[k], t[(k + 1) % 3])) return fail(why, "corrupt base mesh (connectivity)");
       }
     }
     if (nv_ != max_vertices_ || tris_.size() != max_triangles_) return fail(why, "base mesh counts do not match its header");
     if (!boundary(out)) return fail(why, "corrupt base mesh (boundary)");
+    if (!positions()) return fail(why, "corrupt base mesh (positions)");
     if constexpr (Encode) enc_->finish();
     out.topology.vertices = nv_;
     out.topology.triangles = tris_;
     out.edges = 0;
     for (const Neighbours& n : nbrs_) out.edges += n.size();
     out.edges /= 2;
-    out.lattice = lattice_;
+    out.position = position_;
     if (old_of_new) *old_of_new = old_of_new_;
     return true;
   }
@@ -187,32 +195,156 @@ class Traversal {
     }
     return true;
   }
-  bool signed_residual(int coord, int64_t& r) {
+  bool signed_residual(BitModel* prefix, int64_t& r) {
     uint64_t u = 0;
     if constexpr (Encode) u = zigzag(r);
-    if (!exp_golomb(m_->residual_prefix[coord], 40, u)) return false;
+    if (!exp_golomb(prefix, 40, u)) return false;
     if constexpr (!Encode) r = unzigzag(u);
     return true;
   }
 
-  // A vertex reference: new (the next number, position coded against `predicted`) or existing.
-  bool new_vertex(const LatticePoint& predicted, uint32_t old, uint32_t& v) {
+  // A new vertex takes the next number; its position is coded after the connectivity.
+  bool new_vertex(uint32_t old, uint32_t& v) {
     if (nv_ >= max_vertices_) return false;
     v = nv_++;
     nbrs_.emplace_back();
-    LatticePoint p{};
-    for (int c = 0; c < 3; ++c) {
-      int64_t r = 0;
-      if constexpr (Encode) r = (*in_lattice_)[old][static_cast<size_t>(c)] - predicted[static_cast<size_t>(c)];
-      if (!signed_residual(c, r)) return false;
-      p[static_cast<size_t>(c)] = predicted[static_cast<size_t>(c)] + r;
-    }
-    lattice_.push_back(p);
     if constexpr (Encode) {
       new_of_old_[old] = v;
       old_of_new_.push_back(old);
     }
     return true;
+  }
+
+  // The positions, in vertex order (see the header). A vertex is predicted from the vertices before
+  // it: the mean of the parallelograms a + b - c over its triangles (v, a, b) whose neighbour across
+  // (a, b) has its third vertex c decoded too; without one, the mean of its decoded neighbours; without
+  // those, the previous vertex.
+  bool positions() {
+    int tangent = 0;
+    if constexpr (Encode) tangent = tangent_steps_;
+    tangent = static_cast<int>(direct(8, static_cast<uint64_t>(tangent)));
+    if (tangent < 1) return false;
+    const double s_t = tangent;
+    const uint32_t n = nv_;
+    const auto nt = static_cast<uint32_t>(tris_.size());
+    std::vector<uint32_t> first(size_t{n} + 1, 0), around(size_t{3} * nt);
+    std::vector<std::pair<uint64_t, uint32_t>> edge_triangles;
+    edge_triangles.reserve(size_t{3} * nt);
+    for (uint32_t t = 0; t < nt; ++t)
+      for (int k = 0; k < 3; ++k) {
+        ++first[tris_[t][k] + 1];
+        edge_triangles.push_back({edge_key(tris_[t][k], tris_[t][(k + 1) % 3]), t});
+      }
+    for (uint32_t v = 0; v < n; ++v) first[v + 1] += first[v];
+    {
+      std::vector<uint32_t> fill(first.begin(), first.end() - 1);
+      for (uint32_t t = 0; t < nt; ++t)
+        for (int k = 0; k < 3; ++k) around[fill[tris_[t][k]]++] = t;
+    }
+    std::sort(edge_triangles.begin(), edge_triangles.end());
+    position_.assign(n, LatticeCoordinates{});
+    for (uint32_t v = 0; v < n; ++v) {
+      double sum[3] = {0, 0, 0}, neighbours[3] = {0, 0, 0};
+      uint32_t parallelograms = 0, decoded_neighbours = 0;
+      Frame f{};
+      bool framed = false;
+      for (uint32_t i = first[v]; i < first[v + 1]; ++i) {
+        const Triangle& t = tris_[around[i]];
+        const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
+        const uint32_t a = t[(k + 1) % 3], b = t[(k + 2) % 3];
+        for (uint32_t w : {a, b})
+          if (w < v) {
+            for (int c = 0; c < 3; ++c) neighbours[c] += position_[w][c];
+            ++decoded_neighbours;
+          }
+        if (a >= v || b >= v) continue;
+        // The first few triangles on the edge only, so that an edge of thousands (a hostile "book")
+        // costs no quadratic time.
+        const uint64_t key = edge_key(a, b);
+        auto it = std::lower_bound(edge_triangles.begin(), edge_triangles.end(), std::make_pair(key, uint32_t{0}));
+        for (int seen = 0; it != edge_triangles.end() && it->first == key && seen < kEdgeTrianglesSeen; ++it, ++seen) {
+          if (it->second == around[i]) continue;
+          const Triangle& u = tris_[it->second];
+          const uint32_t c = u[0] != a && u[0] != b ? u[0] : u[1] != a && u[1] != b ? u[1] : u[2];
+          if (c >= v) continue;
+          for (int j = 0; j < 3; ++j) sum[j] += position_[a][j] + position_[b][j] - position_[c][j];
+          ++parallelograms;
+          if (!framed) framed = frame(position_[a], position_[b], position_[c], f);
+        }
+      }
+      LatticeCoordinates x{};
+      if constexpr (Encode) x = (*in_position_)[old_of_new_[v]];
+      LatticeCoordinates& y = position_[v];
+      LatticeCoordinates q{};
+      if (parallelograms > 0) {
+        for (int c = 0; c < 3; ++c) q[c] = sum[c] / double(parallelograms);
+      } else if (decoded_neighbours > 0) {
+        for (int c = 0; c < 3; ++c) q[c] = neighbours[c] / double(decoded_neighbours);
+      } else if (v > 0) {
+        q = position_[v - 1];
+      }
+      if (framed && !on_boundary(v)) {
+        // Interior: the residual in the frame, normal step 1, tangential step s_t.
+        int64_t r[3] = {0, 0, 0};
+        if constexpr (Encode) {
+          const double d[3] = {x[0] - q[0], x[1] - q[1], x[2] - q[2]};
+          r[0] = clamped_round(dot(d, f.normal));
+          r[1] = clamped_round(dot(d, f.tangent) / s_t);
+          r[2] = clamped_round(dot(d, f.bitangent) / s_t);
+        }
+        for (int c = 0; c < 3; ++c)
+          if (!signed_residual(m_->frame_prefix[c], r[c])) return false;
+        const double rn = double(r[0]), rt = double(r[1]) * s_t, rb = double(r[2]) * s_t;
+        for (int c = 0; c < 3; ++c) y[c] = q[c] + rn * f.normal[c] + rt * f.tangent[c] + rb * f.bitangent[c];
+      } else {
+        // On the lattice: against the rounded prediction.
+        for (int c = 0; c < 3; ++c) {
+          if (!(std::fabs(q[c]) < kLatticeLimit)) return false;
+          const double predicted = double(std::llround(q[c]));
+          int64_t r = 0;
+          if constexpr (Encode) r = std::llround(std::clamp(x[c], -kLatticeLimit, kLatticeLimit)) - static_cast<int64_t>(predicted);
+          if (!signed_residual(m_->residual_prefix[c], r)) return false;
+          y[c] = predicted + double(r);
+        }
+      }
+      for (int c = 0; c < 3; ++c)
+        if (!(std::fabs(y[c]) < kLatticeLimit)) return false;
+    }
+    return true;
+  }
+
+  struct Frame {
+    double normal[3], tangent[3], bitangent[3];
+  };
+  static double dot(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+  // The orthonormal frame of the triangle (a, b, c): its normal, the direction of b - a and their cross
+  // product; false for a degenerate triangle.
+  static bool frame(const LatticeCoordinates& a, const LatticeCoordinates& b, const LatticeCoordinates& c, Frame& f) {
+    double u[3], w[3];
+    for (int k = 0; k < 3; ++k) {
+      u[k] = b[k] - a[k];
+      w[k] = c[k] - a[k];
+    }
+    double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    const double ln = std::sqrt(dot(n, n)), lu = std::sqrt(dot(u, u));
+    if (!(ln > 0) || !(lu > 0) || !std::isfinite(ln) || !std::isfinite(lu)) return false;
+    for (int k = 0; k < 3; ++k) {
+      f.normal[k] = n[k] / ln;
+      f.tangent[k] = u[k] / lu;
+    }
+    const double* e = f.normal;
+    const double* t = f.tangent;
+    f.bitangent[0] = e[1] * t[2] - e[2] * t[1];
+    f.bitangent[1] = e[2] * t[0] - e[0] * t[2];
+    f.bitangent[2] = e[0] * t[1] - e[1] * t[0];
+    return true;
+  }
+  static int64_t clamped_round(double x) { return std::llround(std::clamp(x, -kResidualLimit, kResidualLimit)); }
+  bool on_boundary(uint32_t v) const {
+    const Neighbours& n = nbrs_[v];
+    for (uint32_t i = 0; i < n.size(); ++i)
+      if (n.entry(i).triangles != 2) return true;
+    return false;
   }
 
   bool free_triangle(size_t old_t) {
@@ -226,8 +358,7 @@ class Traversal {
       }
       fresh = bit(m_->free_new[j], fresh);
       if (fresh) {
-        const LatticePoint predicted = lattice_.empty() ? LatticePoint{} : lattice_.back();
-        if (!new_vertex(predicted, old, t[static_cast<size_t>(j)])) return false;
+        if (!new_vertex(old, t[static_cast<size_t>(j)])) return false;
       } else {
         uint64_t idx = 0;
         if constexpr (Encode) idx = new_of_old_[old];
@@ -264,8 +395,7 @@ class Traversal {
   }
 
   // New triangles across edge (a, b) of a decoded triangle whose third vertex is c.
-  bool grow(uint32_t a, uint32_t b, uint32_t c) {
-    const int ctx = nbrs_[a].triangles(b) >= 2 ? 1 : 0;
+  bool grow(uint32_t a, uint32_t b) {
     std::vector<uint32_t> across;  // old triangles not yet decoded
     if constexpr (Encode) {
       for (uint32_t t : old_edges_[edge_key(old_of_new_[a], old_of_new_[b])])
@@ -274,7 +404,8 @@ class Traversal {
     for (size_t i = 0;; ++i) {
       int more = 0;
       if constexpr (Encode) more = i < across.size();
-      if (!bit(m_->more[ctx], more)) break;
+      // Context: whether the edge has two triangles already (a manifold edge is then done).
+      if (!bit(m_->more[nbrs_[a].triangles(b) >= 2 ? 1 : 0], more)) break;
       if (tris_.size() >= max_triangles_) return false;
       // Orientation: 0 when the new triangle runs b -> a (consistent with the decoded one).
       uint32_t old_w = 0;
@@ -291,12 +422,12 @@ class Traversal {
       const std::vector<uint32_t>& cand = candidates(a, b);  // valid until the next call
       int fresh = 0;
       if constexpr (Encode) fresh = new_of_old_[old_w] == UINT32_MAX;
-      fresh = bit(m_->fresh[cand.empty() ? 0 : 1], fresh);
+      // Context: the larger neighbour count so far of a and b (a vertex with many is closing its fan).
+      const uint32_t met = std::max(nbrs_[a].size(), nbrs_[b].size());
+      fresh = bit(m_->fresh[cand.empty() ? 0 : 1 + std::min<uint32_t>(met, 8)], fresh);
       uint32_t w = 0;
       if (fresh) {
-        LatticePoint predicted;
-        for (size_t k = 0; k < 3; ++k) predicted[k] = lattice_[a][k] + lattice_[b][k] - lattice_[c][k];
-        if (!new_vertex(predicted, old_w, w)) return false;
+        if (!new_vertex(old_w, w)) return false;
       } else {
         const auto m = static_cast<uint32_t>(cand.size());  // index m: escape
         uint64_t idx = 0;
@@ -384,7 +515,8 @@ class Traversal {
 
   // Encoder input.
   const BaseTopology* in_ = nullptr;
-  const std::vector<LatticePoint>* in_lattice_ = nullptr;
+  const std::vector<LatticeCoordinates>* in_position_ = nullptr;
+  int tangent_steps_ = 1;
   std::unordered_map<uint64_t, std::vector<uint32_t>> old_edges_;
   std::vector<uint32_t> new_of_old_, old_of_new_;
   std::vector<uint8_t> decoded_old_;
@@ -397,16 +529,18 @@ class Traversal {
   uint32_t nv_ = 0;
   size_t head_ = 0;
   std::vector<Triangle> tris_;
-  std::vector<LatticePoint> lattice_;
+  std::vector<LatticeCoordinates> position_;
   std::vector<Neighbours> nbrs_;  // per vertex, with the triangles per edge
   std::vector<uint32_t> candidates_;  // scratch of candidates()
 };
 
 }  // namespace
 
-CodedBase encode_base(const BaseTopology& input, const std::vector<LatticePoint>& lattice, std::vector<uint8_t>& out,
-                      std::vector<uint32_t>& old_of_new) {
-  Traversal<true> t(input, lattice, out);
+CodedBase encode_base(const BaseTopology& input, const std::vector<LatticeCoordinates>& position, int tangent_steps,
+                      std::vector<uint8_t>& out, std::vector<uint32_t>& old_of_new) {
+  if (tangent_steps < 1 || tangent_steps > kMaxTangentSteps) throw std::invalid_argument("base mesh encoder: tangential step out of range");
+  if (position.size() != input.vertices) throw std::invalid_argument("base mesh encoder: one position per vertex needed");
+  Traversal<true> t(input, position, tangent_steps, out);
   CodedBase coded;
   std::string why;
   if (!t.run(coded, &old_of_new, &why)) throw std::logic_error("base mesh encoder: " + why);

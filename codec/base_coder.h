@@ -1,5 +1,5 @@
-// Compact coding of a tile's base mesh: its connectivity by region growing and its vertex positions as
-// integers on the model's global lattice, predicted by the parallelogram rule.
+// Compact coding of a tile's base mesh: its connectivity by region growing, then its vertex positions,
+// predicted by the parallelogram rule, on the model's global lattice or in a local frame.
 //
 // Connectivity: triangles in breadth-first order over shared edges. For each edge of each decoded
 // triangle, the coder says how many new triangles lie across it (usually 0 or 1; more on a
@@ -8,9 +8,19 @@
 // the edge (a couple of candidates), else by its full index. A new component starts with a free
 // triangle. Then a corner flag per boundary vertex and a curve slot per boundary curve (boundary edges
 // chained through non-corner vertices).
-// Positions: per coordinate the residual against the prediction (the parallelogram across the edge
-// the vertex's triangle grew from; the previous vertex for a component's first triangle), as a signed
-// adaptive Exp-Golomb code.
+// Positions, after the connectivity (so that the decoder knows which vertices are on the boundary),
+// in vertex order, in lattice units ((p - origin) / lattice_step of the model's global lattice):
+// - a vertex on the boundary (an edge of one triangle, where patches meet), or one without a
+//   triangle to predict it from, is a lattice point: its integer residual per coordinate against
+//   the rounded prediction (the parallelogram across the edge its triangle grew from, or the
+//   previous vertex), as a signed adaptive Exp-Golomb code. The two patches of a seam thus decode
+//   its vertices bitwise-identically.
+// - an interior vertex predicted by the parallelogram is quantized in the frame of the triangle it
+//   was predicted from: one lattice step along that triangle's normal, `tangent_steps` lattice steps
+//   along the two tangents (moving a vertex along the surface hardly changes the surface, as for the
+//   wavelet details), closed-loop: later predictions use the reconstructed positions. The
+//   reconstruction is double arithmetic in a fixed order (this file is compiled without
+//   floating-point contraction), so every decoder reconstructs the same bits.
 //
 // Contracts: encode_base() returns what decode_base() will produce (the same topology in the new
 // numbering, new-to-old vertex map); the decoder never reads outside its input, validates every index
@@ -27,18 +37,22 @@
 
 namespace ooc::codec {
 
-using LatticePoint = std::array<int64_t, 3>;
+using LatticeCoordinates = std::array<double, 3>;  // a position in lattice units
 
 struct CodedBase {
-  BaseTopology topology;               // in decoding order
-  std::vector<LatticePoint> lattice;   // per vertex
-  uint64_t edges = 0;                  // distinct undirected edges of the triangles
+  BaseTopology topology;                      // in decoding order
+  std::vector<LatticeCoordinates> position;   // per vertex, as decoded: integers on the boundary
+  uint64_t edges = 0;                         // distinct undirected edges of the triangles
 };
 
-// `curve_edges` in the input numbering; every vertex must be used by a triangle. Appends to `out`;
-// `old_of_new[i]` is the input index of decoded vertex i.
-CodedBase encode_base(const BaseTopology& input, const std::vector<LatticePoint>& lattice, std::vector<uint8_t>& out,
-                      std::vector<uint32_t>& old_of_new);
+// The encoder's choice of the interior vertices' tangential step, in lattice steps (1 to 255).
+constexpr int kMaxTangentSteps = 255;
+
+// `curve_edges` in the input numbering; every vertex must be used by a triangle; `position` in lattice
+// units, per input vertex. Appends to `out`; `old_of_new[i]` is the input index of decoded vertex i.
+// The result's positions are the decoder's (the encoder's closed loop).
+CodedBase encode_base(const BaseTopology& input, const std::vector<LatticeCoordinates>& position, int tangent_steps,
+                      std::vector<uint8_t>& out, std::vector<uint32_t>& old_of_new);
 
 // Decodes a base of exactly `vertices` vertices and `triangles` triangles; false with the reason when
 // the input is truncated or inconsistent.

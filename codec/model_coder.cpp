@@ -21,6 +21,7 @@ namespace ooc::codec {
 namespace {
 
 constexpr int kGridSize = kMaxQuality / kQualityStride + 1;
+constexpr double kPageChecksumShare = 1.0 + 4.0 / kPageBytes;  // the tile data's bytes with their pages' checksums
 constexpr int kReferenceLatticeExponent = -24;
 // The qualities of the two real trial codings that correct each tile's estimated rate (the useful
 // range, 60 to 85 dB, lies between them).
@@ -104,9 +105,9 @@ int choose_quality(const std::vector<TileRecord>& tiles, const ModelCodeOptions&
     const double budget = options.bits_per_vertex * double(input_vertices);
     chosen = kGridSize - 1;
     for (int i = kGridSize - 1; i >= 0; --i)
-      if (bits[static_cast<size_t>(i)] + overhead_bits <= budget) chosen = i;
+      if (bits[static_cast<size_t>(i)] * kPageChecksumShare + overhead_bits <= budget) chosen = i;
   }
-  bits_out = bits[static_cast<size_t>(chosen)] + overhead_bits;
+  bits_out = bits[static_cast<size_t>(chosen)] * kPageChecksumShare + overhead_bits;
   psnr_out = psnr(chosen);
   return chosen * kQualityStride;
 }
@@ -115,7 +116,7 @@ int choose_quality(const std::vector<TileRecord>& tiles, const ModelCodeOptions&
 
 CodingParams container_params(const Container& container) {
   CodingParams p;
-  if (!parse_params(container.index().codec_params, p))
+  if (!parse_params(container.index().codec_params, container.index().lattice_origin, container.index().lattice_step, p))
     fail(ErrorKind::corrupt, container.path() + ": index: the coding parameters are corrupt");
   if (p.quantizer != Quantizer::scalar && !(container.index().flags & kFlagCodecExtension))
     fail(ErrorKind::corrupt, container.path() + ": index: the coding parameters name the lattice quantizer but the header lacks its flag");
@@ -187,8 +188,10 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
   summary.seconds_pass1 = seconds_since(t1);
   summary.spill_bytes = spill.compressed_bytes();
 
-  // The quality for the whole model. The header, the index and the tree cost about this much.
-  const double overhead_bits = 8.0 * (168 + 64 + 96.0 * n + 16.0 * part.tree().size());
+  // The quality for the whole model. The header, the index and the tree cost about this much (fitted
+  // on container 6.0 files of 2 to 20 tiles within 10 bytes), plus a 4-byte checksum per 512-byte page
+  // of tile data (choose_quality()).
+  const double overhead_bits = 8.0 * (168 + 64 + 30.0 * n + 16.0 * part.tree().size());
   summary.quantizer = options.quantizer;
   summary.quality = choose_quality(tiles, options, area, box.diagonal(), part.stats().input_vertices, overhead_bits,
                                    summary.estimated_bits, summary.estimated_psnr);

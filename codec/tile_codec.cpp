@@ -29,15 +29,21 @@ constexpr double kGain[3][8] = {
 };
 constexpr double kBaseGain = 1.0;
 
-LatticePoint to_lattice(const Vec3d& p, const CodingParams& params) {
-  LatticePoint q;
-  for (int c = 0; c < 3; ++c) q[static_cast<size_t>(c)] = std::llround((p[c] - params.origin[c]) / params.lattice_step);
+// The interior base vertices' tangential step, in lattice steps (base_coder.h). Measured (bunny and
+// armadillo, 57-77 dB): 2 and 3 save 1-2% at equal PSNR, 7 (the details' gain ratio, 1 / sqrt(0.02))
+// loses 1-2%: a base vertex moved along the surface moves the finer levels' features with it.
+constexpr int kBaseTangentSteps = 2;
+
+std::vector<LatticeCoordinates> in_lattice_units(const std::vector<Vec3d>& p, const CodingParams& params) {
+  std::vector<LatticeCoordinates> q(p.size());
+  for (size_t i = 0; i < p.size(); ++i)
+    for (int c = 0; c < 3; ++c) q[i][static_cast<size_t>(c)] = (p[i][c] - params.origin[c]) / params.lattice_step;
   return q;
 }
 
-Vec3d from_lattice(const LatticePoint& q, const CodingParams& params) {
-  return {params.origin.x + double(q[0]) * params.lattice_step, params.origin.y + double(q[1]) * params.lattice_step,
-          params.origin.z + double(q[2]) * params.lattice_step};
+Vec3d from_lattice(const LatticeCoordinates& q, const CodingParams& params) {
+  return {params.origin.x + q[0] * params.lattice_step, params.origin.y + q[1] * params.lattice_step,
+          params.origin.z + q[2] * params.lattice_step};
 }
 
 double subband_step(const CodingParams& params, int k, int c, int8_t adjust) {
@@ -65,15 +71,27 @@ double subband_weight(int k, int levels, int component, double vertex_area) {
   return kGain[component][j] * vertex_area;
 }
 
+int step_exponent(double step, double lattice_step) {
+  const double e = 8.0 * std::log2(step / lattice_step);
+  if (!(std::fabs(e) <= kMaxStepExponent)) throw std::invalid_argument("coding parameters: a step out of range of the lattice step");
+  return static_cast<int>(std::lround(e));
+}
+
+double step_at(double lattice_step, int exponent) { return lattice_step * eighth_octave(exponent); }
+
 CodingParams coding_params(const Box3& box, int levels, double lambda, const std::vector<double>& vertex_area) {
   CodingParams p;
   p.levels = levels;
   p.origin = box.lo;
   auto step_for = [&](double w) { return std::sqrt(6.0 * lambda / (w * kLn2)); };
   p.lattice_step = step_for(subband_weight(0, levels, 0, vertex_area[0]));
+  // On the eighth-octave grid of the lattice step (the container stores the exponents).
   for (int k = 1; k <= levels; ++k) {
     std::array<double, 3> s{};
-    for (int c = 0; c < 3; ++c) s[static_cast<size_t>(c)] = step_for(subband_weight(k, levels, c, vertex_area[static_cast<size_t>(k)]));
+    for (int c = 0; c < 3; ++c) {
+      const double step = step_for(subband_weight(k, levels, c, vertex_area[static_cast<size_t>(k)]));
+      s[static_cast<size_t>(c)] = step_at(p.lattice_step, step_exponent(step, p.lattice_step));
+    }
     p.steps.push_back(s);
   }
   return p;
@@ -110,7 +128,7 @@ TileCoefficients analyse_patch(const SemiRegularMesh& mesh, const std::vector<in
   }
   std::vector<uint8_t> scratch;
   std::vector<uint32_t> old_of_new;
-  const CodedBase coded = encode_base(input, std::vector<LatticePoint>(input.vertices, LatticePoint{}), scratch, old_of_new);
+  const CodedBase coded = encode_base(input, std::vector<LatticeCoordinates>(input.vertices, LatticeCoordinates{}), 1, scratch, old_of_new);
   SemiRegularMesh canonical;
   std::string why;
   if (!canonical_mesh(mesh, coded.topology, old_of_new, canonical, &why)) throw std::logic_error("tile analysis: " + why);
@@ -312,12 +330,10 @@ TileRateModel::TileRateModel(const TileCoefficients& t, const CodingParams& refe
   base_vertices_ = t.topology.vertices;
   lattice0_ = reference.lattice_step;
   auto base_bits = [&](const CodingParams& p, bool zero) {
-    std::vector<LatticePoint> lattice(t.base.size(), LatticePoint{});
-    if (!zero)
-      for (size_t i = 0; i < t.base.size(); ++i) lattice[i] = to_lattice(t.base[i], p);
+    const std::vector<LatticeCoordinates> position = zero ? std::vector<LatticeCoordinates>(t.base.size(), LatticeCoordinates{}) : in_lattice_units(t.base, p);
     std::vector<uint8_t> bytes;
     std::vector<uint32_t> order;
-    encode_base(t.topology, lattice, bytes, order);
+    encode_base(t.topology, position, kBaseTangentSteps, bytes, order);
     return 8.0 * double(bytes.size());
   };
   base_bits0_ = base_bits(reference, false);
@@ -453,11 +469,9 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   const SemiRegularMesh mesh = subdivide(tile.topology, levels);
   if (mesh.level_end != tile.level_end) throw std::logic_error("tile levels do not match its base");
   // Base.
-  std::vector<LatticePoint> lattice(tile.base.size());
-  for (size_t i = 0; i < tile.base.size(); ++i) lattice[i] = to_lattice(tile.base[i], params);
   std::vector<uint8_t> base_bytes;
   std::vector<uint32_t> order;
-  const CodedBase coded = encode_base(tile.topology, lattice, base_bytes, order);
+  const CodedBase coded = encode_base(tile.topology, in_lattice_units(tile.base, params), kBaseTangentSteps, base_bytes, order);
   for (uint32_t i = 0; i < order.size(); ++i)
     if (order[i] != i) throw std::logic_error("the base coder renumbered a canonical base");
   // Details, with the steps the decoder derives (0: a dropped subband).
@@ -516,8 +530,8 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   out.level_error.assign(static_cast<size_t>(levels) + 1, 0.0f);
   if (!with_errors) return out;
   // The error left at each level: against the finest decoded surface.
-  std::vector<Vec3d> base(lattice.size());
-  for (size_t i = 0; i < lattice.size(); ++i) base[i] = from_lattice(lattice[i], params);
+  std::vector<Vec3d> base(coded.position.size());
+  for (size_t i = 0; i < base.size(); ++i) base[i] = from_lattice(coded.position[i], params);
   const WaveletCoefficients dq = dequantized(mesh, base, q, steps, levels, params.quantizer);
   const ButterflyWavelet wavelet(mesh);
   const std::vector<Vec3d> finest = wavelet.inverse(dq, levels);
@@ -581,7 +595,7 @@ bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int 
   out.mesh = subdivide(base.topology, shown, positions);
   const SemiRegularMesh& mesh = out.mesh;
   out.base_positions.resize(n0);
-  for (size_t i = 0; i < n0; ++i) out.base_positions[i] = from_lattice(base.lattice[i], params);
+  for (size_t i = 0; i < n0; ++i) out.base_positions[i] = from_lattice(base.position[i], params);
   out.steps = step_table(params, adjust, shown);
   out.chunks.resize(static_cast<size_t>(shown));
   size_t pos = r.position();
@@ -643,7 +657,7 @@ CodingParams at_quality(const CodingParams& reference, int quality) {
   p.quality = reference.quality + quality;
   p.lattice_step *= f;
   for (auto& s : p.steps)
-    for (double& x : s) x *= f;
+    for (double& x : s) x = step_at(p.lattice_step, step_exponent(x, reference.lattice_step));
   return p;
 }
 
@@ -655,36 +669,45 @@ std::vector<uint8_t> serialize_params(const CodingParams& p) {
   ByteWriter w(out);
   w.varint(static_cast<uint64_t>(p.levels));
   w.svarint(p.quality);
-  w.put(p.origin);
-  w.put(p.lattice_step);
   for (const auto& s : p.steps)
-    for (double x : s) w.put(x);
-  // The quantizer byte only when it is not the scalar one: scalar parameters keep their bytes (the
-  // container also sets kFlagCodecExtension then, so that a 2.0 reader refuses the file clearly).
+    for (double x : s) {
+      const int e = step_exponent(x, p.lattice_step);
+      if (step_at(p.lattice_step, e) != x) throw std::logic_error("coding parameters: a step off the lattice step's eighth-octave grid");
+      w.svarint(e);
+    }
+  // The quantizer byte only when it is not the scalar one (the container also sets
+  // kFlagCodecExtension then).
   if (p.quantizer != Quantizer::scalar) w.put(static_cast<uint8_t>(p.quantizer));
   return out;
 }
 
-bool parse_params(std::span<const uint8_t> bytes, CodingParams& p) {
+bool parse_params(std::span<const uint8_t> bytes, const Vec3d& origin, double lattice_step, CodingParams& p) {
+  if (!(lattice_step > 0) || !std::isfinite(lattice_step) || !std::isfinite(origin.x) || !std::isfinite(origin.y) || !std::isfinite(origin.z))
+    return false;
   ByteReader r(bytes);
   uint64_t levels = 0;
   int64_t quality = 0;
-  if (!r.varint(levels) || levels > kMaxLevels || !r.svarint(quality) || !r.get(p.origin) || !r.get(p.lattice_step)) return false;
+  if (!r.varint(levels) || levels > kMaxLevels || !r.svarint(quality)) return false;
   if (quality < -(int64_t{1} << 20) || quality > (int64_t{1} << 20)) return false;
   p.levels = static_cast<int>(levels);
   p.quality = static_cast<int>(quality);
+  p.origin = origin;
+  p.lattice_step = lattice_step;
   p.steps.assign(levels, {});
   for (auto& s : p.steps)
-    for (double& x : s)
-      if (!r.get(x) || !(x > 0) || !std::isfinite(x)) return false;
+    for (double& x : s) {
+      int64_t e = 0;
+      if (!r.svarint(e) || e < -kMaxStepExponent || e > kMaxStepExponent) return false;
+      x = step_at(lattice_step, static_cast<int>(e));
+      if (!(x > 0) || !std::isfinite(x)) return false;
+    }
   p.quantizer = Quantizer::scalar;
   if (r.remaining() == 1) {
     uint8_t quantizer = 0;
     if (!r.get(quantizer) || quantizer != static_cast<uint8_t>(Quantizer::lattice)) return false;
     p.quantizer = Quantizer::lattice;
   }
-  return r.remaining() == 0 && p.lattice_step > 0 && std::isfinite(p.lattice_step) && std::isfinite(p.origin.x) &&
-         std::isfinite(p.origin.y) && std::isfinite(p.origin.z);
+  return r.remaining() == 0;
 }
 
 }  // namespace ooc::codec

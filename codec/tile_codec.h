@@ -158,15 +158,20 @@ bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int
 std::vector<Vec3d> positions_at_level(const DecodedTile& tile, int level);
 
 // Steps of a model for slope lambda: every level's step from the high-rate equal-slope rule with the
-// weights below, `vertex_area[k]` the mean surface area per vertex at level k.
+// weights below, `vertex_area[k]` the mean surface area per vertex at level k, rounded to the nearest
+// lattice_step x 2^(e/8) for an integer e (what the container stores).
 CodingParams coding_params(const Box3& box, int levels, double lambda, const std::vector<double>& vertex_area);
 // `reference` at `quality`: every step times 2^(quality/8) (exactly reproducible).
 CodingParams at_quality(const CodingParams& reference, int quality);
 // The slope that goes with a quality: lambda scales as the square of the steps.
 double lambda_at(double reference_lambda, int quality);
 
+// The model's parameters as the container's index holds them: levels, quality and each step's e (see
+// coding_params()); the lattice's origin and step are in the container's header, which passes them to
+// parse_params(). false: corrupt or out of range.
+constexpr int kMaxStepExponent = 2048;
 std::vector<uint8_t> serialize_params(const CodingParams& params);
-bool parse_params(std::span<const uint8_t> bytes, CodingParams& params);
+bool parse_params(std::span<const uint8_t> bytes, const Vec3d& lattice_origin, double lattice_step, CodingParams& params);
 
 // The distortion weight of one unit of squared error in subband (level k of L, component c).
 double subband_weight(int k, int levels, int component, double vertex_area);

@@ -57,11 +57,23 @@ codec::CodingParams params_for(const Remeshed& r, int levels, double lambda) {
   return codec::coding_params(box, levels, lambda * std::pow(box.diagonal(), 4), vertex_area);
 }
 
+// Whether v is on an edge without exactly two triangles (the base coder keeps those on the lattice).
+bool on_boundary_of(const std::vector<Triangle>& triangles, uint32_t v) {
+  std::map<uint64_t, int> count;
+  for (const Triangle& t : triangles)
+    for (int k = 0; k < 3; ++k)
+      if (t[k] == v || t[(k + 1) % 3] == v) ++count[codec::edge_key(t[k], t[(k + 1) % 3])];
+  for (const auto& [key, n] : count)
+    if (n != 2) return true;
+  return false;
+}
+
 TEST(BaseCoder, RoundTripsRemeshedBasesAndMessyTriangleSets) {
   OOC_SHARED_MESH(path, "bunny.ply");
   ScratchDir dir;
   const Remeshed r = remesh(path, dir, 12000, 1);
   std::vector<codec::BaseTopology> inputs;
+  std::vector<std::vector<codec::LatticeCoordinates>> positions;
   for (const auto& p : r.model.patches) {
     const auto& m = p.result.mesh;
     codec::BaseTopology b;
@@ -70,6 +82,11 @@ TEST(BaseCoder, RoundTripsRemeshedBasesAndMessyTriangleSets) {
     b.corner.assign(m.corner.begin(), m.corner.begin() + b.vertices);
     for (uint64_t k : codec::boundary_edges(m.base)) b.curve_edges.push_back({k, static_cast<int32_t>(k % 5)});
     inputs.push_back(b);
+    // The remeshed positions on a lattice of 2^-14 of the box.
+    std::vector<codec::LatticeCoordinates> x(b.vertices);
+    for (uint32_t v = 0; v < b.vertices; ++v)
+      for (int c = 0; c < 3; ++c) x[v][c] = double(m.positions[v][c]) * 16384.0 / 0.3;
+    positions.push_back(x);
   }
   // Two components, a non-manifold edge (three triangles), a flipped triangle, a vertex shared by two
   // otherwise separate fans.
@@ -81,49 +98,77 @@ TEST(BaseCoder, RoundTripsRemeshedBasesAndMessyTriangleSets) {
   for (uint64_t k : codec::boundary_edges(messy.triangles)) messy.curve_edges.push_back({k, 3});
   inputs.push_back(messy);
   std::mt19937 rng(5);
-  for (const auto& in : inputs) {
-    std::vector<codec::LatticePoint> lattice(in.vertices);
-    for (auto& p : lattice)
-      for (auto& c : p) c = static_cast<int64_t>(rng() % 2000000) - 1000000;
-    std::vector<uint8_t> bytes;
-    std::vector<uint32_t> old_of_new;
-    const codec::CodedBase coded = codec::encode_base(in, lattice, bytes, old_of_new);
-    // The same triangles, orientations, corners and lattice points, renumbered.
-    ASSERT_EQ(old_of_new.size(), in.vertices);
-    std::multiset<std::array<uint32_t, 3>> want, got;
-    auto canon = [](Triangle t) {
-      while (t[0] > t[1] || t[0] > t[2]) t = {t[1], t[2], t[0]};
-      return t;
-    };
-    for (const Triangle& t : in.triangles) want.insert(canon(t));
-    for (const Triangle& t : coded.topology.triangles) got.insert(canon({old_of_new[t[0]], old_of_new[t[1]], old_of_new[t[2]]}));
-    EXPECT_EQ(want, got);
-    for (uint32_t v = 0; v < in.vertices; ++v) {
-      EXPECT_EQ(coded.lattice[v], lattice[old_of_new[v]]);
-      EXPECT_EQ(coded.topology.corner[v], in.corner[old_of_new[v]]);
+  {
+    std::vector<codec::LatticeCoordinates> x(messy.vertices);
+    for (auto& p : x)
+      for (auto& c : p) c = double(static_cast<int64_t>(rng() % 2000000) - 1000000) + 0.001 * (rng() % 1000);
+    positions.push_back(x);
+  }
+  for (const int tangent_steps : {1, 3}) {
+    for (size_t i = 0; i < inputs.size(); ++i) {
+      const codec::BaseTopology& in = inputs[i];
+      std::vector<uint8_t> bytes;
+      std::vector<uint32_t> old_of_new;
+      const codec::CodedBase coded = codec::encode_base(in, positions[i], tangent_steps, bytes, old_of_new);
+      // The same triangles, orientations and corners, renumbered.
+      ASSERT_EQ(old_of_new.size(), in.vertices);
+      std::multiset<std::array<uint32_t, 3>> want, got;
+      auto canon = [](Triangle t) {
+        while (t[0] > t[1] || t[0] > t[2]) t = {t[1], t[2], t[0]};
+        return t;
+      };
+      for (const Triangle& t : in.triangles) want.insert(canon(t));
+      for (const Triangle& t : coded.topology.triangles) got.insert(canon({old_of_new[t[0]], old_of_new[t[1]], old_of_new[t[2]]}));
+      EXPECT_EQ(want, got);
+      // Boundary vertices on the lattice exactly, interior ones within the frame's half steps (one
+      // lattice step along the normal, tangent_steps along the tangents).
+      const double bound = 0.5 * std::sqrt(1.0 + 2.0 * tangent_steps * tangent_steps) + 1e-9;
+      uint32_t interior = 0;
+      for (uint32_t v = 0; v < in.vertices; ++v) {
+        const auto& x = positions[i][old_of_new[v]];
+        const auto& y = coded.position[v];
+        if (on_boundary_of(coded.topology.triangles, v)) {
+          for (int c = 0; c < 3; ++c) {
+            EXPECT_EQ(y[c], double(std::llround(x[c]))) << "boundary vertex " << v;
+          }
+        } else {
+          ++interior;
+          const double e = std::sqrt((x[0] - y[0]) * (x[0] - y[0]) + (x[1] - y[1]) * (x[1] - y[1]) + (x[2] - y[2]) * (x[2] - y[2]));
+          EXPECT_LE(e, bound) << "interior vertex " << v;
+        }
+        EXPECT_EQ(coded.topology.corner[v], in.corner[old_of_new[v]]);
+      }
+      if (i + 1 < inputs.size()) {
+        EXPECT_GT(interior, in.vertices / 2) << "a remeshed base is mostly interior";
+      }
+      codec::CodedBase decoded;
+      std::string why;
+      ASSERT_TRUE(codec::decode_base(bytes, in.vertices, static_cast<uint32_t>(in.triangles.size()), decoded, &why)) << why;
+      EXPECT_EQ(decoded.topology.triangles, coded.topology.triangles);
+      EXPECT_EQ(decoded.topology.curve_edges, coded.topology.curve_edges);
+      EXPECT_EQ(decoded.position, coded.position) << "the decoder reconstructs the encoder's positions bit for bit";
+      // The edge count the decoder reports gives the level sizes that sorting the edges gives.
+      EXPECT_EQ(codec::level_sizes(decoded.topology.vertices, decoded.edges, decoded.topology.triangles.size(), 4),
+                codec::level_sizes(decoded.topology.vertices, decoded.topology.triangles, 4));
+      // Cut or wrong counts: a clean failure or some mesh, never a crash or a hang.
+      for (size_t keep = 0; keep < bytes.size(); keep += 1 + bytes.size() / 50) {
+        codec::CodedBase cut;
+        codec::decode_base(std::span<const uint8_t>(bytes).first(keep), in.vertices, static_cast<uint32_t>(in.triangles.size()), cut, &why);
+      }
+      EXPECT_FALSE(codec::decode_base(bytes, in.vertices + 1, static_cast<uint32_t>(in.triangles.size()), decoded, &why));
     }
-    codec::CodedBase decoded;
-    std::string why;
-    ASSERT_TRUE(codec::decode_base(bytes, in.vertices, static_cast<uint32_t>(in.triangles.size()), decoded, &why)) << why;
-    EXPECT_EQ(decoded.topology.triangles, coded.topology.triangles);
-    EXPECT_EQ(decoded.topology.curve_edges, coded.topology.curve_edges);
-    EXPECT_EQ(decoded.lattice, coded.lattice);
-    // The edge count the decoder reports gives the level sizes that sorting the edges gives.
-    EXPECT_EQ(codec::level_sizes(decoded.topology.vertices, decoded.edges, decoded.topology.triangles.size(), 4),
-              codec::level_sizes(decoded.topology.vertices, decoded.topology.triangles, 4));
-    // Cut or wrong counts: a clean failure or some mesh, never a crash or a hang.
-    for (size_t keep = 0; keep < bytes.size(); keep += 1 + bytes.size() / 50) {
-      codec::CodedBase cut;
-      codec::decode_base(std::span<const uint8_t>(bytes).first(keep), in.vertices, static_cast<uint32_t>(in.triangles.size()), cut, &why);
-    }
-    EXPECT_FALSE(codec::decode_base(bytes, in.vertices + 1, static_cast<uint32_t>(in.triangles.size()), decoded, &why));
   }
   // Connectivity is cheap: a few bits per base vertex besides the positions.
   std::vector<uint8_t> bytes;
   std::vector<uint32_t> order;
   const auto& b = inputs.front();
-  codec::encode_base(b, std::vector<codec::LatticePoint>(b.vertices, codec::LatticePoint{}), bytes, order);
-  EXPECT_LT(bytes.size() * 8.0 / b.vertices, 12.0) << "bits per base vertex for the connectivity";
+  codec::encode_base(b, std::vector<codec::LatticeCoordinates>(b.vertices, codec::LatticeCoordinates{}), 1, bytes, order);
+  EXPECT_LT(bytes.size() * 8.0 / b.vertices, 6.0) << "bits per base vertex for the connectivity";
+  // Interior positions in the frame cost fewer bits with a coarser tangential step.
+  std::vector<uint8_t> fine, coarse;
+  codec::encode_base(b, positions.front(), 1, fine, order);
+  codec::encode_base(b, positions.front(), 4, coarse, order);
+  EXPECT_LT(coarse.size(), fine.size());
 }
 
 // A vertex with tens of thousands of triangles around it (a fan: a CAD model's cap, or a hostile file)
@@ -141,16 +186,16 @@ TEST(BaseCoder, RoundTripsAVertexOfManyTriangles) {
     }
     b.corner.assign(b.vertices, 0);
     for (uint64_t key : codec::boundary_edges(b.triangles)) b.curve_edges.push_back({key, 0});
-    std::vector<codec::LatticePoint> lattice(b.vertices);
-    for (uint32_t v = 0; v < b.vertices; ++v) lattice[v] = {int64_t(v % 1000), int64_t(v / 1000), int64_t(v % 7)};
+    std::vector<codec::LatticeCoordinates> position(b.vertices);
+    for (uint32_t v = 0; v < b.vertices; ++v) position[v] = {double(v % 1000), double(v / 1000), double(v % 7)};
     std::vector<uint8_t> bytes;
     std::vector<uint32_t> old_of_new;
-    const codec::CodedBase coded = codec::encode_base(b, lattice, bytes, old_of_new);
+    const codec::CodedBase coded = codec::encode_base(b, position, 2, bytes, old_of_new);
     codec::CodedBase decoded;
     std::string why;
     ASSERT_TRUE(codec::decode_base(bytes, b.vertices, static_cast<uint32_t>(b.triangles.size()), decoded, &why)) << why;
     EXPECT_EQ(decoded.topology.triangles, coded.topology.triangles) << (sectors ? "sectors" : "fan");
-    EXPECT_EQ(decoded.lattice, coded.lattice);
+    EXPECT_EQ(decoded.position, coded.position);
     EXPECT_EQ(decoded.topology.curve_edges, coded.topology.curve_edges);
     // n spokes and n rim edges; a gap removes one rim edge (each spoke keeps a triangle).
     EXPECT_EQ(decoded.edges, uint64_t{2 * n} - (sectors ? 600 : 0));
@@ -288,10 +333,10 @@ TEST(CoefficientCoder, RoundTripsLatticeChunksAndDecodesPrefixes) {
   }
 }
 
-constexpr size_t kGoldenTileBytes = 461;
-constexpr uint64_t kGoldenTileChecksum = 2251716656776733583ull;
-constexpr size_t kGoldenLatticeTileBytes = 443;
-constexpr uint64_t kGoldenLatticeTileChecksum = 12262854388747278691ull;
+constexpr size_t kGoldenTileBytes = 455;
+constexpr uint64_t kGoldenTileChecksum = 12611770586366248158ull;
+constexpr size_t kGoldenLatticeTileBytes = 436;
+constexpr uint64_t kGoldenLatticeTileChecksum = 12701114482624589651ull;
 
 TEST(TileCodec, NonManifoldBasesDecodeEveryLevel) {
   // Four triangles on edge (0, 1): the decoder must count the base's edges as the subdivision does.
