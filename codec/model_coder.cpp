@@ -112,6 +112,29 @@ int choose_quality(const std::vector<TileRecord>& tiles, const ModelCodeOptions&
   return chosen * kQualityStride;
 }
 
+// The model's curve subband adjustments: per level and component the median of the tiles' interior
+// adjustments at grid index `grid` (a level's curve and interior coefficients have alike statistics,
+// and one value must serve every tile so that the two sides of a seam quantize alike; kDropped sorts
+// last, so a subband most tiles drop is dropped on the curves too).
+StepAdjustments curve_adjustments(const std::vector<TileRecord>& tiles, size_t grid, int levels) {
+  StepAdjustments out(static_cast<size_t>(levels), {0, 0, 0});
+  std::vector<int> js;
+  for (size_t k = 0; k < out.size(); ++k)
+    for (size_t c = 0; c < 3; ++c) {
+      js.clear();
+      for (const TileRecord& t : tiles)
+        if (t.present && grid < t.adjust.size() && k < t.adjust[grid].size()) {
+          const int8_t j = t.adjust[grid][k][c];
+          js.push_back(j == kDropped ? INT32_MAX : j);
+        }
+      if (js.empty()) continue;
+      std::nth_element(js.begin(), js.begin() + static_cast<std::ptrdiff_t>((js.size() - 1) / 2), js.end());
+      const int median = js[(js.size() - 1) / 2];
+      out[k][c] = median == INT32_MAX ? kDropped : static_cast<int8_t>(median);
+    }
+  return out;
+}
+
 }  // namespace
 
 CodingParams container_params(const Container& container) {
@@ -195,7 +218,8 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
   summary.quantizer = options.quantizer;
   summary.quality = choose_quality(tiles, options, area, box.diagonal(), part.stats().input_vertices, overhead_bits,
                                    summary.estimated_bits, summary.estimated_psnr);
-  const CodingParams params = at_quality(reference.params, summary.quality);
+  CodingParams params = at_quality(reference.params, summary.quality);
+  params.curve_adjust = curve_adjustments(tiles, static_cast<size_t>(summary.quality / kQualityStride), options.remesh.levels);
 
   // Pass 2: code every tile at that quality, in order (the file is the same for any thread count).
   const auto t2 = std::chrono::steady_clock::now();

@@ -347,7 +347,7 @@ TileRateModel::TileRateModel(const TileCoefficients& t, const CodingParams& refe
   }
 }
 
-RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* adjust) const {
+RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* adjust, const StepAdjustments* curve_adjust) const {
   RatePoint r;
   const size_t levels = curves_.size();
   if (adjust) adjust->assign(levels, {0, 0, 0});
@@ -356,9 +356,15 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
       const auto& pair = curves_[k][static_cast<size_t>(c)];
       const auto& w = weight_[k][static_cast<size_t>(c)];
       double b = 0, d = 0;
-      pair[1].at(quality, b, d);  // curve subband: the model's step
-      r.bits += b;
-      r.distortion += w[1] * d;
+      // Curve subband: the model's adjustment.
+      const int8_t jc = curve_adjust ? (*curve_adjust)[k][static_cast<size_t>(c)] : int8_t{0};
+      if (jc == kDropped) {
+        r.distortion += w[1] * pair[1].energy;
+      } else {
+        pair[1].at(quality + jc, b, d);
+        r.bits += b;
+        r.distortion += w[1] * d;
+      }
       // Interior: the adjustment with the least D + lambda R, or dropping the subband.
       const Curve& s = pair[0];
       double best = w[0] * s.energy, best_bits = 0, best_dist = w[0] * s.energy;
@@ -394,15 +400,22 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
 
 namespace {
 
+// The curve subbands' adjustment of level k, component c (the model's, shared by every tile).
+int8_t curve_adjustment(const CodingParams& params, int k, int c) {
+  const auto i = static_cast<size_t>(k - 1);
+  return i < params.curve_adjust.size() ? params.curve_adjust[i][static_cast<size_t>(c)] : int8_t{0};
+}
+
 // The dequantization steps of levels 1..levels: [k - 1][curve][component], 0 for a dropped subband.
-// Curve subbands always use the model's step (both patches of a seam must quantize alike).
+// Curve subbands use the model's adjustments (both patches of a seam must quantize alike).
 std::vector<std::array<std::array<double, 3>, 2>> step_table(const CodingParams& params, const StepAdjustments& adjust, int levels) {
   std::vector<std::array<std::array<double, 3>, 2>> steps(static_cast<size_t>(levels));
   for (int k = 1; k <= levels; ++k)
     for (int comp = 0; comp < 3; ++comp) {
       const int8_t j = adjust[static_cast<size_t>(k - 1)][static_cast<size_t>(comp)];
+      const int8_t jc = curve_adjustment(params, k, comp);
       steps[static_cast<size_t>(k - 1)][0][static_cast<size_t>(comp)] = j == kDropped ? 0.0 : subband_step(params, k, comp, j);
-      steps[static_cast<size_t>(k - 1)][1][static_cast<size_t>(comp)] = subband_step(params, k, comp, 0);
+      steps[static_cast<size_t>(k - 1)][1][static_cast<size_t>(comp)] = jc == kDropped ? 0.0 : subband_step(params, k, comp, jc);
     }
   return steps;
 }
@@ -439,12 +452,15 @@ std::vector<CoefficientContext> contexts(const SemiRegularMesh& mesh, const std:
   return ctx;
 }
 
-ComponentMask mask_of(const std::array<int8_t, 3>& adjust, Quantizer quantizer) {
+ComponentMask mask_of(const std::array<int8_t, 3>& adjust, const CodingParams& params, int k) {
   ComponentMask m;
-  m.lattice = quantizer == Quantizer::lattice;
+  m.lattice = params.quantizer == Quantizer::lattice;
   m.interior = 0;
-  for (int c = 0; c < 3; ++c)
+  m.curve = 0;
+  for (int c = 0; c < 3; ++c) {
     if (adjust[static_cast<size_t>(c)] != kDropped) m.interior |= static_cast<uint8_t>(1 << c);
+    if (curve_adjustment(params, k, c) != kDropped) m.curve |= static_cast<uint8_t>(1 << c);
+  }
   return m;
 }
 
@@ -480,7 +496,7 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   for (int k = 1; k <= levels; ++k) {
     const uint32_t first = mesh.level_end[static_cast<size_t>(k - 1)];
     const auto& d = tile.details[static_cast<size_t>(k - 1)];
-    const bool lattice_level = mask_of(adjust[static_cast<size_t>(k - 1)], params.quantizer).lattice_vertex(false);
+    const bool lattice_level = mask_of(adjust[static_cast<size_t>(k - 1)], params, k).lattice_vertex(false);
     for (uint32_t i = 0; i < d.size(); ++i) {
       const uint32_t v = first + i;
       const bool curve = mesh.curve[v] >= 0;
@@ -502,7 +518,7 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
       const uint32_t c1 = std::min(end, c0 + kChunkVertices);
       const auto ctx = contexts(mesh, q, c0, c1);
       std::vector<uint8_t> bytes;
-      encode_chunk(std::span<const QuantizedDetail>(q.data() + c0, c1 - c0), ctx, mask_of(adjust[static_cast<size_t>(k - 1)], params.quantizer),
+      encode_chunk(std::span<const QuantizedDetail>(q.data() + c0, c1 - c0), ctx, mask_of(adjust[static_cast<size_t>(k - 1)], params, k),
                    bytes);
       chunk_sizes[static_cast<size_t>(k - 1)].push_back(static_cast<uint32_t>(bytes.size()));
       chunks.push_back(std::move(bytes));
@@ -600,7 +616,7 @@ bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int 
   out.chunks.resize(static_cast<size_t>(shown));
   size_t pos = r.position();
   for (int k = 1; k <= shown; ++k) {
-    const ComponentMask mask = mask_of(adjust[static_cast<size_t>(k - 1)], params.quantizer);
+    const ComponentMask mask = mask_of(adjust[static_cast<size_t>(k - 1)], params, k);
     const uint32_t begin = mesh.level_end[static_cast<size_t>(k - 1)], end = mesh.level_end[static_cast<size_t>(k)];
     size_t ci = 0;
     for (uint32_t c0 = begin; c0 < end; c0 += kChunkVertices, ++ci) {
@@ -675,6 +691,9 @@ std::vector<uint8_t> serialize_params(const CodingParams& p) {
       if (step_at(p.lattice_step, e) != x) throw std::logic_error("coding parameters: a step off the lattice step's eighth-octave grid");
       w.svarint(e);
     }
+  if (!p.curve_adjust.empty() && p.curve_adjust.size() != p.steps.size()) throw std::logic_error("coding parameters: one curve adjustment triple per level");
+  for (int k = 1; k <= p.levels; ++k)
+    for (int c = 0; c < 3; ++c) w.put(curve_adjustment(p, k, c));
   // The quantizer byte only when it is not the scalar one (the container also sets
   // kFlagCodecExtension then).
   if (p.quantizer != Quantizer::scalar) w.put(static_cast<uint8_t>(p.quantizer));
@@ -701,6 +720,10 @@ bool parse_params(std::span<const uint8_t> bytes, const Vec3d& origin, double la
       x = step_at(lattice_step, static_cast<int>(e));
       if (!(x > 0) || !std::isfinite(x)) return false;
     }
+  p.curve_adjust.assign(levels, {});
+  for (auto& a : p.curve_adjust)
+    for (int8_t& j : a)
+      if (!r.get(j)) return false;
   p.quantizer = Quantizer::scalar;
   if (r.remaining() == 1) {
     uint8_t quantizer = 0;

@@ -8,11 +8,11 @@
 //   levels   level 1 to L: the quantized details of the vertices the level adds, in chunks of
 //            kChunkVertices vertices, each coded alone (coefficient_coder.h)
 //
-// Quantization: a deadzone scalar quantizer per subband (level x component x curve/interior). Curve
-// subbands use the model's step for their level and component, so the two patches of a seam quantize
-// its coefficients alike; interior subbands scale it by 2^(j/8) for the j the Lagrangian allocation
-// chooses (the j minimising D + lambda R, D the weighted squared error, R the estimated bits), or drop
-// the subband. The weights account for the synthesis gain of each level and component (the lifting
+// Quantization: a deadzone scalar quantizer per subband (level x component x curve/interior). Interior
+// subbands scale the model's step for their level and component by 2^(j/8) for the j the Lagrangian
+// allocation chooses (the j minimising D + lambda R, D the weighted squared error, R the estimated
+// bits), or drop the subband; curve subbands take the model's adjustment (CodingParams::curve_adjust,
+// the same in every tile), so the two patches of a seam quantize its coefficients alike. The weights account for the synthesis gain of each level and component (the lifting
 // scheme is not orthogonal; tangential components hardly move the surface).
 //
 // Progressive decoding: the bytes up to the end of the tables decode the base mesh (level 0); each
@@ -54,6 +54,9 @@ struct CodingParams {
   Vec3d origin{};
   double lattice_step = 1;                   // of the base positions
   std::vector<std::array<double, 3>> steps;  // [k - 1][component]: the step of level k's subbands
+  // [k - 1][component]: the curve subbands' step adjustment (x 2^(j/8), or kDropped), one for the whole
+  // model so that the two tiles of a seam quantize its coefficients alike; empty: all 0.
+  std::vector<std::array<int8_t, 3>> curve_adjust;
   Quantizer quantizer = Quantizer::scalar;
 };
 
@@ -89,8 +92,9 @@ class TileRateModel {
   // `reference`: the model's parameters at quality 0.
   TileRateModel(const TileCoefficients& tile, const CodingParams& reference);
   // The allocation at `quality` (steps = reference x 2^(quality/8)) and slope `lambda`: each interior
-  // subband's adjustment minimising D + lambda R (or dropping it), and the tile's estimated cost.
-  RatePoint estimate(int quality, double lambda, StepAdjustments* adjust = nullptr) const;
+  // subband's adjustment minimising D + lambda R (or dropping it), and the tile's estimated cost, with
+  // the curve subbands at `curve_adjust` (the model's; null: all 0).
+  RatePoint estimate(int quality, double lambda, StepAdjustments* adjust = nullptr, const StepAdjustments* curve_adjust = nullptr) const;
 
  private:
   // One subband's estimated bits and (unweighted) squared error on the grid reference x 2^(m/8),

@@ -338,6 +338,39 @@ constexpr uint64_t kGoldenTileChecksum = 12611770586366248158ull;
 constexpr size_t kGoldenLatticeTileBytes = 436;
 constexpr uint64_t kGoldenLatticeTileChecksum = 12701114482624589651ull;
 
+// The model's parameters round-trip through the index's blob, the lattice coming from the header;
+// steps off the lattice step's eighth-octave grid are refused, and so are truncated or extended blobs.
+TEST(TileCodec, CodingParametersRoundTrip) {
+  Box3 box;
+  box.add(Vec3d(-1, -2, -3));
+  box.add(Vec3d(4, 5, 6));
+  codec::CodingParams p = codec::coding_params(box, 3, 1e-9, std::vector<double>(4, 0.01));
+  p = codec::at_quality(p, 37);
+  p.curve_adjust = {{0, 5, codec::kDropped}, {-3, codec::kDropped, codec::kDropped}, {12, 0, 1}};
+  for (const codec::Quantizer quantizer : {codec::Quantizer::scalar, codec::Quantizer::lattice}) {
+    p.quantizer = quantizer;
+    const std::vector<uint8_t> blob = codec::serialize_params(p);
+    codec::CodingParams q;
+    ASSERT_TRUE(codec::parse_params(blob, p.origin, p.lattice_step, q));
+    EXPECT_EQ(q.levels, p.levels);
+    EXPECT_EQ(q.quality, p.quality);
+    EXPECT_EQ(q.steps, p.steps) << "bit for bit";
+    EXPECT_EQ(q.curve_adjust, p.curve_adjust);
+    EXPECT_EQ(q.quantizer, p.quantizer);
+    for (size_t keep = 0; keep < blob.size(); ++keep) {
+      if (quantizer == codec::Quantizer::lattice && keep + 1 == blob.size()) continue;  // the scalar blob
+      EXPECT_FALSE(codec::parse_params(std::span<const uint8_t>(blob).first(keep), p.origin, p.lattice_step, q)) << keep;
+    }
+    std::vector<uint8_t> longer = blob;
+    longer.push_back(7);
+    EXPECT_FALSE(codec::parse_params(longer, p.origin, p.lattice_step, q));
+    EXPECT_FALSE(codec::parse_params(blob, p.origin, 0.0, q));
+  }
+  codec::CodingParams off = p;
+  off.steps[1][2] *= 1.01;
+  EXPECT_THROW(codec::serialize_params(off), std::logic_error);
+}
+
 TEST(TileCodec, NonManifoldBasesDecodeEveryLevel) {
   // Four triangles on edge (0, 1): the decoder must count the base's edges as the subdivision does.
   codec::BaseTopology b;
