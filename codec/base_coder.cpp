@@ -44,13 +44,24 @@ class Neighbours {
   struct Entry {
     uint32_t vertex;
     int triangles;
+    uint32_t open_at;  // its place in open(), kNone when the edge is not open
   };
   // Adds a triangle on the edge to v (v becomes a neighbour if it was not); returns the new count.
+  // An edge's first triangle appends v to open(); its second moves open()'s last entry into v's
+  // place (constant time, however many open edges the vertex has).
   int add_triangle(uint32_t v) {
     Entry& e = at(v);
     ++e.triangles;
-    if (e.triangles == 1) open_.push_back(v);
-    if (e.triangles == 2) open_.erase(std::find(open_.begin(), open_.end(), v));
+    if (e.triangles == 1) {
+      e.open_at = static_cast<uint32_t>(open_.size());
+      open_.push_back(v);
+    } else if (e.triangles == 2) {
+      const uint32_t last = open_.back();
+      open_[e.open_at] = last;
+      slot(find(last)).open_at = e.open_at;
+      open_.pop_back();
+      e.open_at = kNone;
+    }
     return e.triangles;
   }
   // Triangles on the edge to v (0 when v is no neighbour).
@@ -60,11 +71,13 @@ class Neighbours {
   }
   uint32_t size() const { return n_; }
   const Entry& entry(uint32_t i) const { return i < kInline ? inline_[i] : more_[i - kInline]; }
-  // The neighbours across edges of one triangle, in no particular order.
+  // The neighbours across edges of one triangle, in the order add_triangle() keeps.
   const std::vector<uint32_t>& open() const { return open_; }
 
+  static constexpr uint32_t kNone = UINT32_MAX;
+
  private:
-  static constexpr uint32_t kInline = 8, kIndexed = 32, kNone = UINT32_MAX;
+  static constexpr uint32_t kInline = 8, kIndexed = 32;
   uint32_t find(uint32_t v) const {
     if (index_) {
       auto it = index_->find(v);
@@ -77,8 +90,8 @@ class Neighbours {
   Entry& slot(uint32_t i) { return i < kInline ? inline_[i] : more_[i - kInline]; }
   Entry& at(uint32_t v) {
     if (const uint32_t i = find(v); i != kNone) return slot(i);
-    if (n_ < kInline) inline_[n_] = {v, 0};
-    else more_.push_back({v, 0});
+    if (n_ < kInline) inline_[n_] = {v, 0, kNone};
+    else more_.push_back({v, 0, kNone});
     const uint32_t added = n_++;
     if (index_) {
       index_->emplace(v, added);
@@ -99,6 +112,7 @@ class Neighbours {
 // defined); residuals fit the Exp-Golomb code's 40 prefix bits.
 constexpr double kLatticeLimit = 0x1p52, kResidualLimit = 0x1p38;
 constexpr int kEdgeTrianglesSeen = 4;  // per edge, for the parallelograms
+constexpr size_t kCandidatesPerEnd = 16;
 
 // Encoder and decoder share the traversal; Encode selects who knows the symbols.
 template <bool Encode>
@@ -382,13 +396,17 @@ class Traversal {
     return true;
   }
 
-  // The candidates for an existing third vertex across (a, b): front neighbours of a and b.
+  // The candidates for an existing third vertex across (a, b): front neighbours of a and b, the last
+  // kCandidatesPerEnd of each end's open list (a vertex with thousands of open edges, a hostile
+  // "book" of triangles on one edge, costs no quadratic time; a vertex further back is an escape).
   const std::vector<uint32_t>& candidates(uint32_t a, uint32_t b) {
     std::vector<uint32_t>& out = candidates_;
     out.clear();
-    for (uint32_t end : {a, b})
-      for (uint32_t x : nbrs_[end].open())
-        if (x != a && x != b) out.push_back(x);
+    for (uint32_t end : {a, b}) {
+      const std::vector<uint32_t>& open = nbrs_[end].open();
+      for (size_t i = open.size() > kCandidatesPerEnd ? open.size() - kCandidatesPerEnd : 0; i < open.size(); ++i)
+        if (open[i] != a && open[i] != b) out.push_back(open[i]);
+    }
     std::sort(out.begin(), out.end());
     out.erase(std::unique(out.begin(), out.end()), out.end());
     return out;
@@ -398,8 +416,11 @@ class Traversal {
   bool grow(uint32_t a, uint32_t b) {
     std::vector<uint32_t> across;  // old triangles not yet decoded
     if constexpr (Encode) {
-      for (uint32_t t : old_edges_[edge_key(old_of_new_[a], old_of_new_[b])])
-        if (!decoded_old_[t]) across.push_back(t);
+      // Decoded triangles leave the edge's list for good (a list is looked at from every triangle on
+      // the edge: a book of thousands would otherwise cost quadratic time).
+      std::vector<uint32_t>& on_edge = old_edges_[edge_key(old_of_new_[a], old_of_new_[b])];
+      on_edge.erase(std::remove_if(on_edge.begin(), on_edge.end(), [&](uint32_t t) { return decoded_old_[t] != 0; }), on_edge.end());
+      across = on_edge;
     }
     for (size_t i = 0;; ++i) {
       int more = 0;

@@ -202,6 +202,29 @@ TEST(BaseCoder, RoundTripsAVertexOfManyTriangles) {
   }
 }
 
+// A "book": 100,000 triangles on one edge (a hostile file's connectivity). Every page's vertex is a
+// front neighbour of both spine vertices, so each page looked through all of them before the
+// candidates were capped (quadratic: minutes); now it round-trips at once.
+TEST(BaseCoder, RoundTripsABookOfManyTriangles) {
+  codec::BaseTopology b;
+  const uint32_t pages = 100000;
+  b.vertices = pages + 2;
+  for (uint32_t i = 0; i < pages; ++i) b.triangles.push_back({0, 1, 2 + i});
+  b.corner.assign(b.vertices, 0);
+  for (uint64_t key : codec::boundary_edges(b.triangles)) b.curve_edges.push_back({key, 0});
+  std::vector<codec::LatticeCoordinates> position(b.vertices);
+  for (uint32_t v = 0; v < b.vertices; ++v) position[v] = {double(v % 100), double(v / 100), double(v % 3)};
+  std::vector<uint8_t> bytes;
+  std::vector<uint32_t> old_of_new;
+  const codec::CodedBase coded = codec::encode_base(b, position, 2, bytes, old_of_new);
+  codec::CodedBase decoded;
+  std::string why;
+  ASSERT_TRUE(codec::decode_base(bytes, b.vertices, static_cast<uint32_t>(b.triangles.size()), decoded, &why)) << why;
+  EXPECT_EQ(decoded.topology.triangles, coded.topology.triangles);
+  EXPECT_EQ(decoded.position, coded.position);
+  EXPECT_EQ(decoded.edges, uint64_t{1} + 2 * pages);
+}
+
 TEST(Subdivision, ReproducesTheRemeshersNumbering) {
   OOC_SHARED_MESH(path, "bunny.ply");
   ScratchDir dir;
