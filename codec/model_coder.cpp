@@ -195,8 +195,10 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
     for (int i = 0; i < kGridSize; ++i) {
       const int q = i * kQualityStride;
       const double f = std::clamp(double(q - kTrialLow) / (kTrialHigh - kTrialLow), 0.0, 1.0);
+      // The trial codings' ratio corrects the estimate with the seams' subbands as the model will
+      // code them (about the tile's own interior adjustments: curve_adjustments() below).
       StepAdjustments adjust;
-      const RatePoint e = model.estimate(q, lambda_at(reference.lambda, q), &adjust);
+      const RatePoint e = model.estimate(q, lambda_at(reference.lambda, q), &adjust, TileRateModel::CurveEstimate::like_interior);
       rec.adjust.push_back(std::move(adjust));
       rec.bits[static_cast<size_t>(i)] = static_cast<float>(e.bits * (low + (high - low) * f));
       rec.dist[static_cast<size_t>(i)] = static_cast<float>(e.distortion);

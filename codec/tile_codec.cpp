@@ -347,7 +347,7 @@ TileRateModel::TileRateModel(const TileCoefficients& t, const CodingParams& refe
   }
 }
 
-RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* adjust, const StepAdjustments* curve_adjust) const {
+RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* adjust, CurveEstimate curve) const {
   RatePoint r;
   const size_t levels = curves_.size();
   if (adjust) adjust->assign(levels, {0, 0, 0});
@@ -356,15 +356,6 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
       const auto& pair = curves_[k][static_cast<size_t>(c)];
       const auto& w = weight_[k][static_cast<size_t>(c)];
       double b = 0, d = 0;
-      // Curve subband: the model's adjustment.
-      const int8_t jc = curve_adjust ? (*curve_adjust)[k][static_cast<size_t>(c)] : int8_t{0};
-      if (jc == kDropped) {
-        r.distortion += w[1] * pair[1].energy;
-      } else {
-        pair[1].at(quality + jc, b, d);
-        r.bits += b;
-        r.distortion += w[1] * d;
-      }
       // Interior: the adjustment with the least D + lambda R, or dropping the subband.
       const Curve& s = pair[0];
       double best = w[0] * s.energy, best_bits = 0, best_dist = w[0] * s.energy;
@@ -389,6 +380,15 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
       r.bits += best_bits;
       r.distortion += best_dist;
       if (adjust) (*adjust)[k][static_cast<size_t>(c)] = static_cast<int8_t>(best_j);
+      // Curve subband.
+      const int jc = curve == CurveEstimate::like_interior ? best_j : 0;
+      if (jc == kDropped) {
+        r.distortion += w[1] * pair[1].energy;
+      } else {
+        pair[1].at(quality + jc, b, d);
+        r.bits += b;
+        r.distortion += w[1] * d;
+      }
     }
   r.bits += std::max(base_connectivity_, base_bits0_ + (base_bits64_ - base_bits0_) * quality / 64.0) + overhead_bits_;
   const double step = lattice0_ * eighth_octave(quality);

@@ -91,10 +91,13 @@ class TileRateModel {
  public:
   // `reference`: the model's parameters at quality 0.
   TileRateModel(const TileCoefficients& tile, const CodingParams& reference);
+  // How an estimate takes the curve subbands: at the model's step (adjustment 0, as encode_tile() with
+  // parameters of no curve adjustments codes them), or at the tile's own interior adjustment, which
+  // the model's (the median over the tiles, model_coder.cpp) approximates.
+  enum class CurveEstimate { model_step, like_interior };
   // The allocation at `quality` (steps = reference x 2^(quality/8)) and slope `lambda`: each interior
-  // subband's adjustment minimising D + lambda R (or dropping it), and the tile's estimated cost, with
-  // the curve subbands at `curve_adjust` (the model's; null: all 0).
-  RatePoint estimate(int quality, double lambda, StepAdjustments* adjust = nullptr, const StepAdjustments* curve_adjust = nullptr) const;
+  // subband's adjustment minimising D + lambda R (or dropping it), and the tile's estimated cost.
+  RatePoint estimate(int quality, double lambda, StepAdjustments* adjust = nullptr, CurveEstimate curve = CurveEstimate::model_step) const;
 
  private:
   // One subband's estimated bits and (unweighted) squared error on the grid reference x 2^(m/8),
