@@ -30,7 +30,8 @@ constexpr double kGain[3][8] = {
 constexpr double kBaseGain = 1.0;
 
 // The interior base vertices' tangential step, in lattice steps (base_coder.h). Measured on bunny and
-// armadillo against 1 (rate at equal PSNR): 2 and 3 save 0.3-0.8% at 70 dB and about 2% at 60 dB; 7
+// armadillo against the 5.0 coder (one lattice step on every axis; rate at equal PSNR, with one
+// parallelogram as the prediction): 2 and 3 save 0.3-0.8% at 70 dB and about 2% at 60 dB; 7
 // (the details' gain ratio, 1 / sqrt(0.02)) loses 1.5-2% at 70 dB: a base vertex moved along the
 // surface moves the finer levels' features with it.
 constexpr int kBaseTangentSteps = 2;
