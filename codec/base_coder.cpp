@@ -12,6 +12,7 @@
 #include <tsl/robin_map.h>
 
 #include "codec/range_coder.h"
+#include "ooc/vertex_triangles.h"
 #include "ooc/bytes.h"
 
 namespace ooc::codec {
@@ -241,20 +242,11 @@ class Traversal {
     const double s_t = tangent;
     const uint32_t n = nv_;
     const auto nt = static_cast<uint32_t>(tris_.size());
-    std::vector<uint32_t> first(size_t{n} + 1, 0), around(size_t{3} * nt);
+    const VertexTriangles around(tris_, n);
     std::vector<std::pair<uint64_t, uint32_t>> edge_triangles;
     edge_triangles.reserve(size_t{3} * nt);
     for (uint32_t t = 0; t < nt; ++t)
-      for (int k = 0; k < 3; ++k) {
-        ++first[tris_[t][k] + 1];
-        edge_triangles.push_back({edge_key(tris_[t][k], tris_[t][(k + 1) % 3]), t});
-      }
-    for (uint32_t v = 0; v < n; ++v) first[v + 1] += first[v];
-    {
-      std::vector<uint32_t> fill(first.begin(), first.end() - 1);
-      for (uint32_t t = 0; t < nt; ++t)
-        for (int k = 0; k < 3; ++k) around[fill[tris_[t][k]]++] = t;
-    }
+      for (int k = 0; k < 3; ++k) edge_triangles.push_back({edge_key(tris_[t][k], tris_[t][(k + 1) % 3]), t});
     std::sort(edge_triangles.begin(), edge_triangles.end());
     position_.assign(n, LatticeCoordinates{});
     for (uint32_t v = 0; v < n; ++v) {
@@ -262,8 +254,8 @@ class Traversal {
       uint32_t parallelograms = 0, decoded_neighbours = 0;
       Frame f{};
       bool framed = false;
-      for (uint32_t i = first[v]; i < first[v + 1]; ++i) {
-        const Triangle& t = tris_[around[i]];
+      for (const uint32_t ti : around.around(v)) {
+        const Triangle& t = tris_[ti];
         const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
         const uint32_t a = t[(k + 1) % 3], b = t[(k + 2) % 3];
         for (uint32_t w : {a, b})
@@ -277,7 +269,7 @@ class Traversal {
         const uint64_t key = edge_key(a, b);
         auto it = std::lower_bound(edge_triangles.begin(), edge_triangles.end(), std::make_pair(key, uint32_t{0}));
         for (int seen = 0; it != edge_triangles.end() && it->first == key && seen < kEdgeTrianglesSeen; ++it, ++seen) {
-          if (it->second == around[i]) continue;
+          if (it->second == ti) continue;
           const Triangle& u = tris_[it->second];
           const uint32_t c = u[0] != a && u[0] != b ? u[0] : u[1] != a && u[1] != b ? u[1] : u[2];
           if (c >= v) continue;
@@ -327,6 +319,8 @@ class Traversal {
     return true;
   }
 
+  // Arithmetic of its own rather than Vec3d's: an inline function of a shared header may be linked in
+  // from another translation unit, compiled with contraction (see the header).
   struct Frame {
     double normal[3], tangent[3], bitangent[3];
   };

@@ -6,9 +6,10 @@
 // 12-16 ms; BENCHMARKS.md), and for the programs that decode one model and end (ooc-view,
 // ooc-extract) one arena for every thread (arena_max=1: the pool's threads build a batch plan's
 // per-tile tables, and glibc deletes a thread arena's extra heaps as soon as they are free, whatever
-// the trim threshold), so that one batch's freed tables serve the next batch's without new page faults. First touches of memory cost a fault and the
-// kernel's zeroing, which on this project's virtualised machine dominate a decode (20M-face sphere: a
-// batch plan 1.9-2.0 s with an arena per thread, 1.6 s with one; BENCHMARKS.md). The render service
+// the trim threshold), so that one batch's freed tables serve the next batch's without new page
+// faults. First touches of memory cost a fault and the kernel's zeroing, which on this project's
+// virtualised machine dominate a decode (20M-face sphere: a batch plan 1.9-2.0 s with an arena per
+// thread, 1.6 s with one; BENCHMARKS.md). The render service
 // keeps glibc's arenas: its request threads and llvmpipe's allocate at once, and behind one arena's
 // lock it answered 6-9% fewer cached frames per second (its later decodes fault no more either way).
 #pragma once

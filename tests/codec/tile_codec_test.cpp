@@ -171,6 +171,21 @@ TEST(BaseCoder, RoundTripsRemeshedBasesAndMessyTriangleSets) {
   EXPECT_LT(coarse.size(), fine.size());
 }
 
+// Codes b with its positions (tangential step 2) and decodes it again; the decoded base must have the
+// encoder's triangles and positions bit for bit.
+codec::CodedBase round_trip(const codec::BaseTopology& b, const std::vector<codec::LatticeCoordinates>& position, const std::string& what) {
+  std::vector<uint8_t> bytes;
+  std::vector<uint32_t> old_of_new;
+  const codec::CodedBase coded = codec::encode_base(b, position, 2, bytes, old_of_new);
+  codec::CodedBase decoded;
+  std::string why;
+  EXPECT_TRUE(codec::decode_base(bytes, b.vertices, static_cast<uint32_t>(b.triangles.size()), decoded, &why)) << what << ": " << why;
+  EXPECT_EQ(decoded.topology.triangles, coded.topology.triangles) << what;
+  EXPECT_EQ(decoded.position, coded.position) << what;
+  EXPECT_EQ(decoded.topology.curve_edges, coded.topology.curve_edges) << what;
+  return decoded;
+}
+
 // A vertex with tens of thousands of triangles around it (a fan: a CAD model's cap, or a hostile file)
 // round-trips, and so do many fans around one vertex (sectors): the neighbour lists switch to an index
 // past a few dozen entries, which this is the case that reaches (before the index, a fan of 40k
@@ -188,15 +203,7 @@ TEST(BaseCoder, RoundTripsAVertexOfManyTriangles) {
     for (uint64_t key : codec::boundary_edges(b.triangles)) b.curve_edges.push_back({key, 0});
     std::vector<codec::LatticeCoordinates> position(b.vertices);
     for (uint32_t v = 0; v < b.vertices; ++v) position[v] = {double(v % 1000), double(v / 1000), double(v % 7)};
-    std::vector<uint8_t> bytes;
-    std::vector<uint32_t> old_of_new;
-    const codec::CodedBase coded = codec::encode_base(b, position, 2, bytes, old_of_new);
-    codec::CodedBase decoded;
-    std::string why;
-    ASSERT_TRUE(codec::decode_base(bytes, b.vertices, static_cast<uint32_t>(b.triangles.size()), decoded, &why)) << why;
-    EXPECT_EQ(decoded.topology.triangles, coded.topology.triangles) << (sectors ? "sectors" : "fan");
-    EXPECT_EQ(decoded.position, coded.position);
-    EXPECT_EQ(decoded.topology.curve_edges, coded.topology.curve_edges);
+    const codec::CodedBase decoded = round_trip(b, position, sectors ? "sectors" : "fan");
     // n spokes and n rim edges; a gap removes one rim edge (each spoke keeps a triangle).
     EXPECT_EQ(decoded.edges, uint64_t{2 * n} - (sectors ? 600 : 0));
   }
@@ -214,15 +221,7 @@ TEST(BaseCoder, RoundTripsABookOfManyTriangles) {
   for (uint64_t key : codec::boundary_edges(b.triangles)) b.curve_edges.push_back({key, 0});
   std::vector<codec::LatticeCoordinates> position(b.vertices);
   for (uint32_t v = 0; v < b.vertices; ++v) position[v] = {double(v % 100), double(v / 100), double(v % 3)};
-  std::vector<uint8_t> bytes;
-  std::vector<uint32_t> old_of_new;
-  const codec::CodedBase coded = codec::encode_base(b, position, 2, bytes, old_of_new);
-  codec::CodedBase decoded;
-  std::string why;
-  ASSERT_TRUE(codec::decode_base(bytes, b.vertices, static_cast<uint32_t>(b.triangles.size()), decoded, &why)) << why;
-  EXPECT_EQ(decoded.topology.triangles, coded.topology.triangles);
-  EXPECT_EQ(decoded.position, coded.position);
-  EXPECT_EQ(decoded.edges, uint64_t{1} + 2 * pages);
+  EXPECT_EQ(round_trip(b, position, "book").edges, uint64_t{1} + 2 * pages);
 }
 
 TEST(Subdivision, ReproducesTheRemeshersNumbering) {
