@@ -9,6 +9,25 @@ void BoundaryCurve::measure() {
   arc.assign(points.size() + (closed ? 1 : 0), 0.0);
   for (size_t i = 1; i < points.size(); ++i) arc[i] = arc[i - 1] + length(points[i] - points[i - 1]);
   if (closed && !points.empty()) arc[points.size()] = arc[points.size() - 1] + length(points.front() - points.back());
+  span_ = smoothed_length();
+}
+
+double BoundaryCurve::smoothed_length() const {
+  const size_t n = points.size();
+  if (n < 3) return total();
+  // Each round moves every point (open curves: but the ends) halfway to its neighbours' midpoint.
+  std::vector<Vec3d> p(points), next(points);
+  for (int round = 0; round < kSmoothingRounds; ++round) {
+    for (size_t i = 0; i < n; ++i) {
+      if (!closed && (i == 0 || i + 1 == n)) continue;
+      next[i] = p[i] * 0.5 + (p[(i + n - 1) % n] + p[(i + 1) % n]) * 0.25;
+    }
+    p.swap(next);
+  }
+  double s = 0;
+  for (size_t i = 1; i < n; ++i) s += length(p[i] - p[i - 1]);
+  if (closed) s += length(p.front() - p.back());
+  return s;
 }
 
 std::vector<double> BoundaryCurve::base_params(double target_edge) const {
@@ -21,7 +40,7 @@ std::vector<double> BoundaryCurve::base_params(double target_edge) const {
     if (!closed && params.size() >= 2 && params[params.size() - 2] == s) params.pop_back();
     return params;
   }
-  const long wanted = target_edge > 0 && std::isfinite(s / target_edge) ? std::lround(s / target_edge) : 1;
+  const long wanted = target_edge > 0 && std::isfinite(span_ / target_edge) ? std::lround(span_ / target_edge) : 1;
   const long n = std::max<long>(closed ? 3 : 1, wanted);
   for (long i = 0; i < n; ++i) params.push_back(s * double(i) / double(n));
   if (!closed) params.push_back(s);

@@ -218,9 +218,23 @@ class Remesher {
       if (r >= seeds_.size() || surface_.on_boundary(v)) continue;
       if (farthest[r] == UINT32_MAX || voronoi_.distance(v) > voronoi_.distance(farthest[r])) farthest[r] = v;
     }
-    for (uint32_t r : regions)
-      if (r < farthest.size() && farthest[r] != UINT32_MAX)
+    // A movable seed whose region is empty (the vertices of its foot triangle are bound to boundary
+    // samples or nearer other seeds) makes no triangle, Lloyd never moves it (it has no mass) and no
+    // seed can be added in its region: it goes.
+    std::vector<uint8_t> empty(seeds_.size(), 1);
+    for (uint32_t v = 0; v < surface_.vertex_count(); ++v)
+      if (label[v] < seeds_.size()) empty[label[v]] = 0;
+    std::vector<uint8_t> drop(seeds_.size(), 0);
+    for (uint32_t r : regions) {
+      if (r >= seeds_.size()) continue;
+      if (r >= boundary_seeds_ && !seeds_[r].fixed && empty[r]) drop[r] = 1;
+      else if (farthest[r] != UINT32_MAX)
         seeds_.push_back({surface_.position(farthest[r]), surface_.some_triangle(farthest[r]), false, false});
+    }
+    size_t kept = 0;
+    for (size_t s = 0; s < seeds_.size(); ++s)
+      if (s >= drop.size() || !drop[s]) seeds_[kept++] = seeds_[s];
+    seeds_.resize(kept);
   }
 
   void set_base(SemiRegularMesh& m, const std::vector<Triangle>& tris) {
@@ -586,6 +600,7 @@ namespace {
 
 constexpr double kFidelityMiss = 2.0;  // in finest edge lengths
 constexpr size_t kFidelitySeedsPerRound = 64;
+constexpr double kFidelityStretch = 6.0;  // a finest edge this many finest edges long bridges a thin part
 
 // Whether every vertex not flagged in `skip` has a vertex of `mesh` within `radius` (then its distance to
 // the mesh's surface is within `radius` too): a uniform grid of cell `radius`, sorted by cell. False
@@ -667,10 +682,12 @@ std::vector<ClosestHit> nearest_on_finest(const RemeshInput& input, const SemiRe
   return hit;
 }
 
-// Input vertices far from the finished mesh, worst first, at most one per base edge of each other;
-// `error` gets the sum of the squared distances of all input vertices to it. Without `need_error`, a
-// mesh that misses no vertex may return at once (error then +infinity): a vertex near a mesh vertex is
-// near the mesh, which a grid of its vertices shows without building a tree.
+// Input vertices far from the finished mesh, worst first, then those nearest the middles of stretched
+// finest edges (bridges over thin parts), at most one per base edge of each other; `error` gets the sum
+// of the squared distances of all input vertices to it, plus the bridges' middles' squared distances to
+// the nearest input vertex weighted by the triangles they span. Without `need_error`, a mesh that
+// misses no vertex and bridges nothing may return at once (error then +infinity): a vertex near a mesh
+// vertex is near the mesh, which a grid of its vertices shows without building a tree.
 std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResult& r, const RemeshOptions& options, double& error,
                                       bool need_error, std::vector<ClosestHit>& hit) {
   const SemiRegularMesh& m = r.mesh;
@@ -680,8 +697,45 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
   const double finest_edge = options.base_edge / std::pow(2.0, m.levels);
   // Boundary vertices cannot become interior seeds (the curves place the boundary's).
   const std::vector<uint8_t> on_curve = curve_vertices(input);
-  if (!need_error && all_near_vertices(input.positions, on_curve, m.positions, kFidelityMiss * finest_edge)) return {};
-  error = 0;
+  // Stretched finest edges: a triangle that bridges a thin part (its corners on the surface, its middle
+  // inside the volume) has edges several times the finest edge; the input vertex nearest the middle
+  // of such an edge is a seed candidate like a missed vertex, and its distance counts in the error.
+  std::vector<std::pair<double, uint32_t>> bridged;  // (distance of the edge's middle to that vertex, vertex)
+  double bridge_error = 0;
+  {
+    const auto& tris = m.faces.back();
+    const double limit2 = kFidelityStretch * kFidelityStretch * finest_edge * finest_edge;
+    std::vector<std::pair<double, std::pair<uint32_t, uint32_t>>> long_edges;  // (squared length, edge)
+    for (const Triangle& t : tris)
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = t[k], b = t[(k + 1) % 3];
+        const double len2 = squared_length(Vec3d(m.positions[a]) - Vec3d(m.positions[b]));
+        if (a < b && len2 > limit2) long_edges.push_back({len2, {a, b}});
+      }
+    // Longest first (ties by vertex), at most a round's seeds: the nearest input vertex is a linear search.
+    std::sort(long_edges.begin(), long_edges.end(), [](const auto& x, const auto& y) { return x.first > y.first || (x.first == y.first && x.second < y.second); });
+    if (long_edges.size() > kFidelitySeedsPerRound) long_edges.resize(kFidelitySeedsPerRound);
+    for (const auto& [len2, edge] : long_edges) {
+      const auto [a, b] = edge;
+      const Vec3d mid = (Vec3d(m.positions[a]) + Vec3d(m.positions[b])) * 0.5;
+      double best = INFINITY;
+      uint32_t best_v = UINT32_MAX;
+      for (uint32_t v = 0; v < input.positions.size(); ++v) {
+        if (on_curve[v]) continue;
+        const double d2 = squared_length(Vec3d(input.positions[v]) - mid);
+        if (d2 < best) {
+          best = d2;
+          best_v = v;
+        }
+      }
+      if (best_v == UINT32_MAX) continue;
+      // The edge's middle stands for the triangles it spans, about (length / finest edge)^2 of them.
+      bridge_error += best * len2 / (finest_edge * finest_edge);
+      if (std::sqrt(best) > 0.5 * finest_edge) bridged.push_back({std::sqrt(best), best_v});
+    }
+  }
+  if (bridged.empty() && !need_error && all_near_vertices(input.positions, on_curve, m.positions, kFidelityMiss * finest_edge)) return {};
+  error = bridge_error;
   hit = nearest_on_finest(input, m);
   const auto n = static_cast<uint32_t>(input.positions.size());
   // Summed in vertex order: the same error bit for bit whatever the thread count.
@@ -692,6 +746,8 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
     if (d > kFidelityMiss * finest_edge && !on_curve[v]) far.push_back({d, v});
   }
   sort_farthest_first(far);
+  sort_farthest_first(bridged);
+  far.insert(far.end(), bridged.begin(), bridged.end());
   std::vector<uint32_t> chosen;
   for (const auto& [d, v] : far) {
     bool apart = true;

@@ -43,9 +43,12 @@ struct RemeshOptions {
   int refine_iterations = 3;
   int repair_rounds = 8;
   // Fidelity: when input vertices lie farther than two finest edges from the finished mesh (a spike
-  // or a thin extremity the base mesh cut off), the patch is remeshed again with base seeds added at
-  // the worst of them (one per base edge), up to this many times; a new mesh is kept only when the
-  // input vertices' summed squared distance to it is smaller.
+  // or a thin extremity the base mesh cut off), or finest edges span six finest edges or more (a
+  // triangle bridging a thin part: corners on the surface, middle inside the volume), the patch is
+  // remeshed again with base seeds added at the worst of those input vertices and at the input
+  // vertices nearest the bridges' middles (one per base edge), up to this many times; a new mesh is
+  // kept only when the input vertices' summed squared distance to it, plus the bridges' middles'
+  // squared distances to the input weighted by the triangles they span, is smaller.
   int fidelity_rounds = 2;
   // Feature snapping, last (uniform meshes): an input vertex farther than this many finest edges from
   // the finished mesh pulls a nearby free vertex onto itself (along the surface: onto an input vertex),

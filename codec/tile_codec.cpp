@@ -561,6 +561,11 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
     for (size_t v = 0; v < x.size(); ++v) worst = std::max(worst, length(x[v] - finest[v]));
     out.level_error[static_cast<size_t>(k)] = static_cast<float>(worst);
   }
+  // Never less at a coarser level than at a finer one (the update step can leave a coarser level's
+  // largest displacement a little under the next one's): the selection takes the coarsest level within
+  // the pixel error, which stays right only when the errors fall with the level.
+  for (int k = levels - 2; k >= 0; --k)
+    out.level_error[static_cast<size_t>(k)] = std::max(out.level_error[static_cast<size_t>(k)], out.level_error[static_cast<size_t>(k + 1)]);
   return out;
 }
 

@@ -120,7 +120,7 @@ class TileRateModel {
 struct EncodedTile {
   std::vector<uint8_t> bytes;
   std::vector<uint32_t> level_end;    // [k]: stream bytes that decode levels 0..k
-  std::vector<float> level_error;     // [k]: largest vertex displacement from level k (finer vertices on its flat triangles) to the finest decoded level
+  std::vector<float> level_error;     // [k]: largest vertex displacement from level k (finer vertices on its flat triangles) to the finest decoded level, at least level k + 1's
   uint32_t base_vertices = 0;
   uint32_t base_triangles = 0;       // each level has 4x the triangles of the one before
 };

@@ -341,13 +341,14 @@ TEST(Remesh, FidelityRoundsReachThinExtremities) {
 
 // Three consecutive samples of a seam made a base triangle (an "ear") in both patches of the seam, and
 // the welded model had a pillow: two triangles over the same three vertices and an edge with four
-// triangles. This sphere (50k faces, seed 10, patches of 2048 faces) had one before ears were flipped.
+// triangles. This sphere (50k faces, seed 10, patches of 2048 faces) had one before ears were flipped;
+// since seams are sampled by their smoothed length, ears are rarer (seed 10 has none) and seed 3 has one.
 TEST(Remesh, EarsOnBothSidesOfASeamDoNotWeldIntoAPillow) {
   ScratchDir dir;
   SynthOptions so;
   so.faces = 50000;
-  so.seed = 10;
-  const std::string path = dir.file("sphere-10.ply");
+  so.seed = 3;
+  const std::string path = dir.file("sphere-3.ply");
   write_synthetic_ply(path, so, false);
   const auto part = partition_of(path, dir, 2048);
   const ModelRemesh model = codec::remesh_model(*part, codec::ModelRemeshOptions{});
@@ -568,6 +569,66 @@ TEST(Remesh, FeatureSnappingBringsTheCrestsOfRidgesBack) {
     }
   }
   EXPECT_GT(moved, 100u);
+}
+
+}  // namespace
+}  // namespace ooc::test
+
+namespace ooc::test {
+namespace {
+
+// Every public mesh remeshes with the defaults without a patch falling back to its input triangles
+// (whose levels would then refine the input itself: 4^L times its faces) and without a finest edge six
+// finest edges long (a triangle bridging a thin part: horse's legs did when its seam was sampled more
+// sparsely, 4.5 dB of remeshing error from a dozen triangles). A seed that Lloyd cannot move because its
+// region is empty (its foot's vertices all belong to other regions) used to fail every repair round of
+// horse's second patch then.
+TEST(Remesh, NoPublicMeshFallsBackOrBridgesAThinPart) {
+  for (const char* name : {"bunny.ply", "armadillo_86k.ply", "horse.ply", "igea.ply", "laurana_50k.ply"}) {
+    OOC_SHARED_MESH(path, name);
+    ScratchDir dir;
+    const auto part = partition_of(path, dir, 65536);
+    codec::ModelRemeshOptions o;
+    o.levels = 4;
+    const ModelRemesh model = codec::remesh_model(*part, o);
+    const double finest_edge = model.base_edge / 16;
+    size_t finest = 0, stretched = 0;
+    for (const auto& p : model.patches) {
+      EXPECT_FALSE(p.result.fallback) << name << ": " << p.result.fallback_reason;
+      const auto& m = p.result.mesh;
+      finest += m.positions.size();
+      for (const Triangle& t : m.faces.back())
+        for (int k = 0; k < 3; ++k)
+          stretched += length(Vec3d(m.positions[t[k]]) - Vec3d(m.positions[t[(k + 1) % 3]])) > 6 * finest_edge;
+    }
+    EXPECT_LT(finest, 4 * part->stats().input_vertices) << name;
+    EXPECT_EQ(stretched, 0u) << name;
+  }
+}
+
+}  // namespace
+}  // namespace ooc::test
+
+namespace ooc::test {
+namespace {
+
+// A seam is a chain of input edges zigzagging across the surface; its base segments follow the length
+// of its shape, not of the zigzag, so that its vertices are spaced like the interior's.
+TEST(BoundaryCurve, BaseSegmentsFollowTheSmoothedLengthNotTheZigzag) {
+  codec::BoundaryCurve zigzag;
+  for (int i = 0; i <= 100; ++i) zigzag.points.push_back({0.01 * i, i % 2 ? 0.005 : -0.005, 0});
+  zigzag.measure();
+  EXPECT_NEAR(zigzag.total(), 100 * std::sqrt(0.01 * 0.01 + 0.01 * 0.01), 1e-9);  // 1.41
+  EXPECT_NEAR(zigzag.smoothed_length(), 1.0, 0.01);                              // the line it follows
+  const std::vector<double> params = zigzag.base_params(0.1);
+  EXPECT_EQ(params.size(), 11u);  // 10 segments of the 1.0 line, not 14 of the 1.41 polyline
+  EXPECT_EQ(params.front(), 0.0);
+  EXPECT_EQ(params.back(), zigzag.total());
+  // A straight polyline is its own smoothed polyline.
+  codec::BoundaryCurve straight;
+  for (int i = 0; i <= 10; ++i) straight.points.push_back({0.1 * i, 0, 0});
+  straight.measure();
+  EXPECT_NEAR(straight.smoothed_length(), straight.total(), 1e-12);
 }
 
 }  // namespace
