@@ -20,7 +20,13 @@ struct Models {
   // Lattice vertices: the coset flag by the normal component's neighbourhood, the odd coset's magnitudes.
   BitModel coset[kNeighbours];
   BitModel half_magnitude[3][2][kUnary];
+  // Signs: [curve][component][3 x parents' sign sum class + previous sign class] (classes: -, 0, +).
+  BitModel sign[2][3][9];
 };
+
+int sign_class(int s) { return s < 0 ? 0 : (s == 0 ? 1 : 2); }
+int sign_context(int8_t parent_sign, int prev_sign) { return 3 * sign_class(parent_sign) + sign_class(prev_sign); }
+int sign_of(int32_t v) { return (v > 0) - (v < 0); }
 
 int neighbourhood(int prev_abs, uint8_t parent) {
   return std::min(kNeighbours - 1, (prev_abs > 0 ? 1 : 0) + (parent > 0 ? 1 : 0) + (parent > 1 ? 1 : 0));
@@ -40,6 +46,14 @@ void exp_golomb(Coder& c, uint32_t v, Bit&& bypass) {
 uint8_t parent_class(const QuantizedDetail& a, const QuantizedDetail& b) {
   const int64_t s = int64_t{std::abs(a[0])} + std::abs(a[1]) + std::abs(a[2]) + std::abs(b[0]) + std::abs(b[1]) + std::abs(b[2]);
   return s == 0 ? 0 : (s <= 2 ? 1 : 2);
+}
+
+CoefficientContext coefficient_context(const QuantizedDetail& a, const QuantizedDetail& b, bool curve) {
+  CoefficientContext c;
+  c.parent_class = parent_class(a, b);
+  c.curve = curve;
+  for (size_t k = 0; k < 3; ++k) c.parent_sign[k] = static_cast<int8_t>(sign_of(a[k]) + sign_of(b[k]));
+  return c;
 }
 
 namespace {
@@ -73,6 +87,7 @@ void encode_chunk(std::span<const QuantizedDetail> q, std::span<const Coefficien
   RangeEncoder enc(out);
   auto models = std::make_unique<Models>();
   int prev[3] = {0, 0, 0};
+  int prev_sign[3] = {0, 0, 0};
   for (size_t i = 0; i < q.size(); ++i) {
     const int cv = ctx[i].curve ? 1 : 0;
     const bool lattice = mask.lattice_vertex(ctx[i].curve);
@@ -89,15 +104,17 @@ void encode_chunk(std::span<const QuantizedDetail> q, std::span<const Coefficien
         enc.encode_direct(raw < 0 ? 1u : 0u, 1);
         encode_magnitude(enc, models->half_magnitude[c][n > 0 ? 1 : 0], (static_cast<uint32_t>(std::abs(raw)) - 1) / 2);
         prev[c] = (std::abs(raw) + 1) / 2;
+        prev_sign[c] = sign_of(raw);
         continue;
       }
       const int32_t v = lattice ? raw / 2 : raw;
       enc.encode(models->zero[cv][c][n], v == 0);
       if (v != 0) {
-        enc.encode_direct(v < 0 ? 1u : 0u, 1);
+        enc.encode(models->sign[cv][c][sign_context(ctx[i].parent_sign[static_cast<size_t>(c)], prev_sign[c])], v < 0 ? 1 : 0);
         encode_magnitude(enc, models->magnitude[cv][c][n > 0 ? 1 : 0], static_cast<uint32_t>(std::abs(v)) - 1);
       }
       prev[c] = std::abs(v);
+      prev_sign[c] = sign_of(v);
     }
   }
   enc.finish();
@@ -108,6 +125,7 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
   RangeDecoder dec(in);
   auto models = std::make_unique<Models>();
   int prev[3] = {0, 0, 0};
+  int prev_sign[3] = {0, 0, 0};
   for (size_t i = 0; i < out.size(); ++i) {
     const int cv = ctx[i].curve ? 1 : 0;
     const bool lattice = mask.lattice_vertex(ctx[i].curve);
@@ -124,15 +142,17 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
         const uint32_t mag = std::min<uint32_t>(decode_magnitude(dec, models->half_magnitude[c][n > 0 ? 1 : 0]), 0x1fffffff);
         v = static_cast<int32_t>(2 * mag + 1);
         prev[c] = (v + 1) / 2;
+        prev_sign[c] = negative ? -1 : 1;
         out[i][static_cast<size_t>(c)] = negative ? -v : v;
         continue;
       }
       if (!dec.decode(models->zero[cv][c][n])) {
-        const bool negative = dec.decode_direct(1) != 0;
+        const bool negative = dec.decode(models->sign[cv][c][sign_context(ctx[i].parent_sign[static_cast<size_t>(c)], prev_sign[c])]) != 0;
         v = static_cast<int32_t>(decode_magnitude(dec, models->magnitude[cv][c][n > 0 ? 1 : 0]) + 1);
         if (negative) v = -v;
       }
       prev[c] = std::abs(v);
+      prev_sign[c] = sign_of(v);
       out[i][static_cast<size_t>(c)] = lattice ? 2 * std::clamp(v, -0x1fffffff, 0x1fffffff) : v;
     }
     if (!complete && dec.overrun()) {

@@ -1,9 +1,10 @@
 // Entropy coding of quantized wavelet coefficients (three integer components per vertex) with the
-// adaptive binary range coder: per coefficient a zero flag, a sign (bypass), and the magnitude as a
-// unary prefix of context-coded bins with an Exp-Golomb escape. Contexts: the subband (component,
-// curve or not) and the neighbourhood (the previous coefficient of the chunk and the parents'
-// coefficients, which the decoder has from the coarser level); levels are kept apart because every
-// chunk starts with fresh contexts.
+// adaptive binary range coder: per coefficient a zero flag, a sign, and the magnitude as a unary
+// prefix of context-coded bins with an Exp-Golomb escape. Contexts: the subband (component, curve or
+// not) and the neighbourhood (the previous coefficient of the chunk and the parents' coefficients,
+// which the decoder has from the coarser level); the sign's, by the signs of the parents' and of the
+// previous coefficient's same component (a surface that bends one way keeps its details' signs);
+// levels are kept apart because every chunk starts with fresh contexts.
 //
 // Contracts: a chunk is coded independently (fresh contexts, its own range coder), so the chunks of a
 // level decode in parallel. decode_chunk() never reads outside its input and always terminates; a
@@ -20,8 +21,9 @@ namespace ooc::codec {
 using QuantizedDetail = std::array<int32_t, 3>;
 
 struct CoefficientContext {
-  uint8_t parent_class = 0;  // 0: parents insignificant, 1: small, 2: large
+  uint8_t parent_class = 0;             // 0: parents insignificant, 1: small, 2: large
   bool curve = false;
+  std::array<int8_t, 3> parent_sign{};  // per component, the sum of the two parents' signs (-2 .. 2)
 };
 
 // Which components a chunk codes, for interior and for curve vertices (bit c: component c); the others
@@ -47,5 +49,7 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
 
 // The parent class from the two parents' coefficients (sum of absolute components).
 uint8_t parent_class(const QuantizedDetail& a, const QuantizedDetail& b);
+// The context of a vertex from its two parents' coefficients (zero for a parent in the base mesh).
+CoefficientContext coefficient_context(const QuantizedDetail& a, const QuantizedDetail& b, bool curve);
 
 }  // namespace ooc::codec

@@ -448,8 +448,7 @@ std::vector<CoefficientContext> contexts(const SemiRegularMesh& mesh, const std:
   for (uint32_t v = begin; v < end; ++v) {
     const uint32_t a = mesh.parents[v][0], b = mesh.parents[v][1];
     const QuantizedDetail zero{0, 0, 0};
-    ctx[v - begin].curve = mesh.curve[v] >= 0;
-    ctx[v - begin].parent_class = parent_class(a >= n0 ? q[a] : zero, b >= n0 ? q[b] : zero);
+    ctx[v - begin] = coefficient_context(a >= n0 ? q[a] : zero, b >= n0 ? q[b] : zero, mesh.curve[v] >= 0);
   }
   return ctx;
 }

@@ -435,8 +435,7 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
       for (uint32_t i = 0; i < count; ++i) {
         const uint32_t v = first + i;
         const int32_t a = plan.context_parents[2 * v], b = plan.context_parents[2 * v + 1];
-        ctx[i].curve = plan.curve[v] != 0;
-        ctx[i].parent_class = codec::parent_class(a >= 0 ? q[static_cast<uint32_t>(a)] : zero, b >= 0 ? q[static_cast<uint32_t>(b)] : zero);
+        ctx[i] = codec::coefficient_context(a >= 0 ? q[static_cast<uint32_t>(a)] : zero, b >= 0 ? q[static_cast<uint32_t>(b)] : zero, plan.curve[v] != 0);
       }
       codec::ComponentMask m;
       m.interior = static_cast<uint8_t>(mask & 7);

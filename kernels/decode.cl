@@ -83,6 +83,9 @@ uint decode_direct_bit(Decoder* d) {
 #define UNARY 14
 #define NEIGHBOURS 3
 
+int sign_class(int s) { return s < 0 ? 0 : (s == 0 ? 1 : 2); }
+int sign_of(int v) { return (v > 0) - (v < 0); }
+
 int parent_class_of(__global const int* q, int a, int b) {
   long s = 0;
   if (a >= 0) s += (long)abs(q[3 * a]) + abs(q[3 * a + 1]) + abs(q[3 * a + 2]);
@@ -116,11 +119,16 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
   BitModel magnitude[2][3][2][UNARY];
   BitModel coset[NEIGHBOURS];
   BitModel half_magnitude[3][2][UNARY];
+  BitModel sign[2][3][9];
   for (int i = 0; i < 2; ++i)
     for (int c = 0; c < 3; ++c) {
       for (int n = 0; n < NEIGHBOURS; ++n) {
         zero[i][c][n].p = 1 << 14;
         zero[i][c][n].seen = 0;
+      }
+      for (int n = 0; n < 9; ++n) {
+        sign[i][c][n].p = 1 << 14;
+        sign[i][c][n].seen = 0;
       }
       for (int n = 0; n < 2; ++n)
         for (int b = 0; b < UNARY; ++b) {
@@ -140,10 +148,12 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
   Decoder d;
   decoder_init(&d, bytes + chunk[0], chunk[1]);
   int prev[3] = {0, 0, 0};
+  int prev_sign[3] = {0, 0, 0};
   for (uint i = 0; i < count; ++i) {
     const uint v = first + i;
     const int cv = curve[v] ? 1 : 0;
-    const int parent = parent_class_of(q, context_parents[2 * v], context_parents[2 * v + 1]);
+    const int pa = context_parents[2 * v], pb = context_parents[2 * v + 1];
+    const int parent = parent_class_of(q, pa, pb);
     const uint coded = cv ? (mask >> 3) & 7u : mask & 7u;
     const int lattice = lattice_chunk && !cv && coded == 7u;
     int odd_coset = 0;
@@ -164,16 +174,19 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
         const uint mag = min(decode_magnitude(&d, half_magnitude[c][n > 0 ? 1 : 0]), 0x1fffffffu);
         const int value = (int)(2 * mag + 1);
         prev[c] = (value + 1) / 2;
+        prev_sign[c] = negative ? -1 : 1;
         q[3 * v + c] = negative ? -value : value;
         continue;
       }
       int value = 0;
       if (!decode_bit(&d, &zero[cv][c][n])) {
-        const int negative = decode_direct_bit(&d) != 0;
+        const int parent_sign = (pa >= 0 ? sign_of(q[3 * pa + c]) : 0) + (pb >= 0 ? sign_of(q[3 * pb + c]) : 0);
+        const int negative = decode_bit(&d, &sign[cv][c][3 * sign_class(parent_sign) + sign_class(prev_sign[c])]) != 0;
         value = (int)(decode_magnitude(&d, magnitude[cv][c][n > 0 ? 1 : 0]) + 1);
         if (negative) value = -value;
       }
       prev[c] = abs(value);
+      prev_sign[c] = sign_of(value);
       q[3 * v + c] = lattice ? 2 * clamp(value, -0x1fffffff, 0x1fffffff) : value;
     }
     if (!complete && d.overrun) {

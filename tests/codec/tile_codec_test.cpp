@@ -282,6 +282,7 @@ TEST(CoefficientCoder, RoundTripsChunksAndDecodesPrefixes) {
     }
     ctx[i].curve = i % 7 == 0;
     ctx[i].parent_class = static_cast<uint8_t>(i % 3);
+    for (size_t c = 0; c < 3; ++c) ctx[i].parent_sign[c] = static_cast<int8_t>(static_cast<int>((i + c) % 5) - 2);  // every sign context
   }
   for (const codec::ComponentMask mask : {codec::ComponentMask{}, codec::ComponentMask{1, 7}}) {
     std::array<size_t, 3> exact{};
@@ -340,6 +341,7 @@ TEST(CoefficientCoder, RoundTripsLatticeChunksAndDecodesPrefixes) {
     for (size_t i = 0; i < q.size(); ++i) {
       ctx[i].curve = i % 7 == 0;
       ctx[i].parent_class = static_cast<uint8_t>(i % 3);
+      for (size_t c = 0; c < 3; ++c) ctx[i].parent_sign[c] = static_cast<int8_t>(static_cast<int>((i + c) % 5) - 2);  // every sign context
       const bool lattice = mask.lattice_vertex(ctx[i].curve);
       const bool odd = lattice && rng() % 3 == 0;
       for (int c = 0; c < 3; ++c) {
@@ -355,10 +357,10 @@ TEST(CoefficientCoder, RoundTripsLatticeChunksAndDecodesPrefixes) {
   }
 }
 
-constexpr size_t kGoldenTileBytes = 455;
-constexpr uint64_t kGoldenTileChecksum = 12611770586366248158ull;
-constexpr size_t kGoldenLatticeTileBytes = 436;
-constexpr uint64_t kGoldenLatticeTileChecksum = 12701114482624589651ull;
+constexpr size_t kGoldenTileBytes = 423;
+constexpr uint64_t kGoldenTileChecksum = 14448379492463858527ull;
+constexpr size_t kGoldenLatticeTileBytes = 404;
+constexpr uint64_t kGoldenLatticeTileChecksum = 2880302615336446004ull;
 
 // The model's parameters round-trip through the index's blob, the lattice coming from the header;
 // steps off the lattice step's eighth-octave grid are refused, and so are truncated or extended blobs.
