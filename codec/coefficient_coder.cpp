@@ -48,13 +48,6 @@ uint8_t parent_class(const QuantizedDetail& a, const QuantizedDetail& b) {
   return s == 0 ? 0 : (s <= 2 ? 1 : 2);
 }
 
-CoefficientContext coefficient_context(const QuantizedDetail& a, const QuantizedDetail& b, bool curve) {
-  CoefficientContext c;
-  c.parent_class = parent_class(a, b);
-  c.curve = curve;
-  for (size_t k = 0; k < 3; ++k) c.parent_sign[k] = static_cast<int8_t>(sign_of(a[k]) + sign_of(b[k]));
-  return c;
-}
 
 namespace {
 
