@@ -9,7 +9,6 @@ void BoundaryCurve::measure() {
   arc.assign(points.size() + (closed ? 1 : 0), 0.0);
   for (size_t i = 1; i < points.size(); ++i) arc[i] = arc[i - 1] + length(points[i] - points[i - 1]);
   if (closed && !points.empty()) arc[points.size()] = arc[points.size() - 1] + length(points.front() - points.back());
-  span_ = smoothed_length();
 }
 
 double BoundaryCurve::smoothed_length() const {
@@ -40,7 +39,8 @@ std::vector<double> BoundaryCurve::base_params(double target_edge) const {
     if (!closed && params.size() >= 2 && params[params.size() - 2] == s) params.pop_back();
     return params;
   }
-  const long wanted = target_edge > 0 && std::isfinite(span_ / target_edge) ? std::lround(span_ / target_edge) : 1;
+  const double span = smoothed_length();
+  const long wanted = target_edge > 0 && std::isfinite(span / target_edge) ? std::lround(span / target_edge) : 1;
   const long n = std::max<long>(closed ? 3 : 1, wanted);
   for (long i = 0; i < n; ++i) params.push_back(s * double(i) / double(n));
   if (!closed) params.push_back(s);

@@ -27,7 +27,7 @@ struct BoundaryCurve {
   std::vector<double> arc;              // arc length at each point; arc.back() = total (closed: one more)
   static constexpr int kSmoothingRounds = 2;
 
-  // Sets `arc` (and the smoothed length) from `points`.
+  // Sets `arc` from `points`.
   void measure();
   double total() const { return arc.empty() ? 0 : arc.back(); }
   // The length of the curve's shape rather than of its polyline: a seam is a chain of input edges that
@@ -42,9 +42,6 @@ struct BoundaryCurve {
   // The arc-length middle of the curve piece between parameters a and b (the piece shorter than half a
   // closed curve, so the wrap piece of a closed curve is recognised). Symmetric in a and b, bit for bit.
   double midpoint(double a, double b) const;
-
- private:
-  double span_ = 0;  // smoothed_length(), set by measure()
 };
 
 }  // namespace ooc::codec

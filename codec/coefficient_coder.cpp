@@ -26,7 +26,6 @@ struct Models {
 
 int sign_class(int s) { return s < 0 ? 0 : (s == 0 ? 1 : 2); }
 int sign_context(int8_t parent_sign, int prev_sign) { return 3 * sign_class(parent_sign) + sign_class(prev_sign); }
-int sign_of(int32_t v) { return (v > 0) - (v < 0); }
 
 int neighbourhood(int prev_abs, uint8_t parent) {
   return std::min(kNeighbours - 1, (prev_abs > 0 ? 1 : 0) + (parent > 0 ? 1 : 0) + (parent > 1 ? 1 : 0));
@@ -47,7 +46,6 @@ uint8_t parent_class(const QuantizedDetail& a, const QuantizedDetail& b) {
   const int64_t s = int64_t{std::abs(a[0])} + std::abs(a[1]) + std::abs(a[2]) + std::abs(b[0]) + std::abs(b[1]) + std::abs(b[2]);
   return s == 0 ? 0 : (s <= 2 ? 1 : 2);
 }
-
 
 namespace {
 

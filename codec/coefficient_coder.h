@@ -50,6 +50,9 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
 // The parent class from the two parents' coefficients (sum of absolute components).
 uint8_t parent_class(const QuantizedDetail& a, const QuantizedDetail& b);
 
+// -1, 0 or 1.
+inline int sign_of(int32_t v) { return (v > 0) - (v < 0); }
+
 // The context of a vertex from its two parents' coefficients (zero for a parent in the base mesh).
 // Inline: the decoders build one per vertex, and most parents are zero at useful rates.
 inline CoefficientContext coefficient_context(const QuantizedDetail& a, const QuantizedDetail& b, bool curve) {
@@ -57,7 +60,7 @@ inline CoefficientContext coefficient_context(const QuantizedDetail& a, const Qu
   c.curve = curve;
   if ((a[0] | a[1] | a[2] | b[0] | b[1] | b[2]) == 0) return c;
   c.parent_class = parent_class(a, b);
-  for (size_t k = 0; k < 3; ++k) c.parent_sign[k] = static_cast<int8_t>((a[k] > 0) - (a[k] < 0) + (b[k] > 0) - (b[k] < 0));
+  for (size_t k = 0; k < 3; ++k) c.parent_sign[k] = static_cast<int8_t>(sign_of(a[k]) + sign_of(b[k]));
   return c;
 }
 

@@ -709,8 +709,9 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
     for (const Triangle& t : tris)
       for (int k = 0; k < 3; ++k) {
         const uint32_t a = t[k], b = t[(k + 1) % 3];
+        if (a >= b) continue;  // each interior edge once (curve edges, split by arc length, are never stretched)
         const double len2 = squared_length(Vec3d(m.positions[a]) - Vec3d(m.positions[b]));
-        if (a < b && len2 > limit2) long_edges.push_back({len2, {a, b}});
+        if (len2 > limit2) long_edges.push_back({len2, {a, b}});
       }
     // Longest first (ties by vertex), at most a round's seeds: the nearest input vertex is a linear search.
     std::sort(long_edges.begin(), long_edges.end(), [](const auto& x, const auto& y) { return x.first > y.first || (x.first == y.first && x.second < y.second); });
