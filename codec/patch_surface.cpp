@@ -52,9 +52,11 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
   sphere_.resize(nt);
   for (size_t t = 0; t < nt; ++t) {
     const Vec3d a(positions_[triangles_[t][0]]), b(positions_[triangles_[t][1]]), c(positions_[triangles_[t][2]]);
-    const Vec3d centre = (a + b + c) / 3.0;
+    const Vec3f centre((a + b + c) / 3.0);
+    const Vec3d at(centre);
     // Inflated a little, so that rounding never makes the bound exceed a true distance.
-    sphere_[t] = {centre, std::max({length(a - centre), length(b - centre), length(c - centre)}) * (1 + 1e-9)};
+    const double radius = std::max({length(a - at), length(b - at), length(c - at)}) * (1 + 1e-9);
+    sphere_[t] = {centre.x, centre.y, centre.z, std::nextafter(static_cast<float>(radius), INFINITY)};
   }
   // Curvature: the umbrella offset relative to the local edge length.
   curvature_.assign(nv, 0.0);
@@ -120,7 +122,7 @@ FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const {
         if (t == cur) continue;
         const Sphere& sphere = sphere_[t];
         const double bound = sphere.radius + reach;
-        if (squared_length(p - sphere.centre) > bound * bound || !first_visit(t)) continue;
+        if (squared_length(p - Vec3d{sphere.x, sphere.y, sphere.z}) > bound * bound || !first_visit(t)) continue;
         auto [q, d] = eval(t);
         if (d < best.distance2) {
           best = {t, q, d};

@@ -63,11 +63,12 @@ class PatchSurface {
   std::vector<uint8_t> boundary_;
   // Per triangle a bounding sphere (centroid, radius): project() skips triangles it proves farther
   // than the best so far without computing their closest point.
+  // In floats (16 bytes, half the cache lines of doubles), the radius measured from the rounded centre
+  // and rounded up: still a bound, so the walk skips only triangles that doubles would skip too.
   struct Sphere {
-    Vec3d centre;
-    double radius;
+    float x, y, z, radius;
   };
-  std::vector<Sphere> sphere_;  // one cache line per triangle for the walk's test
+  std::vector<Sphere> sphere_;
   double area_ = 0;
 };
 

@@ -1,4 +1,5 @@
-// The front of a viewing program (ooc-view, ooc-serve, ooc-extract): starts the program itself,
+// The front of a viewing program (ooc-view, ooc-serve, ooc-extract) or a builder (ooc-build,
+// ooc-remesh): starts the program itself,
 // libexec/<this file's name> beside this file, with glibc's malloc tuned through GLIBC_TUNABLES
 // (tools/malloc_tunables.h: huge pages, freed large blocks kept in the heap, the program's arenas)
 // unless OOC_HUGE_PAGES=0.

@@ -1,17 +1,17 @@
-// glibc malloc's tunables for the viewing programs (header-only: tools/launcher.cpp has no other
-// dependency). Transparent huge pages (hugetlb=1), large blocks taken from and freed back to the heap
-// instead of mapped and unmapped each time (mmap_threshold and trim_threshold at 1 GiB), the heap grown
-// 64 MiB at a time (top_pad: glibc's default 128 KiB steps leave the heap too short for its 2 MiB pages
-// to be huge, so a small model's first decode took a fault per 4 KiB: bunny's whole decode 18-27 ms ->
-// 12-16 ms; BENCHMARKS.md), and for the programs that decode one model and end (ooc-view,
-// ooc-extract) one arena for every thread (arena_max=1: the pool's threads build a batch plan's
-// per-tile tables, and glibc deletes a thread arena's extra heaps as soon as they are free, whatever
-// the trim threshold), so that one batch's freed tables serve the next batch's without new page
-// faults. First touches of memory cost a fault and the kernel's zeroing, which on this project's
-// virtualised machine dominate a decode (20M-face sphere: a batch plan 1.9-2.0 s with an arena per
-// thread, 1.6 s with one; BENCHMARKS.md). The render service
-// keeps glibc's arenas: its request threads and llvmpipe's allocate at once, and behind one arena's
-// lock it answered 6-9% fewer cached frames per second (its later decodes fault no more either way).
+// glibc malloc's tunables for the viewing programs and the builders (header-only: tools/launcher.cpp has no
+// other dependency). Transparent huge pages (hugetlb=1), large blocks taken from and freed back to the heap
+// instead of mapped and unmapped each time (mmap_threshold and trim_threshold at 1 GiB), the heap grown 64
+// MiB at a time (top_pad: glibc's default 128 KiB steps leave the heap too short for its 2 MiB pages to be
+// huge, so a small model's first decode took a fault per 4 KiB: bunny's whole decode 18-27 ms -> 12-16 ms;
+// BENCHMARKS.md), and for the programs that decode or build one model and end (ooc-view, ooc-extract,
+// ooc-build, ooc-remesh) one arena for every thread (arena_max=1: the pool's threads build a batch plan's
+// per-tile tables, and glibc deletes a thread arena's extra heaps as soon as they are free, whatever the
+// trim threshold), so that one batch's freed tables serve the next batch's without new page faults. First
+// touches of memory cost a fault and the kernel's zeroing, which on this project's virtualised machine
+// dominate a decode (20M-face sphere: a batch plan 1.9-2.0 s with an arena per thread, 1.6 s with one;
+// BENCHMARKS.md). The render service keeps glibc's arenas: its request threads and llvmpipe's allocate at
+// once, and behind one arena's lock it answered 6-9% fewer cached frames per second (its later decodes
+// fault no more either way).
 #pragma once
 
 #include <unistd.h>
