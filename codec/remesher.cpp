@@ -77,8 +77,11 @@ class Remesher {
  public:
   // `surface` is in's, and `voronoi` is over it (each run of a patch's fidelity rounds shares them: the
   // searches start from scratch, so the results do not depend on an earlier run).
-  Remesher(const RemeshInput& in, const RemeshOptions& opt, const PatchSurface& surface, Voronoi& voronoi)
-      : in_(in), opt_(opt), surface_(surface), voronoi_(voronoi) {}
+  // `sampled`: the seeds after farthest-point sampling, kept from an earlier run on the same input and
+  // options but for the extra seeds (which come after the sampling, so it gives the same seeds again);
+  // empty before the first run, which fills it.
+  Remesher(const RemeshInput& in, const RemeshOptions& opt, const PatchSurface& surface, Voronoi& voronoi, std::vector<Seed>& sampled)
+      : in_(in), opt_(opt), surface_(surface), voronoi_(voronoi), sampled_(sampled) {}
 
   RemeshResult run() {
     RemeshResult r;
@@ -162,7 +165,12 @@ class Remesher {
     const double cell = std::sqrt(3.0) / 2.0 * h * h;
     const double interior_area = surface_.area() - 0.5 * boundary_seeds_ * cell;
     auto interior = static_cast<uint32_t>(std::max(1.0, std::round(interior_area / cell)));
-    farthest_point_seeds(surface_, voronoi_, seeds_, bindings_, interior);
+    if (sampled_.empty()) {
+      farthest_point_seeds(surface_, voronoi_, seeds_, bindings_, interior);
+      sampled_ = seeds_;
+    } else {
+      seeds_ = sampled_;
+    }
     for (uint32_t v : opt_.extra_seeds)
       if (v < surface_.vertex_count() && !surface_.on_boundary(v)) seeds_.push_back({surface_.position(v), surface_.some_triangle(v), false, false});
     const int64_t chi = euler_characteristic(surface_);
@@ -582,6 +590,7 @@ class Remesher {
   RemeshOptions opt_;
   const PatchSurface& surface_;
   Voronoi& voronoi_;
+  std::vector<Seed>& sampled_;
   std::vector<Seed> seeds_;
   std::vector<std::pair<int, double>> seed_curve_;  // curve and parameter of the boundary seeds
   std::vector<uint32_t> corner_seeds_;              // seeds at the ends of open curves
@@ -826,7 +835,8 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
 RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options) {
   const PatchSurface surface(input.positions, input.triangles);
   Voronoi voronoi(surface, options.curvature_weight);
-  RemeshResult r = Remesher(input, options, surface, voronoi).run();
+  std::vector<Seed> sampled;
+  RemeshResult r = Remesher(input, options, surface, voronoi, sampled).run();
   if (options.adaptive > 0) return r;
   RemeshOptions again = options;
   double error = 0;
@@ -834,7 +844,7 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
   std::vector<uint32_t> missed = options.fidelity_rounds > 0 ? missed_vertices(input, r, again, error, false, hits) : std::vector<uint32_t>{};
   for (int round = 0; round < options.fidelity_rounds && !missed.empty(); ++round) {
     again.extra_seeds.insert(again.extra_seeds.end(), missed.begin(), missed.end());
-    RemeshResult next = Remesher(input, again, surface, voronoi).run();
+    RemeshResult next = Remesher(input, again, surface, voronoi, sampled).run();
     double next_error = 0;
     std::vector<ClosestHit> next_hits;
     std::vector<uint32_t> next_missed = missed_vertices(input, next, again, next_error, true, next_hits);
