@@ -4,8 +4,9 @@
 # finest level), draco_decoder on the same mesh encoded by draco_encoder -cl 10 -qp 14, and
 # meshoptimizer's index and vertex decoders (ooc-bench-meshopt, 16-bit positions).
 # ooc's "decode" is the kernels' part (entropy decoding, dequantization, inverse lifting, seams,
-# normals); "whole" adds building the batch plan (parsing, base meshes, subdivision topology and
-# stencils on the host). draco_decoder's "decode" is the time it reports itself ("N ms to decode": the
+# normals); "whole" adds the part of building the batch plans (parsing, base meshes, subdivision
+# topology and stencils on the host) that the decoding does not hide (ooc-extract plans the next batch
+# while one decodes), so that it is the whole decode's time. draco_decoder's "decode" is the time it reports itself ("N ms to decode": the
 # decoding of the file's bytes, in memory); its wall adds reading the file, writing a PLY and the process
 # (ooc-extract's wall, also writing a PLY, with normals, and printing the output's statistics, is beside
 # it). The ratios divide ooc's whole decode by draco's own decode time, both in output triangles per

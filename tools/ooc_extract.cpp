@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <future>
 
 #include "codec/model_coder.h"
 #include "codec/model_remesh.h"
@@ -56,11 +57,7 @@ int main(int argc, char** argv) {
     const double t_build = ooc::tools::now_seconds();
     // Batches of at most about kBatchTriangles output triangles bound the decoder's memory.
     constexpr uint64_t kBatchTriangles = uint64_t{1} << 22;
-    std::vector<ooc::codec::SemiRegularMesh> meshes(n);
-    ooc::codec::DecodedModel model;
-    model.tile_levels.assign(n, 0);
-    uint64_t bytes_read = 0, triangles = 0;
-    double seconds_read = 0, seconds_plan = 0, seconds_decode = 0;
+    std::vector<std::pair<uint32_t, uint32_t>> batches;  // [first, last) tiles
     for (uint32_t first = 0; first < n;) {
       uint32_t last = first;
       uint64_t batch_triangles = 0;
@@ -69,6 +66,17 @@ int main(int argc, char** argv) {
         batch_triangles += e.level_triangles[static_cast<size_t>(std::min(complete[last] + 1, e.levels()))];
         ++last;
       }
+      batches.push_back({first, last});
+      first = last;
+    }
+    struct Planned {
+      ooc::kernels::BatchPlan plan;
+      uint64_t bytes = 0;
+      double seconds_read = 0, seconds_plan = 0;
+    };
+    auto plan_batch = [&](size_t b) {
+      Planned out;
+      const auto [first, last] = batches[b];
       const double t_batch = ooc::tools::now_seconds();
       std::vector<ooc::kernels::TileRequest> requests(last - first);
       for (uint32_t t = first; t < last; ++t) {
@@ -78,12 +86,31 @@ int main(int argc, char** argv) {
         r.neighbours = entries[t].neighbours;
         for (uint32_t other : r.neighbours) r.neighbour_levels.push_back(other < n ? complete[other] : -1);
         r.bytes = container->read_prefix(t, prefix[t]);
-        bytes_read += r.bytes.size();
+        out.bytes += r.bytes.size();
       }
       const double t1 = ooc::tools::now_seconds();
-      auto plan = ooc::kernels::BatchPlan::build(requests, params, input);
-      requests = {};
+      out.plan = ooc::kernels::BatchPlan::build(requests, params, input);
+      out.seconds_read = t1 - t_batch;
+      out.seconds_plan = ooc::tools::now_seconds() - t1;
+      return out;
+    };
+    std::vector<ooc::codec::SemiRegularMesh> meshes(n);
+    ooc::codec::DecodedModel model;
+    model.tile_levels.assign(n, 0);
+    uint64_t bytes_read = 0, triangles = 0;
+    double seconds_read = 0, seconds_plan = 0, seconds_waited = 0, seconds_decode = 0;
+    // The next batch is read and planned on the host while this one decodes (a pipeline: on a GPU the
+    // host is otherwise idle then; on PoCL's CPU device the two share the cores, and the plan's serial
+    // parts and the decoder's fill each other's idle time). Two plans are alive at once at most.
+    std::future<Planned> next;
+    if (!batches.empty()) next = std::async(std::launch::async, plan_batch, size_t{0});
+    for (size_t b = 0; b < batches.size(); ++b) {
+      const auto [first, last] = batches[b];
+      const double t_wait = ooc::tools::now_seconds();
+      Planned current = next.get();
       const double t2 = ooc::tools::now_seconds();
+      if (b + 1 < batches.size()) next = std::async(std::launch::async, plan_batch, b + 1);
+      auto& plan = current.plan;
       const auto geometry = opencl ? opencl->decode(plan) : ooc::kernels::decode_batch_cpu(plan);
       const double t3 = ooc::tools::now_seconds();
       for (uint32_t t = first; t < last; ++t) {
@@ -92,10 +119,11 @@ int main(int argc, char** argv) {
         model.tile_levels[t] = g.shown_level;
         triangles += g.triangles.size() / 3;
       }
-      seconds_read += t1 - t_batch;
-      seconds_plan += t2 - t1;
+      bytes_read += current.bytes;
+      seconds_read += current.seconds_read;
+      seconds_plan += current.seconds_plan;
+      seconds_waited += t2 - t_wait;
       seconds_decode += t3 - t2;
-      first = last;
     }
     std::vector<const ooc::codec::SemiRegularMesh*> pointers;
     for (const auto& m : meshes) pointers.push_back(&m);
@@ -113,9 +141,12 @@ int main(int argc, char** argv) {
     for (size_t k = 0; k < histogram.size(); ++k)
       if (histogram[k]) std::printf(" %zu:%d", k, histogram[k]);
     std::printf("\nread: %s of %s\n", ooc::format_bytes(model.bytes_read).c_str(), ooc::format_bytes(container->file_bytes()).c_str());
-    std::printf("time: device %.3f s, read %.3f s, plan (parse, base, topology) %.3f s, kernel build %.3f s, decode %.3f s (%.2f M triangles/s), weld %.3f s\n",
-                t_device - t0, seconds_read, seconds_plan, t_build - t_device, seconds_decode, 1e-6 * double(triangles) / std::max(1e-9, seconds_decode),
-                t_weld - t_welding);
+    // The plan's time that decoding did not hide (waiting for the next batch's read and plan), then all
+    // of it: the first plus the decode is the whole decode's time.
+    std::printf("time: device %.3f s, read %.3f s, plan (parse, base, topology) %.3f s not hidden (%.3f s in all), kernel build %.3f s, "
+                "decode %.3f s (%.2f M triangles/s), weld %.3f s\n",
+                t_device - t0, seconds_read, seconds_waited, seconds_plan, t_build - t_device, seconds_decode,
+                1e-6 * double(triangles) / std::max(1e-9, seconds_decode), t_weld - t_welding);
     const double seconds = t_weld - t_device;
     const ooc::MeshStatistics st = ooc::compute_mesh_statistics(model.mesh);
     std::printf("output: %s, %zu vertices, %zu triangles; boundary edges %llu, non-manifold edges %llu, components %llu; "
