@@ -30,6 +30,11 @@ int main(int argc, char** argv) {
       ->excludes(level_option);
   app.add_option("--device", device, "Decode with OpenCL (opencl), in C++ (cpu), or OpenCL when a device works (auto)")
       ->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+  uint64_t batch_triangles_most = uint64_t{1} << 22;
+  app.add_option("--batch-triangles", batch_triangles_most,
+                 "Most output triangles in one decoding batch (the decoder's memory grows with it; a larger tile is a batch alone)")
+      ->check(CLI::Range(uint64_t{1}, uint64_t{1} << 31))
+      ->capture_default_str();
   app.add_flag("-q,--quiet", quiet, "Print nothing on success");
   return ooc::tools::run(app, argc, argv, [&] {
     const double t0 = ooc::tools::now_seconds();
@@ -55,13 +60,12 @@ int main(int argc, char** argv) {
     std::unique_ptr<ooc::kernels::OpenClBatchDecoder> opencl;
     if (selection.context) opencl = std::make_unique<ooc::kernels::OpenClBatchDecoder>(*selection.context);
     const double t_build = ooc::tools::now_seconds();
-    // Batches of at most about kBatchTriangles output triangles bound the decoder's memory.
-    constexpr uint64_t kBatchTriangles = uint64_t{1} << 22;
+    // Batches of at most about --batch-triangles output triangles bound the decoder's memory.
     std::vector<std::pair<uint32_t, uint32_t>> batches;  // [first, last) tiles
     for (uint32_t first = 0; first < n;) {
       uint32_t last = first;
       uint64_t batch_triangles = 0;
-      while (last < n && (last == first || batch_triangles < kBatchTriangles)) {
+      while (last < n && (last == first || batch_triangles < batch_triangles_most)) {
         const ooc::TileEntry& e = entries[last];
         batch_triangles += e.level_triangles[static_cast<size_t>(std::min(complete[last] + 1, e.levels()))];
         ++last;

@@ -1,5 +1,6 @@
 // ooc-build --stop-after partition as a program: memory bound, summary, dumps, errors, interruption.
 #include <cstdio>
+#include <cstring>
 #include <nlohmann/json.hpp>
 
 #include "ooc/memory.h"
@@ -198,6 +199,46 @@ TEST(BuildTool, BuildsAContainerThatExtractDecodes) {
   EXPECT_NE(cut.output.find("cut.ooc: truncated"), std::string::npos) << cut.output;
   EXPECT_FALSE(file_exists(dir.file("cut.ply")));
   EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"coarse.ply", "cut.ooc", "full.ply", "m.ooc", "m.ply"}));
+}
+
+// ooc-extract plans the next batch while one decodes: one tile per batch gives the same file as one
+// batch, and a corrupt page that a later batch reads is still a clear error that leaves no output.
+TEST(BuildTool, ExtractDecodesBatchByBatchAndStopsAtACorruptPage) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 20000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  const auto build = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 4000 --quiet");
+  ASSERT_EQ(build.exit_code, 0) << build.output;
+  const std::string extract = opencl_env() + tool_path("ooc-extract");
+  for (const std::string device : {"opencl", "cpu"}) {
+    const auto whole = run_command(extract + " " + dir.file("m.ooc") + " -o " + dir.file("whole.ply") + " --device " + device);
+    ASSERT_EQ(whole.exit_code, 0) << whole.output;
+    const auto single = run_command(extract + " " + dir.file("m.ooc") + " -o " + dir.file("single.ply") + " --device " + device + " --batch-triangles 1");
+    ASSERT_EQ(single.exit_code, 0) << single.output;
+    EXPECT_TRUE(read_text(dir.file("whole.ply")) == read_text(dir.file("single.ply"))) << device;
+  }
+  // The last byte of the tile data (the finest level's segments: every batch reads some of that page).
+  std::string bytes = read_text(dir.file("m.ooc"));
+  uint64_t data_offset = 0, data_bytes = 0;
+  std::memcpy(&data_offset, bytes.data() + 40, 8);
+  std::memcpy(&data_bytes, bytes.data() + 48, 8);
+  ASSERT_GT(data_bytes, 0u);
+  ASSERT_LE(data_offset + data_bytes, bytes.size());
+  const size_t last = data_offset + data_bytes - 1;
+  bytes[last] = static_cast<char>(bytes[last] ^ 0x40);
+  write_bytes(dir.file("bad.ooc"), bytes);
+  for (const std::string batch : {"1", "4194304"}) {
+    const auto r = run_command(extract + " " + dir.file("bad.ooc") + " -o " + dir.file("bad.ply") + " --batch-triangles " + batch);
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_NE(r.output.find("bad.ooc"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("page"), std::string::npos) << r.output;
+    EXPECT_FALSE(file_exists(dir.file("bad.ply")));
+  }
+  const auto zero = run_command(extract + " " + dir.file("m.ooc") + " -o " + dir.file("z.ply") + " --batch-triangles 0");
+  EXPECT_EQ(zero.exit_code, 2) << zero.output;
+  EXPECT_NE(zero.output.find("--batch-triangles"), std::string::npos) << zero.output;
+  EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"bad.ooc", "m.ooc", "m.ply", "single.ply", "whole.ply"}));
 }
 
 TEST(BuildTool, ExtractAndRemeshRefuseBadInputAndLeaveNothing) {
