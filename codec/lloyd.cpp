@@ -153,7 +153,7 @@ void farthest_point_seeds(const PatchSurface& surface, Voronoi& voronoi, std::ve
 }
 
 std::pair<int, double> lloyd(const PatchSurface& surface, Voronoi& voronoi, std::vector<Seed>& seeds,
-                             const std::vector<BoundaryBinding>& bindings, int iterations, double tolerance) {
+                             const std::vector<BoundaryBinding>& bindings, int iterations, double tolerance, bool final_regions) {
   const uint32_t n = surface.vertex_count();
   std::vector<Vec3d> sum(seeds.size());
   std::vector<double> mass(seeds.size());
@@ -198,7 +198,7 @@ std::pair<int, double> lloyd(const PatchSurface& surface, Voronoi& voronoi, std:
       break;
     }
   }
-  voronoi.compute(seeds, bindings);
+  if (final_regions) voronoi.compute(seeds, bindings);
   return {it, max_move};
 }
 

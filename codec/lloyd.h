@@ -96,9 +96,11 @@ void farthest_point_seeds(const PatchSurface& surface, Voronoi& voronoi, std::ve
 
 // Lloyd iterations on the movable seeds: each moves to the mass centroid of its region, projected onto
 // the surface. Stops when the largest move is below `tolerance` or after `iterations`. Returns the
-// iterations run and the last largest move.
+// iterations run and the last largest move. With `final_regions`, `voronoi` then holds the regions of
+// the seeds where they ended (one more computation); without, those of the last iteration's start.
 std::pair<int, double> lloyd(const PatchSurface& surface, Voronoi& voronoi, std::vector<Seed>& seeds,
-                             const std::vector<BoundaryBinding>& bindings, int iterations, double tolerance);
+                             const std::vector<BoundaryBinding>& bindings, int iterations, double tolerance,
+                             bool final_regions = true);
 
 // Binds every vertex of the curves to the nearest sample of the same curve (params = the samples'
 // arc lengths on that curve; seed_of_sample = their seed indices).

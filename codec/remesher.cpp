@@ -496,7 +496,7 @@ class Remesher {
     std::vector<Seed> seeds(m.positions.size());
     for (uint32_t v = 0; v < seeds.size(); ++v) seeds[v] = {exact_[v], foot_[v], !movable[v], m.curve[v] >= 0};
     const std::vector<BoundaryBinding> bindings = bindings_for(in_.curves, edges_);
-    lloyd(surface_, voronoi_, seeds, bindings, opt_.refine_iterations, 0.0);
+    lloyd(surface_, voronoi_, seeds, bindings, opt_.refine_iterations, 0.0, /*final_regions=*/false);  // only the seeds are used
     for (uint32_t v = 0; v < seeds.size(); ++v)
       if (movable[v]) {
         exact_[v] = seeds[v].position;
