@@ -514,6 +514,13 @@ class Remesher {
     const std::vector<uint32_t>& first = fans.first;
     const std::vector<uint32_t>& list = fans.list;
     std::vector<Vec3d> target(n);
+    // Per triangle, twice its area and its corners' sum weighted by a third of that: each triangle once
+    // (most have two or three movable corners, which would each compute it), the same numbers.
+    struct Weighted {
+      Vec3d sum;
+      double area2;
+    };
+    std::vector<Weighted> weighted(tris.size());
     // Jacobi sweeps: every target from the previous sweep's positions, so each vertex is independent.
     auto sweep = [&](auto&& body) {
       tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 1024), [&](const tbb::blocked_range<uint32_t>& r) {
@@ -522,15 +529,21 @@ class Remesher {
       });
     };
     for (int it = 0; it < opt_.refine_iterations; ++it) {
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, tris.size(), 2048), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+          const Triangle& t = tris[i];
+          const Vec3d a = exact_[t[0]], b = exact_[t[1]], c = exact_[t[2]];
+          const double w = length(cross(b - a, c - a));
+          weighted[i] = {(a + b + c) * (w / 3.0), w};
+        }
+      });
       sweep([&](uint32_t v) {
         Vec3d sum{};
         double area = 0;
         for (uint32_t i = first[v]; i < first[v + 1]; ++i) {
-          const Triangle& t = tris[list[i]];
-          const Vec3d a = exact_[t[0]], b = exact_[t[1]], c = exact_[t[2]];
-          const double w = length(cross(b - a, c - a));
-          sum += (a + b + c) * (w / 3.0);
-          area += w;
+          const Weighted& t = weighted[list[i]];
+          sum += t.sum;
+          area += t.area2;
         }
         target[v] = area > 0 ? sum / area : exact_[v];
       });
