@@ -58,6 +58,15 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
     const double radius = std::max({length(a - at), length(b - at), length(c - at)}) * (1 + 1e-9);
     sphere_[t] = {centre.x, centre.y, centre.z, std::nextafter(static_cast<float>(radius), INFINITY)};
   }
+  ring_first_.assign(nt + 1, 0);
+  ring_.reserve(12 * nt);
+  for (size_t t = 0; t < nt; ++t) {
+    const size_t begin = ring_.size();
+    for (uint32_t corner : triangles_[t])
+      for (uint32_t u : fans_.around(corner))
+        if (u != t && std::find(ring_.begin() + static_cast<std::ptrdiff_t>(begin), ring_.end(), u) == ring_.end()) ring_.push_back(u);
+    ring_first_[t + 1] = static_cast<uint32_t>(ring_.size());
+  }
   // Curvature: the umbrella offset relative to the local edge length.
   curvature_.assign(nv, 0.0);
   for (uint32_t v = 0; v < nv; ++v) {
@@ -117,19 +126,18 @@ FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const {
     // best (the margin keeps ties within rounding to the exact test). Skipped triangles need not be
     // remembered: the best only gets nearer, so they stay skipped.
     double reach = std::sqrt(best.distance2 * (1 + 1e-9));
-    for (uint32_t corner : tri)
-      for (uint32_t t : fans_.around(corner)) {
-        if (t == cur) continue;
-        const Sphere& sphere = sphere_[t];
-        const double bound = sphere.radius + reach;
-        if (squared_length(p - Vec3d{sphere.x, sphere.y, sphere.z}) > bound * bound || !first_visit(t)) continue;
-        auto [q, d] = eval(t);
-        if (d < best.distance2) {
-          best = {t, q, d};
-          reach = std::sqrt(best.distance2 * (1 + 1e-9));
-          improved = true;
-        }
+    for (uint32_t i = ring_first_[cur]; i < ring_first_[cur + 1]; ++i) {
+      const uint32_t t = ring_[i];
+      const Sphere& sphere = sphere_[t];
+      const double bound = sphere.radius + reach;
+      if (squared_length(p - Vec3d{sphere.x, sphere.y, sphere.z}) > bound * bound || !first_visit(t)) continue;
+      auto [q, d] = eval(t);
+      if (d < best.distance2) {
+        best = {t, q, d};
+        reach = std::sqrt(best.distance2 * (1 + 1e-9));
+        improved = true;
       }
+    }
     if (!improved) break;
   }
   return best;

@@ -69,6 +69,9 @@ class PatchSurface {
     float x, y, z, radius;
   };
   std::vector<Sphere> sphere_;
+  // Per triangle, the other triangles around its corners, each once, in the order the corners' fans
+  // meet them (corner 0's fan, then the new ones of corner 1's, then of corner 2's): project()'s steps.
+  std::vector<uint32_t> ring_first_, ring_;
   double area_ = 0;
 };
 
