@@ -20,7 +20,8 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
   boundary_.assign(nv, 0);
   vv_first_.assign(nv + 1, 0);
   std::vector<uint32_t> around;
-  std::vector<std::vector<uint32_t>> rows(nv);
+  vv_.reserve(3 * nt);  // twice the edges, about 6 per vertex
+  vv_length_.reserve(3 * nt);
   for (uint32_t v = 0; v < nv; ++v) {
     around.clear();
     for (uint32_t t_index : fans_.around(v)) {
@@ -37,18 +38,12 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
       size_t j = i;
       while (j < around.size() && around[j] == around[i]) ++j;
       if (j - i == 1) boundary_[v] = 1;
-      rows[v].push_back(around[i]);
+      vv_.push_back(around[i]);
+      vv_length_.push_back(length(Vec3d(positions_[around[i]]) - Vec3d(positions_[v])));
       i = j;
     }
+    vv_first_[v + 1] = static_cast<uint32_t>(vv_.size());
   }
-  for (size_t v = 0; v < nv; ++v) vv_first_[v + 1] = vv_first_[v] + static_cast<uint32_t>(rows[v].size());
-  vv_.reserve(vv_first_[nv]);
-  vv_length_.reserve(vv_first_[nv]);
-  for (size_t v = 0; v < nv; ++v)
-    for (uint32_t w : rows[v]) {
-      vv_.push_back(w);
-      vv_length_.push_back(length(Vec3d(positions_[w]) - Vec3d(positions_[v])));
-    }
   sphere_.resize(nt);
   for (size_t t = 0; t < nt; ++t) {
     const Vec3d a(positions_[triangles_[t][0]]), b(positions_[triangles_[t][1]]), c(positions_[triangles_[t][2]]);
