@@ -606,10 +606,10 @@ struct OpenClBatchDecoder::Kernels {
   cl_program program = nullptr;
   cl_kernel scatter_base = nullptr, decode_chunks = nullptr, world_details = nullptr, inverse_update = nullptr, inverse_predict = nullptr,
             take_snapshots = nullptr, to_float = nullptr, fix_seams = nullptr, face_normals = nullptr, vertex_normals = nullptr,
-            tile_normals = nullptr;
+            finish_tiles = nullptr;
   ~Kernels() {
     for (cl_kernel k : {scatter_base, decode_chunks, world_details, inverse_update, inverse_predict, take_snapshots, to_float, fix_seams, face_normals,
-                        vertex_normals, tile_normals})
+                        vertex_normals, finish_tiles})
       if (k) clReleaseKernel(k);
     if (program) clReleaseProgram(program);
   }
@@ -640,7 +640,7 @@ OpenClBatchDecoder::OpenClBatchDecoder(const Context& context, Normals normals)
   kernels_->to_float = make("to_float");
   kernels_->fix_seams = make("fix_seams");
   kernels_->vertex_normals = make("vertex_normals");
-  kernels_->tile_normals = make("tile_normals");
+  kernels_->finish_tiles = make("finish_tiles");
 }
 
 OpenClBatchDecoder::~OpenClBatchDecoder() = default;
@@ -709,11 +709,6 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
     run(kernels_->inverse_predict, odd_count);
     snapshot(k);
   }
-  const uint32_t scalars = 3 * vertices;
-  set_args(kernels_->to_float, 0, x, scalars, positions);
-  run(kernels_->to_float, scalars);
-  set_args(kernels_->fix_seams, 0, seams, seam_begin, tiles, snap, positions);
-  run(kernels_->fix_seams, tiles);
   const Table<uint32_t> triangle_table = batch_triangles(plan);
   const DeviceBuffer triangles = DeviceBuffer::of(ctx, triangle_table);
   TrianglesAround around;
@@ -721,9 +716,14 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   if (per_tile_normals_) {
     triangle_begin = DeviceBuffer::of(ctx, plan.triangle_begin);
     vertex_begin = DeviceBuffer::of(ctx, plan.vertex_begin);
-    set_args(kernels_->tile_normals, 0, positions, triangles, triangle_begin, vertex_begin, tiles, normals);
-    run(kernels_->tile_normals, tiles, 1);  // one tile per work-group, so that the tiles spread over the cores
+    set_args(kernels_->finish_tiles, 0, x, seams, seam_begin, snap, triangles, triangle_begin, vertex_begin, tiles, positions, normals);
+    run(kernels_->finish_tiles, tiles, 1);  // one tile per work-group, so that the tiles spread over the cores
   } else {
+    const uint32_t scalars = 3 * vertices;
+    set_args(kernels_->to_float, 0, x, scalars, positions);
+    run(kernels_->to_float, scalars);
+    set_args(kernels_->fix_seams, 0, seams, seam_begin, tiles, snap, positions);
+    run(kernels_->fix_seams, tiles);
     around = triangles_around(plan, triangle_table);
     vt_begin = DeviceBuffer::of(ctx, around.begin);
     vt = DeviceBuffer::of(ctx, around.triangles);

@@ -148,7 +148,8 @@ class OpenClBatchDecoder {
  public:
   // How the vertex normals are summed: per vertex over a vertex-to-triangle table built on the host
   // (many work-items: GPUs), or per tile over its triangles (a few long work-items: CPU devices, which
-  // then need no table). The same sums in the same order either way.
+  // then need no table, and convert and seam-fix each tile's positions in the same pass, while they
+  // are in the cache). The same sums in the same order either way.
   enum class Normals { for_device, per_vertex, per_tile };
   // Builds kernels/decode.cl for the context's device; throws Error(unsupported) when the device
   // lacks double precision or the build fails.

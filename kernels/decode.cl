@@ -368,21 +368,42 @@ __kernel void face_normals(__global const float* positions, __global const uint*
   vstore3(triangle_normal(positions, triangles + 3 * t), t, face_normal);
 }
 
-// A CPU device's vertex normals, one work-item per tile: the tile's triangles in order, each adding its
-// unnormalised normal (as face_normals computes it) to its three corners, then every vertex normalised.
-// The same sums in the same order as vertex_normals' (and the C++ path's), without a vertex-to-triangle
-// table; a tile's triangles use only its own vertices, so the work-items never meet.
-__kernel void tile_normals(__global const float* positions, __global const uint* triangles, __global const uint* triangle_begin,
-                           __global const uint* vertex_begin, const uint tiles, __global float* normals) {
+// A CPU device's last steps, one work-item per tile, while the tile is in the core's cache: its
+// positions to float (to_float), its seam fixes in vertex order (fix_seams), then its vertex normals:
+// the tile's triangles in order, each adding its unnormalised normal (as face_normals computes it) to
+// its three corners, then every vertex normalised. The same sums in the same order as vertex_normals'
+// (and the C++ path's), without a vertex-to-triangle table; a tile's triangles and seams use only its
+// own vertices, so the work-items never meet.
+__kernel void finish_tiles(__global const double* x, __global const uint* seams, __global const uint* seam_begin, __global const double* snap,
+                           __global const uint* triangles, __global const uint* triangle_begin, __global const uint* vertex_begin,
+                           const uint tiles, __global float* positions, __global float* normals) {
   const uint t = get_global_id(0);
   if (t >= tiles) return;
-  for (uint v = vertex_begin[t]; v < vertex_begin[t + 1]; ++v) vstore3((float3)(0, 0, 0), v, normals);
-  for (uint i = triangle_begin[t]; i < triangle_begin[t + 1]; ++i) {
-    __global const uint* v = triangles + 3 * i;
-    const float3 c = triangle_normal(positions, v);
-    for (uint k = 0; k < 3; ++k) vstore3(vload3(v[k], normals) + c, v[k], normals);
+  const size_t s0 = 3 * (size_t)vertex_begin[t], s1 = 3 * (size_t)vertex_begin[t + 1];
+  for (size_t i = s0; i < s1; ++i) {
+    positions[i] = (float)x[i];
+    normals[i] = 0;
   }
-  for (uint v = vertex_begin[t]; v < vertex_begin[t + 1]; ++v) vstore3(unit_normal(vload3(v, normals)), v, normals);
+  for (uint s = seam_begin[t]; s < seam_begin[t + 1]; ++s) {
+    __global const uint* e = seams + 4 * s;
+    for (uint c = 0; c < 3; ++c)
+      positions[3 * e[0] + c] = e[1] == 0 ? (float)snap[3 * e[2] + c]
+                                          : (float)(((double)positions[3 * e[2] + c] + (double)positions[3 * e[3] + c]) * 0.5);
+  }
+  // Scalar loads and stores with size_t offsets: vload3/vstore3 and 32-bit index arithmetic made this
+  // loop 1.7 times slower on PoCL.
+  __global const uint* tri = triangles + 3 * (size_t)triangle_begin[t];
+  __global const uint* const end = triangles + 3 * (size_t)triangle_begin[t + 1];
+  for (; tri != end; tri += 3) {
+    const size_t a = 3 * (size_t)tri[0], b = 3 * (size_t)tri[1], c = 3 * (size_t)tri[2];
+    const float e1x = positions[b] - positions[a], e1y = positions[b + 1] - positions[a + 1], e1z = positions[b + 2] - positions[a + 2];
+    const float e2x = positions[c] - positions[a], e2y = positions[c + 1] - positions[a + 1], e2z = positions[c + 2] - positions[a + 2];
+    const float nx = e1y * e2z - e1z * e2y, ny = e1z * e2x - e1x * e2z, nz = e1x * e2y - e1y * e2x;
+    normals[a] += nx, normals[a + 1] += ny, normals[a + 2] += nz;
+    normals[b] += nx, normals[b + 1] += ny, normals[b + 2] += nz;
+    normals[c] += nx, normals[c + 1] += ny, normals[c + 2] += nz;
+  }
+  for (size_t v = s0 / 3; v < s1 / 3; ++v) vstore3(unit_normal(vload3(v, normals)), v, normals);
 }
 
 // Area-weighted vertex normals from the triangles around each vertex, in the triangles' order.

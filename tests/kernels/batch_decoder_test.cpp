@@ -113,6 +113,20 @@ TEST(BatchDecoder, CppPathIsDecodeModelBitForBitAndOpenClAgrees) {
     }
     const auto device = gpu.decode(plan);
     EXPECT_LE(largest_difference(cpu, device), 1e-6 * diagonal) << "mode " << mode;
+    // The normals: the same sums in the same order on every path, so the same bits wherever the
+    // positions are (a device that rounds differently may move positions within the bound above).
+    ASSERT_EQ(cpu.size(), device.size());
+    size_t compared = 0;
+    for (size_t t = 0; t < device.size(); ++t) {
+      if (!(cpu[t].positions == device[t].positions)) continue;
+      ++compared;
+      size_t differing = 0;
+      for (size_t i = 0; i < std::min(cpu[t].normals.size(), device[t].normals.size()); ++i) differing += !(cpu[t].normals[i] == device[t].normals[i]);
+      EXPECT_EQ(differing, 0u) << "mode " << mode << ", tile " << t;
+    }
+    if (cl->info().platform.find("Portable Computing Language") != std::string::npos) {
+      EXPECT_EQ(compared, device.size()) << "mode " << mode;  // PoCL: the same positions
+    }
     for (const auto& other : {per_vertex.decode(plan), per_tile.decode(plan)}) {
       ASSERT_EQ(other.size(), device.size());
       for (size_t t = 0; t < device.size(); ++t) {
