@@ -334,11 +334,10 @@ __kernel void to_float(__global const double* x, const uint count, __global floa
   out[i] = (float)x[i];
 }
 
-// One work-item per tile, in vertex order, so that a midpoint's parents are fixed before it.
-__kernel void fix_seams(__global const uint* seams, __global const uint* seam_begin, const uint tiles, __global const double* snap,
-                        __global float* positions) {
-  const uint t = get_global_id(0);
-  if (t >= tiles) return;
+// Tile t's seam fixes, in vertex order, so that a midpoint's parents are fixed before it: a vertex takes
+// its snapshot (e[1] == 0) or the middle of two fixed vertices.
+void fix_tile_seams(__global const uint* seams, __global const uint* seam_begin, const uint t, __global const double* snap,
+                    __global float* positions) {
   for (uint s = seam_begin[t]; s < seam_begin[t + 1]; ++s) {
     __global const uint* e = seams + 4 * s;
     for (uint c = 0; c < 3; ++c)
@@ -347,11 +346,21 @@ __kernel void fix_seams(__global const uint* seams, __global const uint* seam_be
   }
 }
 
-// A triangle's unnormalised normal (twice its area), from its corners in the positions.
-float3 triangle_normal(__global const float* positions, __global const uint* v) {
-  const float3 p0 = vload3(v[0], positions), p1 = vload3(v[1], positions), p2 = vload3(v[2], positions);
-  const float3 e1 = p1 - p0, e2 = p2 - p0;
-  return (float3)(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x);
+// One work-item per tile.
+__kernel void fix_seams(__global const uint* seams, __global const uint* seam_begin, const uint tiles, __global const double* snap,
+                        __global float* positions) {
+  const uint t = get_global_id(0);
+  if (t >= tiles) return;
+  fix_tile_seams(seams, seam_begin, t, snap, positions);
+}
+
+// A triangle's unnormalised normal (twice its area), from its corners' offsets a, b, c (3 x vertex)
+// in the positions. Scalar loads and size_t offsets: with vload3 and 32-bit index arithmetic (which
+// must wrap, so LLVM cannot fold it) finish_tiles' loop ran 1.7 times slower on PoCL.
+float3 triangle_normal(__global const float* positions, const size_t a, const size_t b, const size_t c) {
+  const float e1x = positions[b] - positions[a], e1y = positions[b + 1] - positions[a + 1], e1z = positions[b + 2] - positions[a + 2];
+  const float e2x = positions[c] - positions[a], e2y = positions[c + 1] - positions[a + 1], e2z = positions[c + 2] - positions[a + 2];
+  return (float3)(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x);
 }
 
 // A summed normal made unit (a zero sum stays zero).
@@ -365,7 +374,8 @@ __kernel void face_normals(__global const float* positions, __global const uint*
                            __global float* face_normal) {
   const uint t = get_global_id(0);
   if (t >= count) return;
-  vstore3(triangle_normal(positions, triangles + 3 * t), t, face_normal);
+  __global const uint* v = triangles + 3 * (size_t)t;
+  vstore3(triangle_normal(positions, 3 * (size_t)v[0], 3 * (size_t)v[1], 3 * (size_t)v[2]), t, face_normal);
 }
 
 // A CPU device's last steps, one work-item per tile, while the tile is in the core's cache: its
@@ -384,24 +394,16 @@ __kernel void finish_tiles(__global const double* x, __global const uint* seams,
     positions[i] = (float)x[i];
     normals[i] = 0;
   }
-  for (uint s = seam_begin[t]; s < seam_begin[t + 1]; ++s) {
-    __global const uint* e = seams + 4 * s;
-    for (uint c = 0; c < 3; ++c)
-      positions[3 * e[0] + c] = e[1] == 0 ? (float)snap[3 * e[2] + c]
-                                          : (float)(((double)positions[3 * e[2] + c] + (double)positions[3 * e[3] + c]) * 0.5);
-  }
-  // Scalar loads and stores with size_t offsets: vload3/vstore3 and 32-bit index arithmetic made this
-  // loop 1.7 times slower on PoCL.
+  fix_tile_seams(seams, seam_begin, t, snap, positions);
+  // Scalar stores (see triangle_normal).
   __global const uint* tri = triangles + 3 * (size_t)triangle_begin[t];
   __global const uint* const end = triangles + 3 * (size_t)triangle_begin[t + 1];
   for (; tri != end; tri += 3) {
     const size_t a = 3 * (size_t)tri[0], b = 3 * (size_t)tri[1], c = 3 * (size_t)tri[2];
-    const float e1x = positions[b] - positions[a], e1y = positions[b + 1] - positions[a + 1], e1z = positions[b + 2] - positions[a + 2];
-    const float e2x = positions[c] - positions[a], e2y = positions[c + 1] - positions[a + 1], e2z = positions[c + 2] - positions[a + 2];
-    const float nx = e1y * e2z - e1z * e2y, ny = e1z * e2x - e1x * e2z, nz = e1x * e2y - e1y * e2x;
-    normals[a] += nx, normals[a + 1] += ny, normals[a + 2] += nz;
-    normals[b] += nx, normals[b + 1] += ny, normals[b + 2] += nz;
-    normals[c] += nx, normals[c + 1] += ny, normals[c + 2] += nz;
+    const float3 n = triangle_normal(positions, a, b, c);
+    normals[a] += n.x, normals[a + 1] += n.y, normals[a + 2] += n.z;
+    normals[b] += n.x, normals[b + 1] += n.y, normals[b + 2] += n.z;
+    normals[c] += n.x, normals[c + 1] += n.y, normals[c + 2] += n.z;
   }
   for (size_t v = s0 / 3; v < s1 / 3; ++v) vstore3(unit_normal(vload3(v, normals)), v, normals);
 }
