@@ -205,10 +205,7 @@ TEST(BuildTool, BuildsAContainerThatExtractDecodes) {
 // batch, and a corrupt page that a later batch reads is still a clear error that leaves no output.
 TEST(BuildTool, ExtractDecodesBatchByBatchAndStopsAtACorruptPage) {
   ScratchDir dir;
-  SynthOptions so;
-  so.faces = 20000;
-  write_synthetic_ply(dir.file("m.ply"), so, false);
-  const auto build = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + dir.file("m.ooc") + " --patch-faces 4000 --quiet");
+  const auto build = run_command(build_cmd() + " " + synthetic_sphere(dir, 20000) + " -o " + dir.file("m.ooc") + " --patch-faces 4000 --quiet");
   ASSERT_EQ(build.exit_code, 0) << build.output;
   const std::string extract = opencl_env() + tool_path("ooc-extract");
   for (const std::string device : {"opencl", "cpu"}) {
@@ -238,7 +235,7 @@ TEST(BuildTool, ExtractDecodesBatchByBatchAndStopsAtACorruptPage) {
   const auto zero = run_command(extract + " " + dir.file("m.ooc") + " -o " + dir.file("z.ply") + " --batch-triangles 0");
   EXPECT_EQ(zero.exit_code, 2) << zero.output;
   EXPECT_NE(zero.output.find("--batch-triangles"), std::string::npos) << zero.output;
-  EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"bad.ooc", "m.ooc", "m.ply", "single.ply", "whole.ply"}));
+  EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"bad.ooc", "m.ooc", "single.ply", "sphere.ply", "whole.ply"}));
 }
 
 TEST(BuildTool, ExtractAndRemeshRefuseBadInputAndLeaveNothing) {
