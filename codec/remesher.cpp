@@ -83,7 +83,9 @@ class Remesher {
   Remesher(const RemeshInput& in, const RemeshOptions& opt, const PatchSurface& surface, Voronoi& voronoi, std::vector<Seed>& sampled)
       : in_(in), opt_(opt), surface_(surface), voronoi_(voronoi), sampled_(sampled) {}
 
-  RemeshResult run() {
+  // `keep_input`: a patch without a valid base mesh keeps its input triangles as the base, refined
+  // like any base; else the result is returned unrefined (fallback set) for the caller to discard.
+  RemeshResult run(bool keep_input = true) {
     RemeshResult r;
     if (surface_.triangle_count() == 0) {
       r.fallback = true;
@@ -95,7 +97,10 @@ class Remesher {
     const bool profile = std::getenv("OOC_PROFILE_REMESH") != nullptr;
     auto now = [] { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); };
     double t = now();
-    if (!build_base(r)) base_from_input(r.mesh);
+    if (!build_base(r)) {
+      if (!keep_input) return r;
+      base_from_input(r.mesh);
+    }
     if (profile) std::fprintf(stderr, "remesh: base %.3f s\n", now() - t);
     if (opt_.adaptive > 0) {
       active_ = r.mesh.base;
@@ -174,27 +179,33 @@ class Remesher {
     for (uint32_t v : opt_.extra_seeds)
       if (v < surface_.vertex_count() && !surface_.on_boundary(v)) seeds_.push_back({surface_.position(v), surface_.some_triangle(v), false, false});
     const int64_t chi = euler_characteristic(surface_);
-    for (int round = 0; round <= opt_.repair_rounds; ++round) {
-      const auto [its, move] = lloyd(surface_, voronoi_, seeds_, bindings_, round == 0 ? opt_.lloyd_iterations : opt_.lloyd_iterations / 2, opt_.lloyd_tolerance * h);
-      r.lloyd_iterations += its;
-      r.max_move = move / h;
-      std::vector<Vec3d> positions(seeds_.size());
-      for (size_t s = 0; s < seeds_.size(); ++s) positions[s] = seeds_[s].position;
-      DualMesh dual = build_dual(surface_, voronoi_.labels(), positions, expected, expected_curve, chi);
-      if (dual.ok()) {
-        r.repair_rounds = round;
-        r.ears_flipped = dual.ears_flipped;
-        r.ears_left = dual.ears;
-        set_base(r.mesh, dual.triangles);
-        return true;
+    // Repairs add seeds; when that fails, they start again from the same seeds and also drop those
+    // with two neighbours may be the cap of a thin extremity, which a seed added inside it fixes.
+    const std::vector<Seed> initial = seeds_;
+    for (const bool drop_islands : {false, true}) {
+      seeds_ = initial;
+      for (int round = 0; round <= opt_.repair_rounds; ++round) {
+        const auto [its, move] = lloyd(surface_, voronoi_, seeds_, bindings_, round == 0 ? opt_.lloyd_iterations : opt_.lloyd_iterations / 2, opt_.lloyd_tolerance * h);
+        r.lloyd_iterations += its;
+        r.max_move = move / h;
+        std::vector<Vec3d> positions(seeds_.size());
+        for (size_t s = 0; s < seeds_.size(); ++s) positions[s] = seeds_[s].position;
+        DualMesh dual = build_dual(surface_, voronoi_.labels(), positions, expected, expected_curve, chi);
+        if (dual.ok()) {
+          r.repair_rounds = round + (drop_islands ? opt_.repair_rounds : 0);
+          r.ears_flipped = dual.ears_flipped;
+          r.ears_left = dual.ears;
+          set_base(r.mesh, dual.triangles);
+          return true;
+        }
+        if (!drop_islands) r.fallback_reason = dual.problem;  // the first try's reason: the plain repair's
+        if (round == opt_.repair_rounds) break;
+        add_repair_seeds(dual, drop_islands);
       }
-      r.fallback_reason = dual.problem;
-      if (round == opt_.repair_rounds) break;
-      add_repair_seeds(dual);
     }
     r.fallback = true;
     r.repair_rounds = opt_.repair_rounds;
-    r.fallback_reason = "no valid base mesh after " + std::to_string(opt_.repair_rounds) + " repairs: " + r.fallback_reason;
+    r.fallback_reason = "no valid base mesh after 2 x " + std::to_string(opt_.repair_rounds) + " repairs: " + r.fallback_reason;
     return false;
   }
 
@@ -208,8 +219,9 @@ class Remesher {
   }
 
   // One new seed in each offending region, at its vertex farthest from its seed (or in the largest
-  // regions when the problem is global, such as a missed handle).
-  void add_repair_seeds(const DualMesh& dual) {
+  // regions when the problem is global, such as a missed handle); empty regions lose their seeds, and
+  // with `drop_islands` so do regions that border fewer than three others.
+  void add_repair_seeds(const DualMesh& dual, bool drop_islands) {
     const std::vector<uint32_t> label = voronoi_.labels();
     std::vector<uint32_t> regions = dual.bad_regions;
     if (regions.empty()) {
@@ -226,16 +238,36 @@ class Remesher {
       if (r >= seeds_.size() || surface_.on_boundary(v)) continue;
       if (farthest[r] == UINT32_MAX || voronoi_.distance(v) > voronoi_.distance(farthest[r])) farthest[r] = v;
     }
-    // A movable seed whose region is empty (the vertices of its foot triangle are bound to boundary
-    // samples or nearer other seeds) makes no triangle, Lloyd never moves it (it has no mass) and no
-    // seed can be added in its region: it goes.
-    std::vector<uint8_t> empty(seeds_.size(), 1);
+    // A movable seed whose region borders fewer than three others cannot make a valid dual, and a seed
+    // added inside it fares no better: it goes, leaving its area to the regions around it. Such are an
+    // empty region (the vertices of its foot triangle are bound to boundary samples or nearer other
+    // seeds: it makes no triangle, and Lloyd never moves a seed without mass), an island inside one
+    // region and a strip between two (the same triangle in both orientations), as in a patch only a
+    // couple of base edges wide.
+    std::vector<uint8_t> occupied(seeds_.size(), 0);
     for (uint32_t v = 0; v < surface_.vertex_count(); ++v)
-      if (label[v] < seeds_.size()) empty[label[v]] = 0;
+      if (label[v] < seeds_.size()) occupied[label[v]] = 1;
+    std::vector<uint8_t> bad(seeds_.size(), 0);
+    for (uint32_t r : regions)
+      if (r < seeds_.size()) bad[r] = 1;
+    std::vector<std::array<uint32_t, 3>> bordering(seeds_.size(), {UINT32_MAX, UINT32_MAX, UINT32_MAX});
+    for (uint32_t v = 0; drop_islands && v < surface_.vertex_count(); ++v) {
+      const uint32_t r = label[v];
+      if (r >= seeds_.size() || !bad[r]) continue;
+      std::array<uint32_t, 3>& seen = bordering[r];
+      if (seen[2] != UINT32_MAX) continue;  // three already: enough
+      for (uint32_t i = surface_.neighbour_begin(v); i < surface_.neighbour_end(v); ++i) {
+        const uint32_t other = label[surface_.neighbour(i)];
+        if (other >= seeds_.size() || other == r || other == seen[0] || other == seen[1]) continue;
+        (seen[0] == UINT32_MAX ? seen[0] : seen[1] == UINT32_MAX ? seen[1] : seen[2]) = other;
+        if (seen[2] != UINT32_MAX) break;
+      }
+    }
     std::vector<uint8_t> drop(seeds_.size(), 0);
     for (uint32_t r : regions) {
       if (r >= seeds_.size()) continue;
-      if (r >= boundary_seeds_ && !seeds_[r].fixed && empty[r]) drop[r] = 1;
+      const bool empty = !occupied[r], island = bordering[r][2] == UINT32_MAX;
+      if (r >= boundary_seeds_ && !seeds_[r].fixed && (drop_islands ? island : empty)) drop[r] = 1;
       else if (farthest[r] != UINT32_MAX)
         seeds_.push_back({surface_.position(farthest[r]), surface_.some_triangle(farthest[r]), false, false});
     }
@@ -857,7 +889,9 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
   std::vector<uint32_t> missed = options.fidelity_rounds > 0 ? missed_vertices(input, r, again, error, false, hits) : std::vector<uint32_t>{};
   for (int round = 0; round < options.fidelity_rounds && !missed.empty(); ++round) {
     again.extra_seeds.insert(again.extra_seeds.end(), missed.begin(), missed.end());
-    RemeshResult next = Remesher(input, again, surface, voronoi, sampled).run();
+    // A rerun without a valid base is discarded below, so it is not refined: its input triangles
+    // refined L levels would be 4^L times as many (a 16k-vertex patch: 4M finest vertices).
+    RemeshResult next = Remesher(input, again, surface, voronoi, sampled).run(/*keep_input=*/false);
     double next_error = 0;
     std::vector<ClosestHit> next_hits;
     std::vector<uint32_t> next_missed = missed_vertices(input, next, again, next_error, true, next_hits);

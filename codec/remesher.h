@@ -8,7 +8,9 @@
 //      until the largest move is small or an iteration cap;
 //   4. base mesh: the dual of the tessellation (a triangle where three regions meet), checked to be a
 //      2-manifold with the patch's Euler characteristic and boundary; where it is not, a seed is added
-//      in each offending region and Lloyd runs again;
+//      in each offending region and Lloyd runs again; when that fails, the repairs start again from
+//      the first seeds and also drop the seeds whose regions border fewer than three others (islands
+//      and strips, as in patches a couple of base edges wide);
 //   5. refinement: L levels of 1:4 subdivision; new boundary vertices follow the boundary rule
 //      (boundary_curve.h), new interior vertices are Lloyd seeds relaxed on the original surface (the
 //      connectivity stays that of the subdivision): by geodesic Voronoi regions while a region holds

@@ -606,6 +606,27 @@ TEST(Remesh, NoPublicMeshFallsBackOrBridgesAThinPart) {
   }
 }
 
+// Patches only a couple of base edges wide (a terrain cut into 512-face patches: the base edge is the
+// model's) leave interior seeds whose regions border one or two others, which no added seed repairs;
+// before the repair dropped them, one such patch fell back to its input triangles (and at 20M faces
+// with 32768-face patches two did, their input refined to 2 x 8.4M finest triangles).
+TEST(Remesh, NarrowPatchesGetABaseMesh) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.shape = SynthShape::terrain;
+  so.faces = 100000;
+  const std::string path = dir.file("terrain.ply");
+  write_synthetic_ply(path, so, false);
+  const auto part = partition_of(path, dir, 512);
+  codec::ModelRemeshOptions o;
+  o.levels = 4;
+  const ModelRemesh model = codec::remesh_model(*part, o);
+  ASSERT_GT(model.patches.size(), 200u);
+  EXPECT_EQ(model.fallbacks, 0u);
+  for (const auto& p : model.patches) EXPECT_FALSE(p.result.fallback) << p.result.fallback_reason;
+  expect_seams_agree(*part, model, 4);
+}
+
 }  // namespace
 }  // namespace ooc::test
 
