@@ -3,6 +3,7 @@
 find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)
 find_package(TBB CONFIG REQUIRED)                                  # TBB::tbb
+find_package(OpenMesh CONFIG REQUIRED)                             # OpenMeshCore, OpenMeshTools (no version file: no version)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)             # PkgConfig::LZ4
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)       # PkgConfig::XXHASH
 find_package(CLI11 CONFIG REQUIRED)                                # CLI11::CLI11

@@ -4,6 +4,7 @@ add_library(ooc_codec
   base_mesh.cpp
   boundary_curve.cpp
   coefficient_coder.cpp
+  decimate.cpp
   lloyd.cpp
   model_coder.cpp
   model_remesh.cpp
@@ -16,7 +17,7 @@ add_library(ooc_codec
 )
 add_library(ooc::codec ALIAS ooc_codec)
 target_include_directories(ooc_codec PUBLIC ${OOC_INCLUDE_ROOT})
-target_link_libraries(ooc_codec PUBLIC ooc::core ooc::partition PRIVATE tsl::robin_map)
+target_link_libraries(ooc_codec PUBLIC ooc::core ooc::partition PRIVATE tsl::robin_map OpenMeshTools OpenMeshCore)
 ooc_set_warnings(ooc_codec)
 # The base coder's interior positions are double arithmetic that every decoder must repeat bit for bit
 # (base_coder.h): no fused multiply-adds, whatever the target.

@@ -16,6 +16,7 @@
 #include <tbb/parallel_for.h>
 
 #include "codec/base_mesh.h"
+#include "codec/decimate.h"
 #include "codec/edge_map.h"
 #include "codec/lloyd.h"
 #include "codec/patch_surface.h"
@@ -588,18 +589,23 @@ class Remesher {
     }
   }
 
-  // --- fallback: the input triangles as the base mesh, every boundary curve raw (every polyline vertex
-  // a base vertex); the levels then refine it like any base mesh. The neighbours keep the raw seams too
-  // (remesh_model), so the two sides still split the same seam edges at the same points.
+  // --- fallback: the input triangles as the base mesh, coarsened by edge collapses to about the
+  // vertex count a remeshed base would have (decimate.h; the input triangles themselves where OpenMesh
+  // cannot hold them), every boundary curve raw (every polyline vertex a base vertex, none collapsed);
+  // the levels then refine it like any base mesh. The neighbours keep the raw seams too (remesh_model),
+  // so the two sides still split the same seam edges at the same points. Without the collapses, the
+  // levels would refine the input itself: a 16k-vertex patch would become 4M finest vertices at 4 levels.
   void base_from_input(SemiRegularMesh& m) {
     const auto n = static_cast<uint32_t>(in_.positions.size());
-    seeds_.clear();
-    seed_curve_.clear();
-    corner_seeds_.clear();
-    for (uint32_t v = 0; v < n; ++v) seeds_.push_back({Vec3d(in_.positions[v]), surface_.some_triangle(v), true, false});
-    base_edges_.clear();
     std::vector<int> curve_of(n, -1);
     std::vector<double> param_of(n, 0.0);
+    std::vector<uint32_t> corners;
+    struct RawEdge {
+      int curve;
+      uint32_t a, b;
+      double pa, pb;
+    };
+    std::vector<RawEdge> raw_edges;
     for (size_t c = 0; c < in_.curves.size(); ++c) {
       const BoundaryCurve& curve = in_.curves[c];
       const size_t k = curve.local_vertices.size();
@@ -612,23 +618,50 @@ class Remesher {
         }
       }
       if (!curve.closed && k > 0) {
-        corner_seeds_.push_back(curve.local_vertices.front());
-        corner_seeds_.push_back(curve.local_vertices.back());
+        corners.push_back(curve.local_vertices.front());
+        corners.push_back(curve.local_vertices.back());
       }
-      std::vector<std::pair<uint32_t, uint32_t>> unused;
-      std::vector<int> unused_curves;
       const size_t edges = curve.closed ? k : k - 1;
-      for (size_t i = 0; i < edges; ++i) {
-        const uint32_t a = curve.local_vertices[i], b = curve.local_vertices[(i + 1) % k];
+      for (size_t i = 0; i < edges; ++i)
         // The arc length at the end of an open curve is the total, not the first vertex's 0.
-        add_curve_edge(static_cast<int>(c), a, b, param(i), i + 1 == k ? curve.total() : param(i + 1), unused, unused_curves);
+        raw_edges.push_back({static_cast<int>(c), curve.local_vertices[i], curve.local_vertices[(i + 1) % k], param(i),
+                             i + 1 == k ? curve.total() : param(i + 1)});
+    }
+    std::vector<uint8_t> locked(n, 0);
+    size_t locked_count = 0;
+    for (uint32_t v = 0; v < n; ++v)
+      if (curve_of[v] >= 0) locked[v] = 1, ++locked_count;
+    const double h = opt_.base_edge > 0 ? opt_.base_edge : std::sqrt(surface_.area() / 100.0);
+    const double cell = std::sqrt(3.0) / 2.0 * h * h;
+    const auto interior = static_cast<size_t>(std::max(1.0, std::round(surface_.area() / cell)));
+    std::vector<Triangle> tris = in_.triangles;
+    if (auto coarser = decimate_keeping(in_.positions, in_.triangles, locked, locked_count + interior)) tris = std::move(*coarser);
+    // The base's vertices: those its triangles use and the curves' (all of them kept), in input order.
+    std::vector<uint32_t> renumbered(n, UINT32_MAX);
+    std::vector<uint8_t> used(locked);
+    for (const Triangle& t : tris)
+      for (uint32_t v : t) used[v] = 1;
+    seeds_.clear();
+    seed_curve_.clear();
+    corner_seeds_.clear();
+    base_edges_.clear();
+    for (uint32_t v = 0; v < n; ++v)
+      if (used[v]) {
+        renumbered[v] = static_cast<uint32_t>(seeds_.size());
+        seeds_.push_back({Vec3d(in_.positions[v]), surface_.some_triangle(v), true, false});
       }
-    }
-    set_base(m, in_.triangles);
-    for (uint32_t v = 0; v < n; ++v) {
-      m.curve[v] = curve_of[v];
-      m.param[v] = param_of[v];
-    }
+    for (Triangle& t : tris)
+      for (uint32_t& v : t) v = renumbered[v];
+    for (uint32_t v : corners) corner_seeds_.push_back(renumbered[v]);
+    std::vector<std::pair<uint32_t, uint32_t>> unused;
+    std::vector<int> unused_curves;
+    for (const RawEdge& e : raw_edges) add_curve_edge(e.curve, renumbered[e.a], renumbered[e.b], e.pa, e.pb, unused, unused_curves);
+    set_base(m, tris);
+    for (uint32_t v = 0; v < n; ++v)
+      if (used[v]) {
+        m.curve[renumbered[v]] = curve_of[v];
+        m.param[renumbered[v]] = param_of[v];
+      }
   }
 
   const RemeshInput& in_;

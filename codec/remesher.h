@@ -19,7 +19,10 @@
 //   6. --adaptive EPS subdivides only triangles whose three seeds' regions all weigh at least EPS, with a
 //      conforming (red-green) closure.
 // A patch that cannot be remeshed (no valid base mesh after the repairs) is kept as its input
-// triangles, with every level equal to level 0, and reported (RemeshResult::fallback).
+// triangles, coarsened by edge collapses (OpenMesh's decimater, decimate.h) to about a base's vertex
+// count with every boundary vertex kept (the neighbours then keep that seam raw), or as the input
+// triangles themselves where OpenMesh cannot hold them; its levels refine that base like any other,
+// and it is reported (RemeshResult::fallback).
 //
 // Contracts: deterministic (same input and options, same output). Pure function of its inputs; safe
 // to call concurrently for different patches.

@@ -627,6 +627,40 @@ TEST(Remesh, NarrowPatchesGetABaseMesh) {
   expect_seams_agree(*part, model, 4);
 }
 
+// A patch that still gets no base keeps its input triangles coarsened by edge collapses (its boundary
+// kept whole), not the input itself, which its levels would refine to 4^L times its triangles. Patches of
+// 256 faces (2-3 base vertices inside each) still leave one such patch in this terrain.
+TEST(Remesh, AFallbackBaseIsTheInputCoarsenedWithItsBoundaryKept) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.shape = SynthShape::terrain;
+  so.faces = 100000;
+  const std::string path = dir.file("terrain.ply");
+  write_synthetic_ply(path, so, false);
+  const auto part = partition_of(path, dir, 256);
+  codec::ModelRemeshOptions o;
+  o.levels = 3;
+  const ModelRemesh model = codec::remesh_model(*part, o);
+  ASSERT_GE(model.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
+  for (size_t i = 0; i < model.patches.size(); ++i) {
+    const codec::RemeshResult& r = model.patches[i].result;
+    if (!r.fallback) continue;
+    const uint32_t input_vertices = part->patches()[i].vertices, boundary_edges = part->patches()[i].boundary_edges;
+    const uint32_t base = r.mesh.level_end[0];
+    EXPECT_LT(base, input_vertices * 3 / 4) << "patch " << i;
+    EXPECT_GE(base, boundary_edges) << "patch " << i;  // every boundary vertex kept
+  }
+  expect_seams_agree(*part, model, o.levels);
+  const MeshStatistics in = compute_mesh_statistics(path);
+  for (int k = 0; k <= o.levels; ++k) {
+    const MeshStatistics out = compute_mesh_statistics(codec::weld_level(model, k));
+    EXPECT_EQ(out.euler_characteristic(), in.euler_characteristic()) << "level " << k;
+    EXPECT_EQ(out.components, in.components) << "level " << k;
+    EXPECT_EQ(out.boundary_loops, in.boundary_loops) << "level " << k;
+    EXPECT_EQ(out.misoriented_edges, 0u);
+  }
+}
+
 }  // namespace
 }  // namespace ooc::test
 
