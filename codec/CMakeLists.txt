@@ -22,3 +22,6 @@ ooc_set_warnings(ooc_codec)
 # The base coder's interior positions are double arithmetic that every decoder must repeat bit for bit
 # (base_coder.h): no fused multiply-adds, whatever the target.
 set_source_files_properties(base_coder.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# OpenMesh's Property.hh gives g++ 12 a false -Wmaybe-uninitialized (its default-constructed vectors,
+# inlined at -O2; ../shared/docs/toolchain.md): off for the one file that includes OpenMesh.
+set_source_files_properties(decimate.cpp PROPERTIES COMPILE_OPTIONS "-Wno-maybe-uninitialized")
