@@ -96,7 +96,6 @@ void fill_small_holes(const PatchSurface& surface, const std::vector<Vec3d>& cen
   (void)surface;
 }
 
-
 // The vertex between the two edges of `t` that lie on one boundary curve, or -1 (not an ear).
 int64_t ear_tip(const Triangle& t, const std::map<Edge, int>& curve_of) {
   int curve[3];
@@ -109,10 +108,11 @@ int64_t ear_tip(const Triangle& t, const std::map<Edge, int>& curve_of) {
   return -1;
 }
 
-// Flips the inner edge of every ear (a, b, c) with tip b and inner edge c-a into b-d, d the far vertex
-// of the triangle (a, c, d) across it, where both new triangles keep the orientation of the quad
-// (a, b, c, d) at the seed positions. b then reaches into the patch; the dual's own diagonal is kept
-// where the flip would fold. Returns the number of flips.
+}  // namespace
+
+// An ear (a, b, c) with tip b and inner edge c-a becomes (a, b, d), (b, c, d), d the far vertex of the
+// triangle (a, c, d) across it, where both new triangles keep the orientation of the quad (a, b, c, d)
+// at the given positions. b then reaches into the patch; the diagonal is kept where the flip would fold.
 uint32_t flip_ears(const std::vector<Vec3d>& p, const std::map<Edge, int>& curve_of, std::vector<Triangle>& tris) {
   std::map<Edge, std::vector<uint32_t>> by_directed_edge;  // (from, to) -> triangles
   auto index = [&](uint32_t t, bool add) {
@@ -162,8 +162,6 @@ uint32_t flip_ears(const std::vector<Vec3d>& p, const std::map<Edge, int>& curve
   }
   return flips;
 }
-
-}  // namespace
 
 DualMesh build_dual(const PatchSurface& surface, const std::vector<uint32_t>& label, const std::vector<Vec3d>& seed_positions,
                     const std::vector<std::pair<uint32_t, uint32_t>>& boundary_edges, const std::vector<int>& boundary_curves,

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <utility>
 #include <vector>
@@ -33,5 +34,10 @@ struct DualMesh {
 DualMesh build_dual(const PatchSurface& surface, const std::vector<uint32_t>& label, const std::vector<Vec3d>& seed_positions,
                     const std::vector<std::pair<uint32_t, uint32_t>>& boundary_edges, const std::vector<int>& boundary_curves,
                     int64_t euler);
+
+// The ear flips of build_dual, for any triangles: `curve_of` gives the curve of each boundary edge (as
+// (smaller, larger) vertex pairs), `positions` the vertices' positions. Returns the number of flips.
+uint32_t flip_ears(const std::vector<Vec3d>& positions, const std::map<std::pair<uint32_t, uint32_t>, int>& curve_of,
+                   std::vector<Triangle>& tris);
 
 }  // namespace ooc::codec

@@ -655,7 +655,16 @@ class Remesher {
     for (uint32_t v : corners) corner_seeds_.push_back(renumbered[v]);
     std::vector<std::pair<uint32_t, uint32_t>> unused;
     std::vector<int> unused_curves;
-    for (const RawEdge& e : raw_edges) add_curve_edge(e.curve, renumbered[e.a], renumbered[e.b], e.pa, e.pb, unused, unused_curves);
+    std::map<Edge, int> curve_of_edge;
+    for (const RawEdge& e : raw_edges) {
+      add_curve_edge(e.curve, renumbered[e.a], renumbered[e.b], e.pa, e.pb, unused, unused_curves);
+      curve_of_edge[undirected(renumbered[e.a], renumbered[e.b])] = e.curve;
+    }
+    // Ears on the raw seams flipped where the quad allows it, as build_dual does: the neighbour's base
+    // may have an ear on the same two seam edges, and welded the two would close into a pillow.
+    std::vector<Vec3d> at(seeds_.size());
+    for (size_t s = 0; s < seeds_.size(); ++s) at[s] = seeds_[s].position;
+    flip_ears(at, curve_of_edge, tris);
     set_base(m, tris);
     for (uint32_t v = 0; v < n; ++v)
       if (used[v]) {

@@ -630,6 +630,30 @@ TEST(Remesh, NarrowPatchesGetABaseMesh) {
 // A patch that still gets no base keeps its input triangles coarsened by edge collapses (its boundary
 // kept whole), not the input itself, which its levels would refine to 4^L times its triangles. Patches of
 // 256 faces (2-3 base vertices inside each) still leave one such patch in this terrain.
+// Next to a fallback the seams are raw, and an input triangle with two edges on a seam is an ear: the
+// neighbour's base may have an ear on the same two edges, and welded the two closed into a pillow (this
+// terrain in 512-face patches: Euler characteristic 2 and a non-manifold edge, before the fallback's ears
+// were flipped).
+TEST(Remesh, AFallbackNextToARawSeamDoesNotWeldIntoAPillow) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.shape = SynthShape::terrain;
+  so.faces = 400000;
+  const std::string path = dir.file("terrain.ply");
+  write_synthetic_ply(path, so, false);
+  const auto part = partition_of(path, dir, 512);
+  codec::ModelRemeshOptions o;
+  o.levels = 4;
+  const ModelRemesh model = codec::remesh_model(*part, o);
+  ASSERT_GE(model.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
+  const MeshStatistics in = compute_mesh_statistics(path);
+  const MeshStatistics out = compute_mesh_statistics(codec::weld_level(model, 0));
+  EXPECT_EQ(out.euler_characteristic(), in.euler_characteristic());
+  EXPECT_EQ(out.non_manifold_edges, 0u);
+  EXPECT_EQ(out.components, in.components);
+  EXPECT_EQ(out.boundary_loops, in.boundary_loops);
+}
+
 TEST(Remesh, AFallbackBaseIsTheInputCoarsenedWithItsBoundaryKept) {
   ScratchDir dir;
   SynthOptions so;
