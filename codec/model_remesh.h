@@ -42,7 +42,7 @@ struct ModelRemesh {
 
 struct RemeshSummary {
   double base_edge = 0;
-  uint32_t fallbacks = 0;        // patches kept as their input triangles
+  uint32_t fallbacks = 0;        // patches kept as their input triangles (coarsened: remesher.h)
   uint32_t raw_seams = 0;        // seams that keep every vertex because of them
   uint32_t remeshed_again = 0;   // neighbours remeshed a second time with raw seams
   uint64_t snapped = 0;          // vertices snapped onto input vertices (RemeshOptions::snap_distance)
