@@ -23,5 +23,6 @@ ooc_set_warnings(ooc_codec)
 # (base_coder.h): no fused multiply-adds, whatever the target.
 set_source_files_properties(base_coder.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 # OpenMesh's Property.hh gives g++ 12 a false -Wmaybe-uninitialized (its default-constructed vectors,
-# inlined at -O2; ../shared/docs/toolchain.md): off for the one file that includes OpenMesh.
-set_source_files_properties(decimate.cpp PROPERTIES COMPILE_OPTIONS "-Wno-maybe-uninitialized")
+# inlined at -O2; ../shared/docs/toolchain.md): off for the one file that includes OpenMesh (g++ only:
+# clang, which builds the fuzzers, knows no such warning and refuses the flag).
+set_source_files_properties(decimate.cpp PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>")
