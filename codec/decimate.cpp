@@ -48,9 +48,6 @@ std::optional<std::vector<Triangle>> decimate_keeping(const std::vector<Vec3f>& 
   Mesh mesh;
   std::vector<Mesh::VertexHandle> handle(positions.size());
   for (size_t v = 0; v < positions.size(); ++v) handle[v] = mesh.add_vertex(Mesh::Point(positions[v].x, positions[v].y, positions[v].z));
-  OpenMesh::VPropHandleT<uint32_t> original;
-  mesh.add_property(original);
-  for (size_t v = 0; v < positions.size(); ++v) mesh.property(original, handle[v]) = static_cast<uint32_t>(v);
   for (const Triangle& t : triangles) {
     if (t[0] >= positions.size() || t[1] >= positions.size() || t[2] >= positions.size()) return std::nullopt;
     // OpenMesh refuses (an invalid handle, and a message on stderr) what a 2-manifold cannot hold.
@@ -68,13 +65,15 @@ std::optional<std::vector<Triangle>> decimate_keeping(const std::vector<Vec3f>& 
   decimater.add(apart);
   if (!decimater.initialize()) return std::nullopt;
   decimater.decimate_to(target_vertices);
+  // Without a garbage collection (the decimater only marks what it removes), a vertex's handle is
+  // still its input index.
   std::vector<Triangle> out;
   out.reserve(mesh.n_faces());
   for (const auto f : mesh.faces()) {
     if (mesh.status(f).deleted()) continue;
     Triangle t{};
     int k = 0;
-    for (const auto v : mesh.fv_range(f)) t[static_cast<size_t>(k++)] = mesh.property(original, v);
+    for (const auto v : mesh.fv_range(f)) t[static_cast<size_t>(k++)] = static_cast<uint32_t>(v.idx());
     out.push_back(t);
   }
   return out;

@@ -120,8 +120,12 @@ class Remesher {
  private:
   // --- base level
 
+  // The target base edge, and the area of a vertex's cell in a regular triangulation with edge h.
+  double base_edge() const { return opt_.base_edge > 0 ? opt_.base_edge : std::sqrt(surface_.area() / 100.0); }
+  static double vertex_cell(double h) { return std::sqrt(3.0) / 2.0 * h * h; }
+
   bool build_base(RemeshResult& r) {
-    const double h = opt_.base_edge > 0 ? opt_.base_edge : std::sqrt(surface_.area() / 100.0);
+    const double h = base_edge();
     // Boundary samples: one seed each; curve ends at the same patch vertex are one seed (a corner).
     std::map<uint32_t, uint32_t> seed_at_vertex;
     std::vector<std::pair<uint32_t, uint32_t>> expected;
@@ -168,7 +172,7 @@ class Remesher {
     }
     bindings_ = bindings_for(in_.curves, base_edges_);
     boundary_seeds_ = static_cast<uint32_t>(seeds_.size());
-    const double cell = std::sqrt(3.0) / 2.0 * h * h;
+    const double cell = vertex_cell(h);
     const double interior_area = surface_.area() - 0.5 * boundary_seeds_ * cell;
     auto interior = static_cast<uint32_t>(std::max(1.0, std::round(interior_area / cell)));
     if (sampled_.empty()) {
@@ -631,8 +635,8 @@ class Remesher {
     size_t locked_count = 0;
     for (uint32_t v = 0; v < n; ++v)
       if (curve_of[v] >= 0) locked[v] = 1, ++locked_count;
-    const double h = opt_.base_edge > 0 ? opt_.base_edge : std::sqrt(surface_.area() / 100.0);
-    const double cell = std::sqrt(3.0) / 2.0 * h * h;
+    const double h = base_edge();
+    const double cell = vertex_cell(h);
     const auto interior = static_cast<size_t>(std::max(1.0, std::round(surface_.area() / cell)));
     std::vector<Triangle> tris = in_.triangles;
     if (auto coarser = decimate_keeping(in_.positions, in_.triangles, locked, locked_count + interior)) tris = std::move(*coarser);
