@@ -61,6 +61,36 @@ void expect_seams_agree(const partition::Partition& part, const ModelRemesh& mod
   }
 }
 
+// The welded level k has the input's topology: Euler characteristic, components, boundary loops, and
+// every edge oriented consistently.
+void expect_welded_like_input(const ModelRemesh& model, const MeshStatistics& in, int k) {
+  const MeshStatistics out = compute_mesh_statistics(codec::weld_level(model, k));
+  EXPECT_EQ(out.euler_characteristic(), in.euler_characteristic()) << "level " << k;
+  EXPECT_EQ(out.components, in.components) << "level " << k;
+  EXPECT_EQ(out.boundary_loops, in.boundary_loops) << "level " << k;
+  EXPECT_EQ(out.misoriented_edges, 0u) << "level " << k;
+}
+
+// A synthetic terrain of `faces` faces, partitioned into patches of `patch_faces` and remeshed.
+struct RemeshedTerrain {
+  std::string path;
+  std::unique_ptr<partition::Partition> part;
+  ModelRemesh model;
+};
+RemeshedTerrain remesh_terrain(const ScratchDir& dir, uint64_t faces, uint32_t patch_faces, int levels) {
+  RemeshedTerrain t;
+  SynthOptions so;
+  so.shape = SynthShape::terrain;
+  so.faces = faces;
+  t.path = dir.file("terrain.ply");
+  write_synthetic_ply(t.path, so, false);
+  t.part = partition_of(t.path, dir, patch_faces);
+  codec::ModelRemeshOptions o;
+  o.levels = levels;
+  t.model = codec::remesh_model(*t.part, o);
+  return t;
+}
+
 TEST(Remesh, BunnySeamsAgreeAtEveryLevel) {
   OOC_SHARED_MESH(path, "bunny.ply");
   ScratchDir dir;
@@ -270,13 +300,7 @@ TEST(Remesh, MessyPatchesRemeshOrFallBackWithoutLosingTopology) {
     }
   expect_seams_agree(*part, model, o.levels);
   const MeshStatistics in = compute_mesh_statistics(dir.file("messy.ply"));
-  for (int k = 0; k <= o.levels; ++k) {
-    const MeshStatistics out = compute_mesh_statistics(codec::weld_level(model, k));
-    EXPECT_EQ(out.euler_characteristic(), in.euler_characteristic()) << "level " << k;
-    EXPECT_EQ(out.components, in.components) << "level " << k;
-    EXPECT_EQ(out.boundary_loops, in.boundary_loops) << "level " << k;
-    EXPECT_EQ(out.misoriented_edges, 0u);
-  }
+  for (int k = 0; k <= o.levels; ++k) expect_welded_like_input(model, in, k);
 }
 
 }  // namespace
@@ -612,77 +636,45 @@ TEST(Remesh, NoPublicMeshFallsBackOrBridgesAThinPart) {
 // with 32768-face patches two did, their input refined to 2 x 8.4M finest triangles).
 TEST(Remesh, NarrowPatchesGetABaseMesh) {
   ScratchDir dir;
-  SynthOptions so;
-  so.shape = SynthShape::terrain;
-  so.faces = 100000;
-  const std::string path = dir.file("terrain.ply");
-  write_synthetic_ply(path, so, false);
-  const auto part = partition_of(path, dir, 512);
-  codec::ModelRemeshOptions o;
-  o.levels = 4;
-  const ModelRemesh model = codec::remesh_model(*part, o);
-  ASSERT_GT(model.patches.size(), 200u);
-  EXPECT_EQ(model.fallbacks, 0u);
-  for (const auto& p : model.patches) EXPECT_FALSE(p.result.fallback) << p.result.fallback_reason;
-  expect_seams_agree(*part, model, 4);
+  const RemeshedTerrain t = remesh_terrain(dir, 100000, 512, 4);
+  ASSERT_GT(t.model.patches.size(), 200u);
+  EXPECT_EQ(t.model.fallbacks, 0u);
+  for (const auto& p : t.model.patches) EXPECT_FALSE(p.result.fallback) << p.result.fallback_reason;
+  expect_seams_agree(*t.part, t.model, 4);
 }
 
-// A patch that still gets no base keeps its input triangles coarsened by edge collapses (its boundary
-// kept whole), not the input itself, which its levels would refine to 4^L times its triangles. Patches of
-// 256 faces (2-3 base vertices inside each) still leave one such patch in this terrain.
 // Next to a fallback the seams are raw, and an input triangle with two edges on a seam is an ear: the
 // neighbour's base may have an ear on the same two edges, and welded the two closed into a pillow (this
 // terrain in 512-face patches: Euler characteristic 2 and a non-manifold edge, before the fallback's ears
 // were flipped).
 TEST(Remesh, AFallbackNextToARawSeamDoesNotWeldIntoAPillow) {
   ScratchDir dir;
-  SynthOptions so;
-  so.shape = SynthShape::terrain;
-  so.faces = 400000;
-  const std::string path = dir.file("terrain.ply");
-  write_synthetic_ply(path, so, false);
-  const auto part = partition_of(path, dir, 512);
-  codec::ModelRemeshOptions o;
-  o.levels = 4;
-  const ModelRemesh model = codec::remesh_model(*part, o);
-  ASSERT_GE(model.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
-  const MeshStatistics in = compute_mesh_statistics(path);
-  const MeshStatistics out = compute_mesh_statistics(codec::weld_level(model, 0));
-  EXPECT_EQ(out.euler_characteristic(), in.euler_characteristic());
-  EXPECT_EQ(out.non_manifold_edges, 0u);
-  EXPECT_EQ(out.components, in.components);
-  EXPECT_EQ(out.boundary_loops, in.boundary_loops);
+  const RemeshedTerrain t = remesh_terrain(dir, 400000, 512, 4);
+  ASSERT_GE(t.model.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
+  const MeshStatistics in = compute_mesh_statistics(t.path);
+  expect_welded_like_input(t.model, in, 0);
+  EXPECT_EQ(compute_mesh_statistics(codec::weld_level(t.model, 0)).non_manifold_edges, 0u);
 }
 
+// A patch that still gets no base keeps its input triangles coarsened by edge collapses (its boundary
+// kept whole), not the input itself, which its levels would refine to 4^L times its triangles. Patches of
+// 256 faces (2-3 base vertices inside each) still leave one such patch in this terrain.
 TEST(Remesh, AFallbackBaseIsTheInputCoarsenedWithItsBoundaryKept) {
   ScratchDir dir;
-  SynthOptions so;
-  so.shape = SynthShape::terrain;
-  so.faces = 100000;
-  const std::string path = dir.file("terrain.ply");
-  write_synthetic_ply(path, so, false);
-  const auto part = partition_of(path, dir, 256);
-  codec::ModelRemeshOptions o;
-  o.levels = 3;
-  const ModelRemesh model = codec::remesh_model(*part, o);
-  ASSERT_GE(model.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
-  for (size_t i = 0; i < model.patches.size(); ++i) {
-    const codec::RemeshResult& r = model.patches[i].result;
+  const int levels = 3;
+  const RemeshedTerrain t = remesh_terrain(dir, 100000, 256, levels);
+  ASSERT_GE(t.model.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
+  for (size_t i = 0; i < t.model.patches.size(); ++i) {
+    const codec::RemeshResult& r = t.model.patches[i].result;
     if (!r.fallback) continue;
-    const uint32_t input_vertices = part->patches()[i].vertices, boundary_edges = part->patches()[i].boundary_edges;
+    const uint32_t input_vertices = t.part->patches()[i].vertices, boundary_edges = t.part->patches()[i].boundary_edges;
     const uint32_t base = r.mesh.level_end[0];
     EXPECT_LT(base, input_vertices * 3 / 4) << "patch " << i;
     EXPECT_GE(base, boundary_edges) << "patch " << i;  // every boundary vertex kept
   }
-  expect_seams_agree(*part, model, o.levels);
-  const MeshStatistics in = compute_mesh_statistics(path);
-  for (int k = 0; k <= o.levels; ++k) {
-    const MeshStatistics out = compute_mesh_statistics(codec::weld_level(model, k));
-    EXPECT_EQ(out.euler_characteristic(), in.euler_characteristic()) << "level " << k;
-    EXPECT_EQ(out.components, in.components) << "level " << k;
-    EXPECT_EQ(out.boundary_loops, in.boundary_loops) << "level " << k;
-    EXPECT_EQ(out.misoriented_edges, 0u);
-  }
+  expect_seams_agree(*t.part, t.model, levels);
+  const MeshStatistics in = compute_mesh_statistics(t.path);
+  for (int k = 0; k <= levels; ++k) expect_welded_like_input(t.model, in, k);
 }
 
 }  // namespace
