@@ -8,6 +8,7 @@ add_library(ooc_codec
   lloyd.cpp
   model_coder.cpp
   model_remesh.cpp
+  normal_offsets.cpp
   patch_surface.cpp
   range_coder.cpp
   remesher.cpp

@@ -46,10 +46,12 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
   ro.curvature_weight = options.curvature_weight;
   ro.fidelity_rounds = options.fidelity_rounds;
   ro.snap_distance = options.snap_distance;
+  ro.normal_offsets = options.normal_offsets;
   const auto n = static_cast<uint32_t>(infos.size());
   std::vector<uint8_t> fallback(n, 0);
   std::vector<std::string> reason(n);
-  std::vector<uint32_t> snapped(n, 0);
+  std::vector<uint32_t> snapped(n, 0), normal_placed(n, 0), normal_carried(n, 0);
+  std::vector<uint8_t> normal_rejected(n, 0);
   std::vector<std::vector<uint64_t>> verts(n), tris(n);
   auto run = [&](uint32_t p, const std::set<uint32_t>& raw) {
     PatchRemesh r = remesh_one(part, p, ro, raw);
@@ -57,6 +59,9 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
     fallback[p] = r.result.fallback;
     reason[p] = r.result.fallback_reason;
     snapped[p] = r.result.snapped;
+    normal_placed[p] = r.result.normal_placed;
+    normal_carried[p] = r.result.normal_carried;
+    normal_rejected[p] = r.result.normal_rejected;
     verts[p].assign(m.level_end.begin(), m.level_end.end());
     tris[p].clear();
     for (const auto& f : m.faces) tris[p].push_back(f.size());
@@ -89,6 +94,9 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
   for (uint32_t p = 0; p < n; ++p) {
     summary.fallbacks += fallback[p];
     summary.snapped += snapped[p];
+    summary.normal_placed += normal_placed[p];
+    summary.normal_carried += normal_carried[p];
+    summary.normal_rejected += normal_rejected[p];
     if (fallback[p]) summary.fallback_reasons.push_back("patch " + std::to_string(p) + ": " + reason[p]);
     for (size_t k = 0; k < summary.vertices.size() && k < verts[p].size(); ++k) {
       summary.vertices[k] += verts[p][k];

@@ -19,6 +19,7 @@
 #include "codec/decimate.h"
 #include "codec/edge_map.h"
 #include "codec/lloyd.h"
+#include "codec/normal_offsets.h"
 #include "codec/patch_surface.h"
 #include "ooc/surface_distance.h"
 #include "ooc/vertex_triangles.h"
@@ -86,7 +87,8 @@ class Remesher {
 
   // `keep_input`: a patch without a valid base mesh keeps its input triangles as the base, refined
   // like any base; else the result is returned unrefined (fallback set) for the caller to discard.
-  RemeshResult run(bool keep_input = true) {
+  // `feet`: gets each vertex's foot triangle on the surface (empty for a fallback).
+  RemeshResult run(bool keep_input = true, std::vector<uint32_t>* feet = nullptr) {
     RemeshResult r;
     if (surface_.triangle_count() == 0) {
       r.fallback = true;
@@ -114,6 +116,10 @@ class Remesher {
       if (profile) std::fprintf(stderr, "remesh: level %d %.3f s (%u vertices)\n", k, now() - t, r.mesh.level_end.back());
     }
     r.mesh.levels = opt_.levels;
+    if (feet) {
+      feet->clear();
+      if (!r.fallback && foot_.size() == r.mesh.positions.size()) *feet = foot_;
+    }
     return r;
   }
 
@@ -701,6 +707,10 @@ namespace {
 constexpr double kFidelityMiss = 2.0;  // in finest edge lengths
 constexpr size_t kFidelitySeedsPerRound = 64;
 constexpr double kFidelityStretch = 6.0;  // a finest edge this many finest edges long bridges a thin part
+// Normal offsets are kept when the input's summed squared distance to the placed mesh (with the bridges'
+// term, as the fidelity rounds count it) grows by at most this factor: the rate they save (a quarter
+// of the file at 70-75 dB) is worth more than a little distance, but not a bridge.
+constexpr double kNormalOffsetTolerance = 1.25;
 
 // Whether every vertex not flagged in `skip` has a vertex of `mesh` within `radius` (then its distance to
 // the mesh's surface is within `radius` too): a uniform grid of cell `radius`, sorted by cell. False
@@ -927,7 +937,8 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
   const PatchSurface surface(input.positions, input.triangles);
   Voronoi voronoi(surface, options.curvature_weight);
   std::vector<Seed> sampled;
-  RemeshResult r = Remesher(input, options, surface, voronoi, sampled).run();
+  std::vector<uint32_t> feet;
+  RemeshResult r = Remesher(input, options, surface, voronoi, sampled).run(true, &feet);
   if (options.adaptive > 0) return r;
   RemeshOptions again = options;
   double error = 0;
@@ -937,7 +948,8 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     again.extra_seeds.insert(again.extra_seeds.end(), missed.begin(), missed.end());
     // A rerun without a valid base is discarded below, so it is not refined: its input triangles
     // refined L levels would be 4^L times as many (a 16k-vertex patch: 4M finest vertices).
-    RemeshResult next = Remesher(input, again, surface, voronoi, sampled).run(/*keep_input=*/false);
+    std::vector<uint32_t> next_feet;
+    RemeshResult next = Remesher(input, again, surface, voronoi, sampled).run(/*keep_input=*/false, &next_feet);
     double next_error = 0;
     std::vector<ClosestHit> next_hits;
     std::vector<uint32_t> next_missed = missed_vertices(input, next, again, next_error, true, next_hits);
@@ -945,9 +957,34 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     if (next.fallback || !(next_error < error)) break;
     next.lloyd_iterations += r.lloyd_iterations;
     r = std::move(next);
+    feet = std::move(next_feet);
     error = next_error;
     missed = std::move(next_missed);
     hits = std::move(next_hits);
+  }
+  if (options.normal_offsets && !r.fallback && options.base_edge > 0 && !feet.empty()) {
+    // Kept when it misses no input vertex and bridges nothing (the fidelity rounds' test, without
+    // distances where every input vertex is near a mesh vertex), else when the input stays about as
+    // near: normal lines that diverge around a tight bend can stretch triangles into bridges, and then
+    // the whole patch stays relaxed.
+    RemeshResult placed = r;
+    const NormalOffsetStats s = place_on_normals(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), placed.mesh);
+    double placed_error = 0;
+    std::vector<ClosestHit> placed_hits;
+    missed_vertices(input, placed, options, placed_error, false, placed_hits);
+    bool keep = placed_hits.empty();
+    if (!keep) {
+      if (hits.empty()) missed_vertices(input, r, options, error, true, hits);
+      keep = placed_error <= kNormalOffsetTolerance * error;
+    }
+    if (keep) {
+      r = std::move(placed);
+      r.normal_placed = s.placed;
+      r.normal_carried = s.carried;
+      hits = std::move(placed_hits);
+    } else {
+      r.normal_rejected = true;
+    }
   }
   if (options.snap_distance > 0 && options.base_edge > 0)
     r.snapped = snap_features(input, r, options.snap_distance * options.base_edge / std::pow(2.0, r.mesh.levels), std::move(hits));

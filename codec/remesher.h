@@ -64,6 +64,11 @@ struct RemeshOptions {
   // synthetic spheres kept only 87% of their triangles at a minimum angle of 30 degrees (92% unsnapped,
   // 91.5% at 0.25), for 1 dB more. 0: off.
   double snap_distance = 0.25;
+  // Normal offsets (normal_offsets.h), after the fidelity rounds and before snapping (uniform meshes):
+  // every interior vertex slid along the surface onto the normal line of its prediction, so that the
+  // coder's tangential details vanish. Kept for a patch when the input's summed squared distance to
+  // it (the fidelity rounds' measure) grows by at most a quarter.
+  bool normal_offsets = true;
   std::vector<uint32_t> extra_seeds;  // input vertices seeded at the base besides the farthest-point ones
 };
 
@@ -102,6 +107,9 @@ struct RemeshResult {
   uint32_t ears_left = 0;               // and those kept because flipping would fold
   int lloyd_iterations = 0;
   uint32_t snapped = 0;                 // vertices moved onto input vertices (RemeshOptions::snap_distance)
+  uint32_t normal_placed = 0;           // vertices on their normal lines (RemeshOptions::normal_offsets)
+  uint32_t normal_carried = 0;          // and those whose line met no surface nearby
+  bool normal_rejected = false;         // the placed mesh was farther from the input: kept relaxed
   double max_move = 0;                  // of the last Lloyd iteration, relative to base_edge
 };
 

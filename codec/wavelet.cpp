@@ -766,6 +766,12 @@ std::array<Vec3d, 3> ButterflyWavelet::frame(const Odd& o, const std::vector<Vec
   return detail_frame(o.curve, x[o.a], x[o.b], o.c >= 0 ? &x[static_cast<uint32_t>(o.c)] : nullptr, o.d >= 0 ? &x[static_cast<uint32_t>(o.d)] : nullptr);
 }
 
+ButterflyWavelet::Prediction ButterflyWavelet::prediction(int k, size_t i, const std::vector<Vec3d>& x) const {
+  const Level& L = levels_[static_cast<size_t>(k - 1)];
+  const Odd& o = L.odd[i];
+  return {o.vertex, o.curve, predict(L, o, x), frame(o, x)};
+}
+
 WaveletCoefficients ButterflyWavelet::forward(const std::vector<Vec3d>& positions) const {
   WaveletCoefficients c;
   std::vector<Vec3d> x = positions;

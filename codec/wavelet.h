@@ -71,6 +71,19 @@ class ButterflyWavelet {
   // empty: zeros).
   std::vector<Vec3d> inverse(const WaveletCoefficients& c, int level) const;
 
+  // The prediction and the detail frame of the i-th vertex level k (1 .. levels()) adds (i < added(k),
+  // in the level's order), from the positions x of the coarser levels as given: forward()'s stencils and
+  // frames without the update steps (which would need the finer levels). For an encoder that places
+  // each level's vertices relative to the coarser ones (normal_offsets.h).
+  struct Prediction {
+    uint32_t vertex;
+    bool curve;
+    Vec3d point;
+    std::array<Vec3d, 3> frame;  // normal, tangent, tangent
+  };
+  size_t added(int k) const { return levels_.at(static_cast<size_t>(k - 1)).odd.size(); }
+  Prediction prediction(int k, size_t i, const std::vector<Vec3d>& x) const;
+
   // Whether a vertex lies on a boundary curve (its coefficients form the curve subbands).
   bool on_curve(uint32_t v) const { return mesh_.curve[v] >= 0; }
 

@@ -60,6 +60,7 @@ ooc_test(codec_tests
   codec/wavelet_test.cpp
   codec/base_mesh_test.cpp
   codec/lloyd_test.cpp
+  codec/normal_offsets_test.cpp
 )
 target_link_libraries(codec_tests PRIVATE ooc::codec)
 

@@ -111,11 +111,18 @@ std::string summary(const Partition& part, uint32_t patch_faces, double seconds)
   return o.str();
 }
 
+void print_normal_offsets(const ooc::codec::RemeshSummary& rs) {
+  if (rs.normal_placed + rs.normal_carried + rs.normal_rejected == 0) return;
+  std::printf("normal offsets: %llu vertices on their normal lines, %llu carried; %u patches kept relaxed (farther from the input)\n",
+              static_cast<unsigned long long>(rs.normal_placed), static_cast<unsigned long long>(rs.normal_carried), rs.normal_rejected);
+}
+
 void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_vertices, uint64_t input_triangles,
                         double partition_seconds, const std::string& output) {
   const auto& rs = cs.remesh;
   std::printf("remesh: %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features\n",
               rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped));
+  print_normal_offsets(rs);
   for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
   std::printf("coding: quality %d, %s quantizer, estimated %.2f dB against the semi-regular surface\n", cs.quality,
               cs.quantizer == ooc::codec::Quantizer::lattice ? "lattice" : "scalar", cs.estimated_psnr);
@@ -226,6 +233,7 @@ int main(int argc, char** argv) {
     if (!quiet) {
       std::printf("remesh: %zu patches, %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features\n",
                   part->patches().size(), rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped));
+      print_normal_offsets(rs);
       for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
       for (size_t k = 0; k < rs.vertices.size(); ++k)
         std::printf("  level %zu: %llu vertices, %llu triangles (patches summed)\n", k,

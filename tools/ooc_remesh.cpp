@@ -95,10 +95,14 @@ int main(int argc, char** argv) {
     std::printf("patches: %zu (%u kept as input triangles, %u raw seams), base edge %.6g\n", model.patches.size(),
                 model.fallbacks, model.raw_seams, model.base_edge);
     int lloyd = 0, repairs = 0;
-    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0;
+    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0, normal_placed = 0, normal_carried = 0;
+    uint32_t normal_rejected = 0;
     for (const auto& p : model.patches) {
       lloyd += p.result.lloyd_iterations;
       snapped += p.result.snapped;
+      normal_placed += p.result.normal_placed;
+      normal_carried += p.result.normal_carried;
+      normal_rejected += p.result.normal_rejected;
       repairs += p.result.repair_rounds;
       ears_flipped += p.result.ears_flipped;
       ears_left += p.result.ears_left;
@@ -108,6 +112,9 @@ int main(int argc, char** argv) {
                 lloyd, repairs, static_cast<unsigned long long>(ears_flipped), static_cast<unsigned long long>(ears_left));
     std::printf("features: %llu vertices snapped onto input vertices (--snap %g finest edges)\n", static_cast<unsigned long long>(snapped),
                 mo.snap_distance);
+    if (mo.normal_offsets)
+      std::printf("normal offsets: %llu vertices on their normal lines, %llu carried; %u patches kept relaxed (farther from the input)\n",
+                  static_cast<unsigned long long>(normal_placed), static_cast<unsigned long long>(normal_carried), normal_rejected);
     // The remeshing error against the input, measured after the timing above (it is not part of the
     // remesher's cost). The input is read again in memory: the partition has welded and dropped faces.
     const double t1 = ooc::tools::now_seconds();

@@ -1,5 +1,5 @@
 // The remeshing flags that ooc-build and ooc-remesh share, declared once: --levels (0 to 8 or auto),
-// --base-vertices, --vertex-ratio, --adaptive and --snap with their checks, and the partition and
+// --base-vertices, --vertex-ratio, --adaptive, --snap and --no-normal-offsets with their checks, and the partition and
 // level count they choose together (codec::partition_for_levels).
 #pragma once
 
@@ -36,6 +36,8 @@ struct RemeshFlags {
                    "Feature snapping: input vertices farther than this many finest edges from the remeshed surface pull a vertex onto them (0: off)")
         ->check(finite_range(0.0, 100.0))
         ->capture_default_str();
+    app.add_flag("!--no-normal-offsets", options.normal_offsets,
+                 "Keep the relaxed vertices: no sliding of each onto the normal line of its prediction (which makes the coder's tangential details vanish)");
   }
 
   // Partitions `input` with `po` (its patch_faces replaced by the size chosen) for the levels asked or,

@@ -1,0 +1,86 @@
+#include "codec/normal_offsets.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <cmath>
+
+#include "codec/wavelet.h"
+#include "ooc/surface_distance.h"
+
+namespace ooc::codec {
+
+namespace {
+
+// Alternate projections between the line and the surface: at most this many, and done when the
+// surface point is this close to the line (in finest edges). Where the line crosses the surface at a
+// small angle to its normal (nearly everywhere), each step divides the gap by far more than 10.
+constexpr int kLineSteps = 8;
+constexpr double kConverged = 1e-4;
+// The meeting point counts when it is this close to the line (in finest edges).
+constexpr double kOnLine = 0.01;
+// A walk's foot farther than this from the point (in finest edges) is checked against the whole patch.
+constexpr double kWalkReach = 0.25;
+
+}  // namespace
+
+NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge,
+                                   SemiRegularMesh& mesh) {
+  NormalOffsetStats stats;
+  if (!mesh.hierarchy.empty() || mesh.levels < 1 || foot.size() != mesh.positions.size() || !(finest_edge > 0)) return stats;
+  const ButterflyWavelet wavelet(mesh);
+  TriangleMesh input;
+  input.positions = surface.positions();
+  input.triangles = surface.triangles();
+  const TriangleBvh tree(input);
+  const std::vector<Vec3d> relaxed(mesh.positions.begin(), mesh.positions.end());
+  std::vector<Vec3d> x = relaxed;
+  std::atomic<uint32_t> placed{0}, carried{0};
+  for (int k = 1; k <= wavelet.levels(); ++k) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, wavelet.added(k), 256), [&](const tbb::blocked_range<size_t>& r) {
+      uint32_t placed_here = 0, carried_here = 0;
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        // From the coarser levels as placed so far, and as relaxed (the vertex's old offset).
+        const auto now = wavelet.prediction(k, i, x);
+        if (now.curve) continue;
+        const auto before = wavelet.prediction(k, i, relaxed);
+        const uint32_t v = now.vertex;
+        const Vec3d& n = now.frame[0];
+        const Vec3d origin = now.point;
+        // The old normal offset along the new normal: the vertex as if it moved with its parents.
+        const Vec3d carried_point = origin + n * dot(relaxed[v] - before.point, before.frame[0]);
+        // Its foot by a walk from the old foot, or by the tree where the walk ends far from it: in tight
+        // folds (laurana's ears) a walk stops on the fold it starts from (-3 dB there). The line steps
+        // after it are short.
+        FootPoint start = surface.project(carried_point, foot[v]);
+        if (start.distance2 > kWalkReach * kWalkReach * finest_edge * finest_edge) {
+          const ClosestHit nearest = tree.closest(carried_point, start.triangle);
+          start = {nearest.triangle, nearest.point, nearest.distance2};
+        }
+        FootPoint at = start;
+        double off_line = INFINITY;
+        for (int step = 0;; ++step) {
+          off_line = length(at.point - (origin + n * dot(at.point - origin, n)));
+          if (off_line < kConverged * finest_edge || step == kLineSteps) break;
+          at = surface.project(origin + n * dot(at.point - origin, n), at.triangle);
+        }
+        if (off_line < kOnLine * finest_edge) {
+          x[v] = at.point;
+          ++placed_here;
+        } else {
+          x[v] = start.point;
+          ++carried_here;
+        }
+      }
+      placed += placed_here;
+      carried += carried_here;
+    });
+  }
+  for (size_t v = 0; v < x.size(); ++v) mesh.positions[v] = Vec3f(x[v]);
+  stats.placed = placed;
+  stats.carried = carried;
+  return stats;
+}
+
+}  // namespace ooc::codec
