@@ -15,7 +15,7 @@ namespace {
 
 // Alternate projections between the line and the surface: at most this many, and done when the
 // surface point is this close to the line (in finest edges). Where the line crosses the surface at a
-// small angle to its normal (nearly everywhere), each step divides the gap by far more than 10.
+// small angle to its normal (nearly everywhere) one or two steps do (armadillo: 1.4 on average).
 constexpr int kLineSteps = 8;
 constexpr double kConverged = 1e-4;
 // The meeting point counts when it is this close to the line (in finest edges).
