@@ -41,8 +41,9 @@ std::array<Vec3d, 3> detail_frame(bool curve, const Vec3d& a, const Vec3d& b, co
 class ButterflyWavelet {
  public:
   // update_weight: the share of its new neighbours' mean detail a coarse vertex moves by. 0.25 (container
-  // 3.0) codes 0-5% smaller than 0.125 at equal PSNR on the public meshes, all but horse at 75 dB
-  // (BENCHMARKS.md).
+  // 3.0) coded 0-5% smaller than 0.125 at equal PSNR on the public meshes, all but horse at 75 dB; with
+  // normal offsets (normal_offsets.h) 0.375 (container 8.0) codes 1-8% smaller than 0.25 at 70-75 dB on
+  // all five (BENCHMARKS.md).
   //
   // Stencils: closed_form carries each edge's two triangles from level to level by the 1:4 split's
   // layout (subdivide()'s, which every uniform mesh here has), from the base's alone; from_split reads
@@ -56,7 +57,7 @@ class ButterflyWavelet {
   // level's split, which closed_form checks triangle by triangle (a tenth of its time), is then taken as
   // given; the tables are the same (tested).
   enum class Stencils { closed_form, from_split, from_fans, closed_form_of_subdivide };
-  static constexpr double kUpdateWeight = 0.25;
+  static constexpr double kUpdateWeight = 0.375;
   ButterflyWavelet(const SemiRegularMesh& mesh, double update_weight = kUpdateWeight, Stencils stencils = Stencils::closed_form);
 
   int levels() const { return static_cast<int>(levels_.size()); }
