@@ -66,8 +66,9 @@ struct RemeshOptions {
   double snap_distance = 0.25;
   // Normal offsets (normal_offsets.h), after the fidelity rounds and before snapping (uniform meshes):
   // every interior vertex slid along the surface onto the normal line of its prediction, so that the
-  // coder's tangential details vanish. Kept for a patch when the input's summed squared distance to
-  // it (the fidelity rounds' measure) grows by at most a quarter.
+  // coder's tangential details vanish. Kept for a patch when it misses no input vertex and bridges
+  // nothing (the fidelity rounds' tests), or else when the input's summed squared distance to it (their
+  // measure) grows by at most a quarter.
   bool normal_offsets = true;
   std::vector<uint32_t> extra_seeds;  // input vertices seeded at the base besides the farthest-point ones
 };
