@@ -967,22 +967,27 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     // distances where every input vertex is near a mesh vertex), else when the input stays about as
     // near: normal lines that diverge around a tight bend can stretch triangles into bridges, and then
     // the whole patch stays relaxed.
-    RemeshResult placed = r;
-    const NormalOffsetStats s = place_on_normals(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), placed.mesh);
+    // In place, with the relaxed positions kept aside (the rest of the mesh does not change).
+    std::vector<Vec3f> relaxed = r.mesh.positions;
+    const NormalOffsetStats s = place_on_normals(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), r.mesh);
     double placed_error = 0;
     std::vector<ClosestHit> placed_hits;
-    missed_vertices(input, placed, options, placed_error, false, placed_hits);
+    missed_vertices(input, r, options, placed_error, false, placed_hits);
     bool keep = placed_hits.empty();
     if (!keep) {
-      if (hits.empty()) missed_vertices(input, r, options, error, true, hits);
+      if (hits.empty()) {
+        r.mesh.positions.swap(relaxed);
+        missed_vertices(input, r, options, error, true, hits);
+        r.mesh.positions.swap(relaxed);
+      }
       keep = placed_error <= kNormalOffsetTolerance * error;
     }
     if (keep) {
-      r = std::move(placed);
       r.normal_placed = s.placed;
       r.normal_carried = s.carried;
       hits = std::move(placed_hits);
     } else {
+      r.mesh.positions = std::move(relaxed);
       r.normal_rejected = true;
     }
   }
