@@ -61,9 +61,10 @@ NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vecto
         FootPoint at = start;
         double off_line = INFINITY;
         for (int step = 0;; ++step) {
-          off_line = length(at.point - (origin + n * dot(at.point - origin, n)));
+          const Vec3d on_line = origin + n * dot(at.point - origin, n);
+          off_line = length(at.point - on_line);
           if (off_line < kConverged * finest_edge || step == kLineSteps) break;
-          at = surface.project(origin + n * dot(at.point - origin, n), at.triangle);
+          at = surface.project(on_line, at.triangle);
         }
         if (off_line < kOnLine * finest_edge) {
           x[v] = at.point;
