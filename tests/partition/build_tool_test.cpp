@@ -138,6 +138,7 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --levels automatic", "--levels: 'automatic' is neither", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --snap -1", "--snap", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --snap nan", "--snap", 2},
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --no-normal-offsets=maybe", "--no-normal-offsets", 2},
       {dir.file("ok.ply") + " --stop-after partition --memory 8M", "too small", 1},
       {dir.file("ok.ply") + " --stop-after partition --memory lots", "--memory", 2},
       {dir.file("ok.ply") + " --stop-after partition --patch-faces 2", "--patch-faces", 2},
@@ -263,6 +264,7 @@ TEST(BuildTool, ExtractAndRemeshRefuseBadInputAndLeaveNothing) {
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --levels auto5", "--levels: 'auto5' is neither", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --snap 1000", "--snap", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --snap inf", "--snap", 2},
+      {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --no-normal-offsets=maybe", "--no-normal-offsets", 2},
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --bytes-fraction nan", "--bytes-fraction", 2},
   };
   for (const Case& c : cases) {
