@@ -15,6 +15,7 @@
 #include "ooc/mesh_stats.h"
 #include "ooc/surface_distance.h"
 #include "tests/fuzz/container_fixup.h"
+#include "tests/partition_support.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
@@ -29,10 +30,7 @@ struct Coded {
 Coded code(const std::string& input, const ScratchDir& dir, const std::string& name, uint32_t patch_faces, int levels,
            const std::function<void(codec::ModelCodeOptions&)>& tweak) {
   Coded c;
-  partition::Options po;
-  po.patch_faces = patch_faces;
-  po.temp_dir = dir.path();
-  c.part = partition::Partition::build(input, po);
+  c.part = partition_of(input, dir, patch_faces);
   codec::ModelCodeOptions o;
   o.remesh.levels = levels;
   o.temp_dir = dir.path();

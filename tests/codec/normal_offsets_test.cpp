@@ -9,17 +9,11 @@
 #include "codec/wavelet.h"
 #include "ooc/surface_distance.h"
 #include "partition/partition.h"
+#include "tests/partition_support.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
 namespace {
-
-std::unique_ptr<partition::Partition> bunny_partition(const std::string& path, const ScratchDir& dir) {
-  partition::Options o;
-  o.patch_faces = 65536;
-  o.temp_dir = dir.path();
-  return partition::Partition::build(path, o);
-}
 
 // Squared details per component (normal, tangent, tangent), summed over the levels.
 std::array<double, 3> detail_energy(const codec::SemiRegularMesh& m) {
@@ -34,7 +28,7 @@ std::array<double, 3> detail_energy(const codec::SemiRegularMesh& m) {
 TEST(NormalOffsets, InteriorVerticesSlideOntoTheirNormalLinesAndTheSeamsStay) {
   OOC_SHARED_MESH(path, "bunny.ply");
   ScratchDir dir;
-  const auto part = bunny_partition(path, dir);
+  const auto part = partition_of(path, dir, 65536);
   codec::ModelRemeshOptions o;
   o.levels = 4;
   o.snap_distance = 0;  // snapping moves a few vertices afterwards, off their lines
@@ -94,7 +88,7 @@ TEST(NormalOffsets, InteriorVerticesSlideOntoTheirNormalLinesAndTheSeamsStay) {
 TEST(NormalOffsets, DeterministicAcrossThreadCounts) {
   OOC_SHARED_MESH(path, "bunny.ply");
   ScratchDir dir;
-  const auto part = bunny_partition(path, dir);
+  const auto part = partition_of(path, dir, 65536);
   codec::ModelRemeshOptions o;
   o.levels = 3;
   const codec::ModelRemesh many = codec::remesh_model(*part, o);

@@ -12,19 +12,13 @@
 #include "ooc/surface_distance.h"
 #include "ooc/synth.h"
 #include "partition/partition.h"
+#include "tests/partition_support.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
 namespace {
 
 using codec::ModelRemesh;
-
-std::unique_ptr<partition::Partition> partition_of(const std::string& path, const ScratchDir& dir, uint32_t patch_faces) {
-  partition::Options o;
-  o.patch_faces = patch_faces;
-  o.temp_dir = dir.path();
-  return partition::Partition::build(path, o);
-}
 
 // The seam vertices of a patch at a level: (seam id, param) -> position.
 std::map<std::pair<uint32_t, double>, Vec3f> seam_vertices(const codec::PatchRemesh& p, int level) {

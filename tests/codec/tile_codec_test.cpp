@@ -14,6 +14,7 @@
 #include "codec/subdivision.h"
 #include "codec/tile_codec.h"
 #include "ooc/container.h"
+#include "tests/partition_support.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
@@ -26,10 +27,7 @@ struct Remeshed {
 
 Remeshed remesh(const std::string& path, const ScratchDir& dir, uint32_t patch_faces, int levels) {
   Remeshed r;
-  partition::Options o;
-  o.patch_faces = patch_faces;
-  o.temp_dir = dir.path();
-  r.part = partition::Partition::build(path, o);
+  r.part = partition_of(path, dir, patch_faces);
   codec::ModelRemeshOptions mo;
   mo.levels = levels;
   r.model = codec::remesh_model(*r.part, mo);

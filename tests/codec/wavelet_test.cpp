@@ -10,17 +10,15 @@
 #include "codec/model_remesh.h"
 #include "codec/subdivision.h"
 #include "codec/wavelet.h"
+#include "tests/partition_support.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
 namespace {
 
 codec::ModelRemesh remesh(const std::string& path, const ScratchDir& dir, uint32_t patch_faces, int levels, double adaptive = 0) {
-  partition::Options o;
-  o.patch_faces = patch_faces;
-  o.temp_dir = dir.path();
   static std::unique_ptr<partition::Partition> keep;  // the model refers to patches only by value
-  keep = partition::Partition::build(path, o);
+  keep = partition_of(path, dir, patch_faces);
   codec::ModelRemeshOptions mo;
   mo.levels = levels;
   mo.adaptive = adaptive;

@@ -12,6 +12,7 @@
 #include "ooc/mesh_stats.h"
 #include "partition/partition.h"
 #include "renderer/frame.h"
+#include "tests/partition_support.h"
 #include "tests/test_support.h"
 
 namespace ooc::test {
@@ -22,10 +23,7 @@ using kernels::TileGeometry;
 
 std::string build_container(const std::string& input, const ScratchDir& dir, uint32_t patch_faces, int levels,
                             codec::Quantizer quantizer = codec::Quantizer::scalar) {
-  partition::Options po;
-  po.patch_faces = patch_faces;
-  po.temp_dir = dir.path();
-  const auto part = partition::Partition::build(input, po);
+  const auto part = partition_of(input, dir, patch_faces);
   codec::ModelCodeOptions o;
   o.remesh.levels = levels;
   o.temp_dir = dir.path();
