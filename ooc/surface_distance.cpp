@@ -6,8 +6,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <map>
 #include <memory>
 #include <string>
+#include <tuple>
 #include <utility>
 
 #include "ooc/error.h"
@@ -572,9 +575,11 @@ struct OneSided {
   double rms = 0, hausdorff = 0;
 };
 
-OneSided measure(const Sampler& sampler, const TriangleBvh& target) {
+// `per_triangle`, when given: the face samples' squared distances summed per triangle of the sampled mesh.
+OneSided measure(const Sampler& sampler, const TriangleBvh& target, std::vector<double>* per_triangle = nullptr) {
   struct Partial {
     double face_sum2 = 0, max2 = 0;
+    std::vector<std::pair<uint32_t, double>> runs;  // (triangle, sum) of consecutive face samples
   };
   const uint64_t total = sampler.total();
   const size_t blocks = static_cast<size_t>((total + kBlockSamples - 1) / kBlockSamples);
@@ -586,18 +591,69 @@ OneSided measure(const Sampler& sampler, const TriangleBvh& target) {
       sampler.generate(block * kBlockSamples, std::min(total, (block + 1) * kBlockSamples), [&](const SurfaceSample& s) {
         const ClosestHit hit = target.closest(s.position, hint);
         hint = hit.triangle;
-        if (s.kind == SampleKind::face) part.face_sum2 += hit.distance2;
+        if (s.kind == SampleKind::face) {
+          part.face_sum2 += hit.distance2;
+          if (per_triangle) {
+            if (part.runs.empty() || part.runs.back().first != s.element) part.runs.push_back({s.element, 0.0});
+            part.runs.back().second += hit.distance2;
+          }
+        }
         part.max2 = std::max(part.max2, hit.distance2);
       });
-      partials[block] = part;
+      partials[block] = std::move(part);
     }
   });
   double sum2 = 0, max2 = 0;
+  // In block order: the same sums whatever the thread count.
   for (const Partial& p : partials) {
     sum2 += p.face_sum2;
     max2 = std::max(max2, p.max2);
+    if (per_triangle)
+      for (const auto& [t, d2] : p.runs) (*per_triangle)[t] += d2;
   }
   return {std::sqrt(sum2 / static_cast<double>(sampler.counts().faces)), std::sqrt(max2)};
+}
+
+ErrorLocalization localize(const TriangleMesh& mesh, const std::vector<double>& per_triangle, double cell, uint32_t regions) {
+  ErrorLocalization where;
+  double total = 0;
+  for (double d2 : per_triangle) total += d2;
+  if (!(total > 0)) return where;
+  std::vector<double> sorted(per_triangle);
+  std::sort(sorted.begin(), sorted.end(), std::greater<>());
+  auto share_of_worst = [&](double fraction) {
+    const auto n = std::max<size_t>(1, static_cast<size_t>(std::ceil(fraction * static_cast<double>(sorted.size()))));
+    double s = 0;
+    for (size_t i = 0; i < n && i < sorted.size(); ++i) s += sorted[i];
+    return s / total;
+  };
+  where.worst_0_1 = share_of_worst(0.001);
+  where.worst_1 = share_of_worst(0.01);
+  struct Cell {
+    double sum = 0;
+    Vec3d weighted{};
+  };
+  std::map<std::array<int64_t, 3>, Cell> cells;
+  for (size_t t = 0; t < per_triangle.size(); ++t) {
+    if (!(per_triangle[t] > 0)) continue;
+    const Triangle& tri = mesh.triangles[t];
+    const Vec3d c = (Vec3d(mesh.positions[tri[0]]) + Vec3d(mesh.positions[tri[1]]) + Vec3d(mesh.positions[tri[2]])) * (1.0 / 3);
+    const std::array<int64_t, 3> key{static_cast<int64_t>(std::floor(c.x / cell)), static_cast<int64_t>(std::floor(c.y / cell)),
+                                     static_cast<int64_t>(std::floor(c.z / cell))};
+    Cell& k = cells[key];
+    k.sum += per_triangle[t];
+    k.weighted += c * per_triangle[t];
+  }
+  std::vector<std::pair<double, Vec3d>> ranked;
+  ranked.reserve(cells.size());
+  for (const auto& [key, k] : cells) ranked.push_back({k.sum, k.weighted / k.sum});
+  // Largest first; equal sums by position, so that the list is a function of the meshes.
+  std::sort(ranked.begin(), ranked.end(), [](const auto& x, const auto& y) {
+    if (x.first != y.first) return x.first > y.first;
+    return std::tie(x.second.x, x.second.y, x.second.z) < std::tie(y.second.x, y.second.y, y.second.z);
+  });
+  for (size_t i = 0; i < ranked.size() && i < regions; ++i) where.regions.push_back({ranked[i].second, ranked[i].first / total});
+  return where;
 }
 
 double psnr(double diagonal, double distance) {
@@ -648,9 +704,21 @@ DistanceReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, cons
                        [&] { bvh_b = std::make_unique<TriangleBvh>(b); },
                        [&] { sampler_a = std::make_unique<Sampler>(a, options.samples, options.seed); },
                        [&] { sampler_b = std::make_unique<Sampler>(b, options.samples, options.seed); });
-  const OneSided ab = measure(*sampler_a, *bvh_b);
-  const OneSided ba = measure(*sampler_b, *bvh_a);
+  std::vector<double> per_a, per_b;
+  if (options.regions > 0) {
+    per_a.assign(a.triangles.size(), 0.0);
+    per_b.assign(b.triangles.size(), 0.0);
+  }
+  const OneSided ab = measure(*sampler_a, *bvh_b, options.regions > 0 ? &per_a : nullptr);
+  const OneSided ba = measure(*sampler_b, *bvh_a, options.regions > 0 ? &per_b : nullptr);
   DistanceReport r;
+  if (options.regions > 0) {
+    const double cell = surface_bounds(a).diagonal() / 64;
+    if (cell > 0) {
+      r.where_ab = localize(a, per_a, cell, options.regions);
+      r.where_ba = localize(b, per_b, cell, options.regions);
+    }
+  }
   r.rms_ab = ab.rms;
   r.rms_ba = ba.rms;
   r.hausdorff_ab = ab.hausdorff;

@@ -132,6 +132,24 @@ std::vector<SurfaceSample> sample_surface(const TriangleMesh& mesh, uint64_t sam
 struct CompareOptions {
   uint64_t samples = 1'000'000;  // per mesh, in [1, kMaxSamples]
   uint64_t seed = 1;
+  // With N > 0, each side's report says where its squared distances lie (ErrorLocalization): the N
+  // places holding the most of them. 0 (the default) skips that (and its 8 bytes per triangle).
+  uint32_t regions = 0;
+};
+
+// Where one side's RMS comes from: the face samples' squared distances summed per triangle of the
+// sampled mesh. `worst_0_1` and `worst_1`: the share of the sum that the 0.1% and the 1% of its
+// triangles with the largest sums hold (at least one triangle each); a remesh that is uniformly off
+// gives about 0.001 and 0.01, a local defect (a fold, a cut-off tip) much more. `regions`: cells of a
+// grid of 1/64 of A's diagonal, by the sum of the triangles whose centroid lies in them, largest
+// first: the sums' centroid-weighted centre and the cell's share.
+struct ErrorRegion {
+  Vec3d center;
+  double share = 0;
+};
+struct ErrorLocalization {
+  double worst_0_1 = 0, worst_1 = 0;
+  std::vector<ErrorRegion> regions;
 };
 
 struct DistanceReport {
@@ -141,6 +159,7 @@ struct DistanceReport {
   double diagonal_a = 0;                      // diagonal of surface_bounds(a)
   double psnr_rms = 0, psnr_hausdorff = 0;    // dB; +infinity when the symmetric distance is 0
   uint64_t samples_a = 0, samples_b = 0;      // samples taken on each mesh
+  ErrorLocalization where_ab, where_ba;       // with CompareOptions::regions > 0: samples on A / on B
 };
 
 // Samples each mesh with options.samples points and measures them exactly against the other mesh.

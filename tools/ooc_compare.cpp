@@ -40,17 +40,23 @@ int main(int argc, char** argv) {
   uint64_t seed = 1;
   int threads = 0;
   bool json = false;
+  uint32_t regions = 0;
   app.add_option("a", a_path, "First mesh (PLY or OBJ): its diagonal is the PSNR's peak")->required();
   app.add_option("b", b_path, "Second mesh (PLY or OBJ)")->required();
   app.add_option("--samples", samples_text, "Samples per mesh (1000000, 1M, 2.5e6; 1 to 1e10)")->capture_default_str();
   app.add_option("--seed", seed, "Random seed: the report is a function of the meshes and the options")
       ->capture_default_str();
   app.add_option("--threads", threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
+  app.add_option("--where", regions,
+                 "Also say where each side's squared distances lie: the share of the worst 0.1% and 1% of its "
+                 "triangles, and the N places (cells of 1/64 of A's diagonal) that hold the most")
+      ->check(CLI::Range(1, 1000));
   app.add_flag("--json", json, "Print JSON instead of text (an infinite PSNR is the string \"inf\")");
   return ooc::tools::run(app, argc, argv, [&] {
     ooc::CompareOptions options;
     options.samples = ooc::tools::parse_count(samples_text, "--samples");
     options.seed = seed;
+    options.regions = regions;
     if (options.samples < 1 || options.samples > ooc::kMaxSamples)
       ooc::fail(ooc::ErrorKind::invalid_argument, "--samples: " + samples_text + " is outside [1, 1e10]");
     std::unique_ptr<tbb::global_control> limit;
@@ -78,6 +84,16 @@ int main(int argc, char** argv) {
       j["diagonal_a"] = r.diagonal_a;
       j["psnr_rms_db"] = db(r.psnr_rms);
       j["psnr_hausdorff_db"] = db(r.psnr_hausdorff);
+      if (regions > 0) {
+        auto where = [](const ooc::ErrorLocalization& w) {
+          nlohmann::json places = nlohmann::json::array();
+          for (const auto& place : w.regions)
+            places.push_back({{"center", {place.center.x, place.center.y, place.center.z}}, {"share", place.share}});
+          return nlohmann::json{{"worst_0_1_percent_share", w.worst_0_1}, {"worst_1_percent_share", w.worst_1}, {"regions", places}};
+        };
+        j["where_ab"] = where(r.where_ab);
+        j["where_ba"] = where(r.where_ba);
+      }
       j["seed"] = options.seed;
       j["load_seconds"] = t1 - t0;
       j["compare_seconds"] = t2 - t1;
@@ -97,6 +113,13 @@ int main(int argc, char** argv) {
     std::printf("diagonal a: %.9g\n", r.diagonal_a);
     std::printf("psnr rms: %s\n", decibels(r.psnr_rms).c_str());
     std::printf("psnr hausdorff: %s\n", decibels(r.psnr_hausdorff).c_str());
+    if (regions > 0)
+      for (const auto& [name, w] : {std::pair{"a->b", &r.where_ab}, std::pair{"b->a", &r.where_ba}}) {
+        std::printf("where %s: the worst 0.1%% of triangles hold %.1f%% of the squared distance, the worst 1%% %.1f%%\n", name,
+                    100 * w->worst_0_1, 100 * w->worst_1);
+        for (const auto& place : w->regions)
+          std::printf("  %.1f%% around (%.6g, %.6g, %.6g)\n", 100 * place.share, place.center.x, place.center.y, place.center.z);
+      }
     std::printf("time: %.3f s load, %.3f s compare\n", t1 - t0, t2 - t1);
     return 0;
   });

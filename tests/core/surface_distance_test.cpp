@@ -590,12 +590,52 @@ TEST(SurfaceDistance, SpikeShowsInHausdorffNotInRms) {
   EXPECT_EQ(r.rms_sym, std::max(r.rms_ab, r.rms_ba));
 }
 
+// A local defect shows in the localization: one vertex of a fine grid raised (a bump over its six
+// triangles, 0.17% of them) holds nearly all of B's squared distance, in the cell at the bump; a
+// uniform offset spreads it over all triangles.
+TEST(SurfaceDistance, LocalizationFindsALocalDefect) {
+  const TriangleMesh flat = grid(60, 60, 0.0f);
+  TriangleMesh bumped = flat;
+  const uint32_t apex = 17 * 61 + 43;  // (43/60, 17/60)
+  bumped.positions[apex].z = 0.02f;
+  CompareOptions o;
+  o.samples = 400000;
+  o.regions = 3;
+  const DistanceReport r = compare_meshes(flat, bumped, o);
+  ASSERT_FALSE(r.where_ba.regions.empty());
+  EXPECT_GT(r.where_ba.worst_1, 0.999);  // 72 triangles hold the six
+  EXPECT_GT(r.where_ba.regions[0].share, 0.5);
+  const Vec3d at(bumped.positions[apex]);
+  EXPECT_LT(length(r.where_ba.regions[0].center - at), 2.0 / 60);
+  double shares = 0;
+  for (const ErrorRegion& place : r.where_ba.regions) shares += place.share;
+  EXPECT_GT(shares, 0.99);  // the bump spans at most a few cells
+  EXPECT_LE(r.where_ba.regions.size(), 3u);
+  for (size_t i = 1; i < r.where_ba.regions.size(); ++i) EXPECT_GE(r.where_ba.regions[i - 1].share, r.where_ba.regions[i].share);
+
+  // Uniformly off: the worst 1% of the triangles hold about 1%.
+  const DistanceReport uniform = compare_meshes(flat, grid(60, 60, 0.01f), o);
+  EXPECT_GT(uniform.where_ba.worst_1, 0.005);
+  EXPECT_LT(uniform.where_ba.worst_1, 0.03);
+  EXPECT_LT(uniform.where_ba.regions[0].share, 0.01);
+
+  // Without regions, nothing is localized; identical meshes have nothing to localize.
+  o.regions = 0;
+  EXPECT_TRUE(compare_meshes(flat, bumped, o).where_ba.regions.empty());
+  o.regions = 3;
+  const DistanceReport same = compare_meshes(flat, flat, o);
+  EXPECT_TRUE(same.where_ab.regions.empty());
+  EXPECT_EQ(same.where_ab.worst_1, 0.0);
+}
+
 TEST(SurfaceDistance, ReportsAreDeterministic) {
   const TriangleMesh a = random_soup(2000, 21), b = random_soup(2000, 22);
   CompareOptions o;
   o.samples = 50000;
   o.seed = 9;
+  o.regions = 5;
   const DistanceReport r1 = compare_meshes(a, b, o);
+  EXPECT_EQ(r1.where_ba.regions.size(), 5u);
   DistanceReport r2;
   {
     tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
@@ -603,6 +643,12 @@ TEST(SurfaceDistance, ReportsAreDeterministic) {
   }
   const DistanceReport r3 = compare_meshes(a, b, o);
   for (const DistanceReport* r : {&std::as_const(r2), &r3}) {
+    ASSERT_EQ(r->where_ba.regions.size(), r1.where_ba.regions.size());
+    for (size_t i = 0; i < r1.where_ba.regions.size(); ++i) {
+      EXPECT_EQ(r->where_ba.regions[i].share, r1.where_ba.regions[i].share);
+      EXPECT_EQ(r->where_ba.regions[i].center, r1.where_ba.regions[i].center);
+    }
+    EXPECT_EQ(r->where_ab.worst_0_1, r1.where_ab.worst_0_1);
     EXPECT_EQ(r->rms_ab, r1.rms_ab);
     EXPECT_EQ(r->rms_ba, r1.rms_ba);
     EXPECT_EQ(r->hausdorff_ab, r1.hausdorff_ab);
@@ -680,6 +726,24 @@ TEST(CompareTool, ReportsAndJson) {
   EXPECT_EQ(j["a"]["samples"].get<uint64_t>(), 5000u);
   r = run_command(tool_path("ooc-compare") + " " + dir.file("a.ply") + " " + dir.file("a.ply") + " --samples 5000");
   EXPECT_NE(r.output.find("psnr rms: inf\n"), std::string::npos) << r.output;
+
+  // --where: a bump on B at (0.5, 0.5) is where b->a's squared distance lies.
+  TriangleMesh bumped = grid(10, 10, 0.0f);
+  bumped.positions[5 * 11 + 5].z = 0.05f;
+  write_ply(dir.file("bump.ply"), bumped);
+  r = run_command(tool_path("ooc-compare") + " " + dir.file("a.ply") + " " + dir.file("bump.ply") + " --samples 20k --where 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("where b->a: the worst 0.1% of triangles hold"), std::string::npos) << r.output;
+  r = run_command(tool_path("ooc-compare") + " " + dir.file("a.ply") + " " + dir.file("bump.ply") + " --samples 20k --where 2 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json w = nlohmann::json::parse(r.output);
+  ASSERT_EQ(w["where_ba"]["regions"].size(), 2u);
+  // The bump's six triangles (3% of B's) hold all of it; each is larger than a cell (1/64 of the
+  // diagonal), so each region holds about one of them.
+  EXPECT_GT(w["where_ba"]["regions"][0]["share"].get<double>(), 0.1);
+  EXPECT_NEAR(w["where_ba"]["regions"][0]["center"][0].get<double>(), 0.5, 0.1);
+  EXPECT_NEAR(w["where_ba"]["regions"][0]["center"][1].get<double>(), 0.5, 0.1);
+  EXPECT_GT(w["where_ba"]["worst_1_percent_share"].get<double>(), 0.25);
 }
 
 TEST(CompareTool, BadInputFailsClearly) {
@@ -690,6 +754,11 @@ TEST(CompareTool, BadInputFailsClearly) {
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("ooc-compare: error: " + dir.file("missing.ply")), std::string::npos) << r.output;
 
+  for (const std::string where : {"0", "-1", "1001", "many"}) {
+    r = run_command(tool + dir.file("a.ply") + " " + dir.file("a.ply") + " --where " + where);
+    EXPECT_EQ(r.exit_code, 2) << where << ": " << r.output;
+    EXPECT_NE(r.output.find("--where"), std::string::npos) << where << ": " << r.output;
+  }
   for (const std::string samples : {"0", "-3", "banana", "1e11", "1e30"}) {
     r = run_command(tool + dir.file("a.ply") + " " + dir.file("a.ply") + " --samples " + samples);
     EXPECT_EQ(r.exit_code, 2) << samples << ": " << r.output;
