@@ -47,10 +47,11 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
   ro.fidelity_rounds = options.fidelity_rounds;
   ro.snap_distance = options.snap_distance;
   ro.normal_offsets = options.normal_offsets;
+  ro.relax_snapped = options.relax_snapped;
   const auto n = static_cast<uint32_t>(infos.size());
   std::vector<uint8_t> fallback(n, 0);
   std::vector<std::string> reason(n);
-  std::vector<uint32_t> snapped(n, 0), normal_placed(n, 0), normal_carried(n, 0);
+  std::vector<uint32_t> snapped(n, 0), snap_relaxed(n, 0), normal_placed(n, 0), normal_carried(n, 0);
   std::vector<uint8_t> normal_rejected(n, 0);
   std::vector<std::vector<uint64_t>> verts(n), tris(n);
   auto run = [&](uint32_t p, const std::set<uint32_t>& raw) {
@@ -59,6 +60,7 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
     fallback[p] = r.result.fallback;
     reason[p] = r.result.fallback_reason;
     snapped[p] = r.result.snapped;
+    snap_relaxed[p] = r.result.snap_relaxed;
     normal_placed[p] = r.result.normal_placed;
     normal_carried[p] = r.result.normal_carried;
     normal_rejected[p] = r.result.normal_rejected;
@@ -94,6 +96,7 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
   for (uint32_t p = 0; p < n; ++p) {
     summary.fallbacks += fallback[p];
     summary.snapped += snapped[p];
+    summary.snap_relaxed += snap_relaxed[p];
     summary.normal_placed += normal_placed[p];
     summary.normal_carried += normal_carried[p];
     summary.normal_rejected += normal_rejected[p];

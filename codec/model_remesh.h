@@ -26,6 +26,7 @@ struct ModelRemeshOptions {
   int fidelity_rounds = 2;     // RemeshOptions::fidelity_rounds
   double snap_distance = 0.25;  // RemeshOptions::snap_distance (finest edges; 0: off)
   bool normal_offsets = true;   // RemeshOptions::normal_offsets
+  bool relax_snapped = true;    // RemeshOptions::relax_snapped
 };
 
 struct PatchRemesh {
@@ -47,6 +48,7 @@ struct RemeshSummary {
   uint32_t raw_seams = 0;        // seams that keep every vertex because of them
   uint32_t remeshed_again = 0;   // neighbours remeshed a second time with raw seams
   uint64_t snapped = 0;          // vertices snapped onto input vertices (RemeshOptions::snap_distance)
+  uint64_t snap_relaxed = 0;     // their neighbours moved after them (RemeshOptions::relax_snapped)
   uint64_t normal_placed = 0;    // vertices on their normal lines (RemeshOptions::normal_offsets)
   uint64_t normal_carried = 0;   // and those whose line met no surface nearby
   uint32_t normal_rejected = 0;  // patches kept relaxed: the placed mesh was farther from the input

@@ -874,9 +874,11 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
 // first, each pull a free vertex onto themselves: of the vertices of the triangles around the nearest
 // triangle's corners, the nearest whose move leaves none of its triangles turned by more than 75
 // degrees from the unsnapped mesh. A vertex moves once, onto an input vertex (so it stays on the
-// surface); none on a boundary curve (the seam rule places those). Deterministic. Returns the vertices
-// moved. `known`: nearest_on_finest of this mesh when the fidelity check has it, else empty.
-uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double threshold, std::vector<ClosestHit> known) {
+// surface); none on a boundary curve (the seam rule places those). Deterministic. Returns how many
+// vertices moved, and appends them to `snapped`. `known`: nearest_on_finest of this mesh when the
+// fidelity check has it, else empty.
+uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double threshold, std::vector<ClosestHit> known,
+                       std::vector<uint32_t>& snapped) {
   constexpr double kSnapCosine = 0.25;  // a triangle may turn by up to 75 degrees
   SemiRegularMesh& m = r.mesh;
   if (r.fallback || m.faces.empty() || m.faces.back().empty() || !m.hierarchy.empty()) return 0;
@@ -924,10 +926,82 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
       if (folds) continue;
       claimed[v] = 1;
       m.positions[v] = input.positions[iv];
+      snapped.push_back(v);
       ++moved;
       break;
     }
   }
+  return moved;
+}
+
+constexpr int kSnapRelaxSweeps = 3;
+constexpr double kSnapRelaxReach = 2.0;     // finest edges from where the snap left the vertex
+constexpr double kSameSheetCosine = 0.5;    // a foot whose normal turns by more is on another sheet
+
+// After feature snapping (RemeshOptions::relax_snapped): the free corners of the snapped vertices'
+// triangles relaxed again with the snapped ones fixed, so that a snap onto a tip or a crest, which
+// stretches its triangles into spikes standing off the surface (the horse's ears), shares the stretch
+// with its neighbours. Jacobi sweeps of the refinement's dual-cell relaxation (area centroid of the
+// vertex's triangles, projected onto the surface from its own foot); a move is skipped when its foot's
+// normal turns from the vertex's own by more than 60 degrees (a target across a thin part projects onto
+// the other sheet) or when it would take the vertex more than two finest edges from where it was (a
+// vertex pulled over a crest: without that bound laurana's ears cost 0.4 dB, and 2 dB when the second
+// ring relaxed too). `foot`: the feet of the
+// relaxed positions, starts for the walks. Deterministic (the moves are applied in vertex order).
+uint32_t relax_around_snapped(const PatchSurface& surface, const std::vector<uint32_t>& foot, const std::vector<uint32_t>& snapped,
+                              double finest_edge, SemiRegularMesh& m) {
+  if (snapped.empty() || foot.size() != m.positions.size() || m.faces.empty()) return 0;
+  const std::vector<Triangle>& tris = m.faces.back();
+  const auto nv = static_cast<uint32_t>(m.positions.size());
+  const VertexTriangles fans(tris, nv);
+  std::vector<uint8_t> fixed(nv, 0), listed(nv, 0);
+  for (uint32_t v : snapped) fixed[v] = 1;
+  std::vector<uint32_t> movable;
+  for (uint32_t v : snapped)
+    for (uint32_t i = fans.first[v]; i < fans.first[v + 1]; ++i)
+      for (uint32_t u : tris[fans.list[i]])
+        if (!fixed[u] && !listed[u] && u >= m.level_end[0] && m.curve[u] < 0) {
+          listed[u] = 1;
+          movable.push_back(u);
+        }
+  std::sort(movable.begin(), movable.end());
+  auto normal_of = [&](uint32_t t) {
+    const Triangle& tri = surface.triangles()[t];
+    const Vec3d a(surface.positions()[tri[0]]), b(surface.positions()[tri[1]]), c(surface.positions()[tri[2]]);
+    const Vec3d n = cross(b - a, c - a);
+    const double l = length(n);
+    return l > 0 ? n / l : n;
+  };
+  std::vector<Vec3d> start(movable.size()), target(movable.size());
+  std::vector<uint32_t> here(movable.size());
+  for (size_t k = 0; k < movable.size(); ++k) {
+    start[k] = Vec3d(m.positions[movable[k]]);
+    here[k] = surface.project(start[k], foot[movable[k]]).triangle;
+  }
+  for (int sweep = 0; sweep < kSnapRelaxSweeps; ++sweep) {
+    for (size_t k = 0; k < movable.size(); ++k) {
+      const uint32_t v = movable[k];
+      Vec3d sum{};
+      double area = 0;
+      for (uint32_t i = fans.first[v]; i < fans.first[v + 1]; ++i) {
+        const Triangle& t = tris[fans.list[i]];
+        const Vec3d a(m.positions[t[0]]), b(m.positions[t[1]]), c(m.positions[t[2]]);
+        const double w = length(cross(b - a, c - a));
+        sum += (a + b + c) * (w / 3.0);
+        area += w;
+      }
+      target[k] = area > 0 ? sum / area : Vec3d(m.positions[v]);
+    }
+    for (size_t k = 0; k < movable.size(); ++k) {
+      const FootPoint f = surface.project(target[k], here[k]);
+      if (dot(normal_of(f.triangle), normal_of(here[k])) < kSameSheetCosine) continue;
+      if (length(f.point - start[k]) > kSnapRelaxReach * finest_edge) continue;
+      m.positions[movable[k]] = Vec3f(f.point);
+      here[k] = f.triangle;
+    }
+  }
+  uint32_t moved = 0;
+  for (size_t k = 0; k < movable.size(); ++k) moved += Vec3d(m.positions[movable[k]]) != start[k];
   return moved;
 }
 
@@ -991,8 +1065,12 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
       r.normal_rejected = true;
     }
   }
-  if (options.snap_distance > 0 && options.base_edge > 0)
-    r.snapped = snap_features(input, r, options.snap_distance * options.base_edge / std::pow(2.0, r.mesh.levels), std::move(hits));
+  if (options.snap_distance > 0 && options.base_edge > 0) {
+    const double finest_edge = options.base_edge / std::pow(2.0, r.mesh.levels);
+    std::vector<uint32_t> snapped;
+    r.snapped = snap_features(input, r, options.snap_distance * finest_edge, std::move(hits), snapped);
+    if (options.relax_snapped) r.snap_relaxed = relax_around_snapped(surface, feet, snapped, finest_edge, r.mesh);
+  }
   return r;
 }
 

@@ -64,6 +64,11 @@ struct RemeshOptions {
   // synthetic spheres kept only 87% of their triangles at a minimum angle of 30 degrees (92% unsnapped,
   // 91.5% at 0.25), for 1 dB more. 0: off.
   double snap_distance = 0.25;
+  // After snapping, the free corners of the snapped vertices' triangles relaxed again around them (the
+  // snapped ones fixed), at most two finest edges each, so that a snap onto a tip shares its stretch
+  // instead of leaving spikes: level-4 PSNR horse 84.2 -> 85.1 dB, armadillo 80.6 -> 81.3, the others
+  // unchanged (BENCHMARKS.md).
+  bool relax_snapped = true;
   // Normal offsets (normal_offsets.h), after the fidelity rounds and before snapping (uniform meshes):
   // every interior vertex slid along the surface onto the normal line of its prediction, so that the
   // coder's tangential details vanish. Kept for a patch when it misses no input vertex and bridges
@@ -108,6 +113,7 @@ struct RemeshResult {
   uint32_t ears_left = 0;               // and those kept because flipping would fold
   int lloyd_iterations = 0;
   uint32_t snapped = 0;                 // vertices moved onto input vertices (RemeshOptions::snap_distance)
+  uint32_t snap_relaxed = 0;            // their neighbours moved after them (RemeshOptions::relax_snapped)
   uint32_t normal_placed = 0;           // vertices on their normal lines (RemeshOptions::normal_offsets)
   uint32_t normal_carried = 0;          // and those whose line met no surface nearby
   bool normal_rejected = false;         // the placed mesh was farther from the input: kept relaxed

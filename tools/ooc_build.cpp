@@ -120,8 +120,10 @@ void print_normal_offsets(const ooc::codec::RemeshSummary& rs) {
 void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_vertices, uint64_t input_triangles,
                         double partition_seconds, const std::string& output) {
   const auto& rs = cs.remesh;
-  std::printf("remesh: %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features\n",
-              rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped));
+  std::printf("remesh: %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features "
+              "(%llu around them relaxed)\n",
+              rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped),
+              static_cast<unsigned long long>(rs.snap_relaxed));
   print_normal_offsets(rs);
   for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
   std::printf("coding: quality %d, %s quantizer, estimated %.2f dB against the semi-regular surface\n", cs.quality,
@@ -231,8 +233,10 @@ int main(int argc, char** argv) {
     progress.end_stage();
     const double remesh_seconds = ooc::tools::now_seconds() - t1;
     if (!quiet) {
-      std::printf("remesh: %zu patches, %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features\n",
-                  part->patches().size(), rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped));
+      std::printf("remesh: %zu patches, %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features "
+                  "(%llu around them relaxed)\n",
+                  part->patches().size(), rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped),
+                  static_cast<unsigned long long>(rs.snap_relaxed));
       print_normal_offsets(rs);
       for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
       for (size_t k = 0; k < rs.vertices.size(); ++k)

@@ -95,11 +95,12 @@ int main(int argc, char** argv) {
     std::printf("patches: %zu (%u kept as input triangles, %u raw seams), base edge %.6g\n", model.patches.size(),
                 model.fallbacks, model.raw_seams, model.base_edge);
     int lloyd = 0, repairs = 0;
-    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0, normal_placed = 0, normal_carried = 0;
+    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0, snap_relaxed = 0, normal_placed = 0, normal_carried = 0;
     uint32_t normal_rejected = 0;
     for (const auto& p : model.patches) {
       lloyd += p.result.lloyd_iterations;
       snapped += p.result.snapped;
+      snap_relaxed += p.result.snap_relaxed;
       normal_placed += p.result.normal_placed;
       normal_carried += p.result.normal_carried;
       normal_rejected += p.result.normal_rejected;
@@ -110,8 +111,8 @@ int main(int argc, char** argv) {
     }
     std::printf("base meshes: %d Lloyd iterations and %d repair rounds over all patches; %llu ears on seams flipped, %llu kept\n",
                 lloyd, repairs, static_cast<unsigned long long>(ears_flipped), static_cast<unsigned long long>(ears_left));
-    std::printf("features: %llu vertices snapped onto input vertices (--snap %g finest edges)\n", static_cast<unsigned long long>(snapped),
-                mo.snap_distance);
+    std::printf("features: %llu vertices snapped onto input vertices (--snap %g finest edges), %llu around them relaxed\n",
+                static_cast<unsigned long long>(snapped), mo.snap_distance, static_cast<unsigned long long>(snap_relaxed));
     if (mo.normal_offsets)
       std::printf("normal offsets: %llu vertices on their normal lines, %llu carried; %u patches kept relaxed (farther from the input)\n",
                   static_cast<unsigned long long>(normal_placed), static_cast<unsigned long long>(normal_carried), normal_rejected);

@@ -541,6 +541,7 @@ TEST(Remesh, FeatureSnappingBringsTheCrestsOfRidgesBack) {
   codec::ModelRemeshOptions o;
   o.levels = 3;
   o.snap_distance = 0;
+  o.relax_snapped = false;  // the snap alone: every vertex it moves sits on an input vertex (the next test relaxes)
   const ModelRemesh plain = codec::remesh_model(*part, o);
   o.snap_distance = codec::ModelRemeshOptions{}.snap_distance;
   const ModelRemesh snapped = codec::remesh_model(*part, o);
@@ -587,6 +588,55 @@ TEST(Remesh, FeatureSnappingBringsTheCrestsOfRidgesBack) {
     }
   }
   EXPECT_GT(moved, 100u);
+}
+
+// A snap onto a tip stretches the snapped vertex's triangles into spikes that stand off the surface
+// (the horse's ears); relaxing the free corners of those triangles afterwards, the snapped vertices
+// fixed, shares the stretch: the remesh comes nearer the input both ways, the snapped vertices stay on
+// their input vertices, no relaxed vertex moves more than two finest edges, none on a seam.
+TEST(Remesh, RelaxingAroundSnappedVerticesRemovesSpikes) {
+  OOC_SHARED_MESH(path, "horse.ply");
+  ScratchDir dir;
+  const auto part = partition_of(path, dir, 65536);
+  codec::ModelRemeshOptions o;
+  o.levels = 4;
+  o.relax_snapped = false;
+  const ModelRemesh spiky = codec::remesh_model(*part, o);
+  o.relax_snapped = true;
+  const ModelRemesh relaxed = codec::remesh_model(*part, o);
+  ASSERT_EQ(spiky.patches.size(), relaxed.patches.size());
+  const TriangleMesh input = load_mesh(path);
+  std::set<std::array<float, 3>> input_vertices;
+  for (const Vec3f& p : input.positions) input_vertices.insert({p.x, p.y, p.z});
+  const double finest_edge = relaxed.base_edge / 16;
+  uint64_t moved = 0;
+  for (size_t k = 0; k < relaxed.patches.size(); ++k) {
+    const codec::SemiRegularMesh& a = spiky.patches[k].result.mesh;
+    const codec::SemiRegularMesh& b = relaxed.patches[k].result.mesh;
+    ASSERT_EQ(a.positions.size(), b.positions.size());
+    EXPECT_EQ(spiky.patches[k].result.snapped, relaxed.patches[k].result.snapped);
+    uint32_t here = 0;
+    for (size_t v = 0; v < a.positions.size(); ++v) {
+      if (a.positions[v] == b.positions[v]) continue;
+      ++here;
+      EXPECT_LT(b.curve[v], 0) << "a boundary vertex moved";
+      EXPECT_GE(v, b.level_end[0]) << "a base vertex moved";
+      EXPECT_LE(length(Vec3d(a.positions[v]) - Vec3d(b.positions[v])), 2 * finest_edge * (1 + 1e-6)) << "vertex " << v;
+      EXPECT_FALSE(input_vertices.count({a.positions[v].x, a.positions[v].y, a.positions[v].z}) &&
+                   !input_vertices.count({b.positions[v].x, b.positions[v].y, b.positions[v].z}))
+          << "vertex " << v << " left the input vertex it was snapped onto";
+    }
+    EXPECT_EQ(here, relaxed.patches[k].result.snap_relaxed);
+    moved += here;
+  }
+  EXPECT_GT(moved, 100u);
+  CompareOptions co;
+  co.samples = 300000;
+  const DistanceReport before = compare_meshes(input, codec::weld_level(spiky, 4), co);
+  const DistanceReport after = compare_meshes(input, codec::weld_level(relaxed, 4), co);
+  EXPECT_LT(after.rms_ba, 0.95 * before.rms_ba) << before.rms_ba << " -> " << after.rms_ba;
+  EXPECT_LT(after.rms_sym, before.rms_sym);
+  EXPECT_GT(after.psnr_rms, 84.5) << before.psnr_rms;
 }
 
 }  // namespace
