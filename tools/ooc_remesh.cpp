@@ -135,8 +135,12 @@ int main(int argc, char** argv) {
       std::printf("level %d: %zu vertices (%.2fx input), %zu triangles, %.1f%% with min angle >= 30 degrees", k,
                   m.positions.size(), input_vertices > 0 ? m.positions.size() / input_vertices : 0.0, m.triangles.size(),
                   good);
-      if (!no_error && !m.triangles.empty() && ooc::surface_area(m) > 0) {
-        const ooc::DistanceReport r = ooc::compare_meshes(original, m, compare);
+      ooc::DistanceReport r;
+      const bool measured = !no_error && !m.triangles.empty() && ooc::surface_area(m) > 0;
+      if (measured) {
+        ooc::CompareOptions here = compare;
+        if (k == levels) here.regions = 1;  // where the finest level's error lies (ooc-compare --where)
+        r = ooc::compare_meshes(original, m, here);
         if (std::isinf(r.psnr_rms))
           std::printf(", PSNR inf dB");
         else
@@ -144,6 +148,13 @@ int main(int argc, char** argv) {
         std::printf(", RMS %.3e, Hausdorff %.3e", r.rms_sym, r.hausdorff_sym);
       }
       std::printf("\n");
+      if (measured && k == levels)
+        for (const auto& [name, w] : {std::pair{"input -> remesh", &r.where_ab}, std::pair{"remesh -> input", &r.where_ba}})
+          if (!w->regions.empty())
+            std::printf("  %s: the worst 0.1%% of triangles hold %.1f%% of the squared distance, the worst 1%% %.1f%%; "
+                        "the most, %.1f%%, around (%.6g, %.6g, %.6g)\n",
+                        name, 100 * w->worst_0_1, 100 * w->worst_1, 100 * w->regions[0].share, w->regions[0].center.x,
+                        w->regions[0].center.y, w->regions[0].center.z);
       std::fflush(stdout);
     }
     if (!no_error)

@@ -167,6 +167,26 @@ TEST(BuildTool, LevelsAutoNamesItsChoice) {
   EXPECT_EQ(r.output.find("  level 5: "), std::string::npos) << r.output;
 }
 
+// ooc-remesh's report: every level with its error, the features' and normal offsets' counts, and where
+// the finest level's error lies; the output is the finest level, a closed surface like the input.
+TEST(BuildTool, RemeshReportsEachLevelAndWhereTheErrorLies) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 20000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  const auto r = run_command(tool_path("ooc-remesh") + " " + dir.file("m.ply") + " -o " + dir.file("r.ply") +
+                             " --levels 3 --patch-faces 8000 --error-samples 100k");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const char* line : {"level 0: ", "level 1: ", "level 2: ", "level 3: ", "features: ", "normal offsets: ",
+                           "  input -> remesh: the worst 0.1% of triangles hold ", "  remesh -> input: the worst 0.1% of triangles hold ",
+                           "euler 2, components 1"})
+    EXPECT_NE(r.output.find(line), std::string::npos) << line << "\n" << r.output;
+  EXPECT_EQ(r.output.find("level 4: "), std::string::npos) << r.output;
+  const TriangleMesh out = load_mesh(dir.file("r.ply"));
+  const std::string level3 = r.output.substr(r.output.find("level 3: "));
+  EXPECT_EQ(level3.find("level 3: " + std::to_string(out.positions.size()) + " vertices"), 0u) << level3;
+}
+
 TEST(BuildTool, BuildsAContainerThatExtractDecodes) {
   ScratchDir dir;
   SynthOptions so;
