@@ -874,14 +874,18 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
 // first, each pull a free vertex onto themselves: of the vertices of the triangles around the nearest
 // triangle's corners, the nearest whose move leaves none of its triangles turned by more than 75
 // degrees from the unsnapped mesh. A vertex moves once, onto an input vertex (so it stays on the
-// surface); none on a boundary curve (the seam rule places those). Deterministic. Returns how many
-// vertices moved, and appends them to `snapped`. `known`: nearest_on_finest of this mesh when the
-// fidelity check has it, else empty.
-uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double threshold, std::vector<ClosestHit> known,
-                       std::vector<uint32_t>& snapped) {
+// surface); none on a boundary curve (the seam rule places those). Deterministic. Returns the vertices
+// moved and, when there are any, the finest level's vertex fans it found them with (for
+// relax_around_snapped). `known`: nearest_on_finest of this mesh when the fidelity check has it, else empty.
+struct Snapped {
+  std::vector<uint32_t> vertices;
+  VertexTriangles fans;
+};
+Snapped snap_features(const RemeshInput& input, RemeshResult& r, double threshold, std::vector<ClosestHit> known) {
   constexpr double kSnapCosine = 0.25;  // a triangle may turn by up to 75 degrees
   SemiRegularMesh& m = r.mesh;
-  if (r.fallback || m.faces.empty() || m.faces.back().empty() || !m.hierarchy.empty()) return 0;
+  Snapped out;
+  if (r.fallback || m.faces.empty() || m.faces.back().empty() || !m.hierarchy.empty()) return out;
   const std::vector<Triangle>& tris = m.faces.back();
   const std::vector<ClosestHit> hit = known.empty() ? nearest_on_finest(input, m) : std::move(known);
   const std::vector<uint8_t> on_curve = curve_vertices(input);
@@ -890,11 +894,11 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
   for (uint32_t v = 0; v < n; ++v)
     if (!on_curve[v] && hit[v].distance2 > threshold * threshold) far.push_back({hit[v].distance2, v});
   sort_farthest_first(far);
-  if (far.empty()) return 0;
+  if (far.empty()) return out;
   const auto nv = static_cast<uint32_t>(m.positions.size());
-  const VertexTriangles fans(tris, nv);
-  const std::vector<uint32_t>& first = fans.first;
-  const std::vector<uint32_t>& around = fans.list;
+  out.fans = VertexTriangles(tris, nv);
+  const std::vector<uint32_t>& first = out.fans.first;
+  const std::vector<uint32_t>& around = out.fans.list;
   // Turns are measured against the unsnapped mesh, so that moves of neighbouring vertices do not add up.
   const std::vector<Vec3f> unsnapped = m.positions;
   auto normal = [&](const Triangle& t, const std::vector<Vec3f>& positions, uint32_t moved, const Vec3d& at) {
@@ -902,7 +906,6 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
     return cross(p(t[1]) - p(t[0]), p(t[2]) - p(t[0]));
   };
   std::vector<uint8_t> claimed(nv, 0);
-  uint32_t moved = 0;
   std::vector<std::pair<double, uint32_t>> candidates;
   for (const auto& [d2, iv] : far) {
     const Vec3d target(input.positions[iv]);
@@ -926,12 +929,11 @@ uint32_t snap_features(const RemeshInput& input, RemeshResult& r, double thresho
       if (folds) continue;
       claimed[v] = 1;
       m.positions[v] = input.positions[iv];
-      snapped.push_back(v);
-      ++moved;
+      out.vertices.push_back(v);
       break;
     }
   }
-  return moved;
+  return out;
 }
 
 constexpr int kSnapRelaxSweeps = 3;
@@ -946,14 +948,15 @@ constexpr double kSameSheetCosine = 0.5;    // a foot whose normal turns by more
 // normal turns from the vertex's own by more than 60 degrees (a target across a thin part projects onto
 // the other sheet) or when it would take the vertex more than two finest edges from where it was (a
 // vertex pulled over a crest: without that bound laurana's ears cost 0.4 dB, and 2 dB when the second
-// ring relaxed too). `foot`: the feet of the
-// relaxed positions, starts for the walks. Deterministic (the moves are applied in vertex order).
-uint32_t relax_around_snapped(const PatchSurface& surface, const std::vector<uint32_t>& foot, const std::vector<uint32_t>& snapped,
-                              double finest_edge, SemiRegularMesh& m) {
+// ring relaxed too). `foot`: the feet of the relaxed positions, starts for the walks. `snap`:
+// snap_features' result (its vertices and fans). Deterministic (the moves are applied in vertex order).
+uint32_t relax_around_snapped(const PatchSurface& surface, const std::vector<uint32_t>& foot, const Snapped& snap, double finest_edge,
+                              SemiRegularMesh& m) {
+  const std::vector<uint32_t>& snapped = snap.vertices;
   if (snapped.empty() || foot.size() != m.positions.size() || m.faces.empty()) return 0;
   const std::vector<Triangle>& tris = m.faces.back();
   const auto nv = static_cast<uint32_t>(m.positions.size());
-  const VertexTriangles fans(tris, nv);
+  const VertexTriangles& fans = snap.fans;
   std::vector<uint8_t> fixed(nv, 0), listed(nv, 0);
   for (uint32_t v : snapped) fixed[v] = 1;
   std::vector<uint32_t> movable;
@@ -968,9 +971,7 @@ uint32_t relax_around_snapped(const PatchSurface& surface, const std::vector<uin
   auto normal_of = [&](uint32_t t) {
     const Triangle& tri = surface.triangles()[t];
     const Vec3d a(surface.positions()[tri[0]]), b(surface.positions()[tri[1]]), c(surface.positions()[tri[2]]);
-    const Vec3d n = cross(b - a, c - a);
-    const double l = length(n);
-    return l > 0 ? n / l : n;
+    return normalized(cross(b - a, c - a));
   };
   std::vector<Vec3d> start(movable.size()), target(movable.size());
   std::vector<uint32_t> here(movable.size());
@@ -1067,8 +1068,8 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
   }
   if (options.snap_distance > 0 && options.base_edge > 0) {
     const double finest_edge = options.base_edge / std::pow(2.0, r.mesh.levels);
-    std::vector<uint32_t> snapped;
-    r.snapped = snap_features(input, r, options.snap_distance * finest_edge, std::move(hits), snapped);
+    const Snapped snapped = snap_features(input, r, options.snap_distance * finest_edge, std::move(hits));
+    r.snapped = static_cast<uint32_t>(snapped.vertices.size());
     if (options.relax_snapped) r.snap_relaxed = relax_around_snapped(surface, feet, snapped, finest_edge, r.mesh);
   }
   return r;

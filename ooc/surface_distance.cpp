@@ -712,8 +712,9 @@ DistanceReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, cons
   const OneSided ab = measure(*sampler_a, *bvh_b, options.regions > 0 ? &per_a : nullptr);
   const OneSided ba = measure(*sampler_b, *bvh_a, options.regions > 0 ? &per_b : nullptr);
   DistanceReport r;
+  r.diagonal_a = surface_bounds(a).diagonal();
   if (options.regions > 0) {
-    const double cell = surface_bounds(a).diagonal() / 64;
+    const double cell = r.diagonal_a / 64;
     if (cell > 0) {
       r.where_ab = localize(a, per_a, cell, options.regions);
       r.where_ba = localize(b, per_b, cell, options.regions);
@@ -725,7 +726,6 @@ DistanceReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, cons
   r.hausdorff_ba = ba.hausdorff;
   r.rms_sym = std::max(r.rms_ab, r.rms_ba);
   r.hausdorff_sym = std::max(r.hausdorff_ab, r.hausdorff_ba);
-  r.diagonal_a = surface_bounds(a).diagonal();
   r.psnr_rms = psnr(r.diagonal_a, r.rms_sym);
   r.psnr_hausdorff = psnr(r.diagonal_a, r.hausdorff_sym);
   r.samples_a = sampler_a->total();
