@@ -13,6 +13,7 @@ add_library(ooc_codec
   range_coder.cpp
   remesher.cpp
   subdivision.cpp
+  detail_refit.cpp
   tile_codec.cpp
   wavelet.cpp
 )

@@ -188,7 +188,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
     auto real_ratio = [&](int q) {
       StepAdjustments adjust;
       const RatePoint e = model.estimate(q, lambda_at(reference.lambda, q), &adjust);
-      const EncodedTile coded = encode_tile(tile, at_quality(reference.params, q), adjust, false);
+      const EncodedTile coded = encode_tile(tile, at_quality(reference.params, q), adjust, false, options.refit);
       return e.bits > 0 ? 8.0 * double(coded.bytes.size()) / e.bits : 1.0;
     };
     const double low = real_ratio(kTrialLow), high = real_ratio(kTrialHigh);
@@ -254,7 +254,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
                                               if (!TileCoefficients::deserialize(bytes, tile))
                                                 fail(ErrorKind::corrupt, work.path() + ": spilled coefficients of tile " + std::to_string(id) + " are corrupt");
                                               const StepAdjustments& adjust = tiles[id].adjust[static_cast<size_t>(summary.quality / kQualityStride)];
-                                              return Coded{id, encode_tile(tile, params, adjust, true)};
+                                              return Coded{id, encode_tile(tile, params, adjust, true, options.refit)};
                                             }) &
           tbb::make_filter<Coded, void>(tbb::filter_mode::serial_in_order, [&](Coded c) {
             TileEntry e;

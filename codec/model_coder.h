@@ -42,6 +42,7 @@ struct ModelCodeOptions {
   double bits_per_vertex = 0;
   int quality = -1;  // >= 0: this grid quality, no target
   Quantizer quantizer = Quantizer::scalar;
+  Refit refit = Refit::closed_loop;  // the encoder's closed-loop refit of the details (detail_refit.h)
   std::string temp_dir;
   Progress* progress = nullptr;
 };

@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "codec/coefficient_coder.h"
+#include "codec/detail_refit.h"
 #include "codec/edge_map.h"
 #include "codec/quantizer.h"
 #include "codec/subdivision.h"
@@ -479,7 +480,79 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   return encode_tile(tile, params, adjust, true);
 }
 
-EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, const StepAdjustments& adjust, bool with_errors) {
+namespace {
+
+// A level's share of interior vertices with a nonzero normal detail from which the refit takes the
+// finer levels as empty (detail_refit.h; 10% and 25% gave rates within 3% of each other, BENCHMARKS.md).
+constexpr double kSignificantShare = 0.1;
+
+// The closed-loop refit (detail_refit.h), level by level from the coarsest: level k's interior normal
+// details are refitted, against every vertex of the finest level, with the coarser levels as the decoder
+// will have them (the base as coded, their quantized details) and the finer ones as expected: as the
+// forward transform gave them up to the finest level whose normal details are significant after
+// open-loop quantization (kSignificantShare), zero beyond it (the allocation leaves those nearly empty,
+// so the decoder shows their butterfly surface). Each refitted level is quantized again
+// (quantize_level) before the next is refitted.
+template <class Quantize>
+void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh, const std::vector<Vec3d>& coded_base,
+                       const std::vector<std::array<std::array<double, 3>, 2>>& steps, Quantizer quantizer,
+                       const std::vector<QuantizedDetail>& q, Quantize&& quantize_level) {
+  const int levels = static_cast<int>(tile.details.size());
+  const ButterflyWavelet wavelet(mesh);
+  WaveletCoefficients open_loop;
+  open_loop.base = tile.base;
+  for (const auto& level : tile.details) {
+    std::vector<Vec3d> d(level.size());
+    for (size_t i = 0; i < level.size(); ++i) d[i] = Vec3d(level[i]);
+    open_loop.details.push_back(std::move(d));
+  }
+  const std::vector<Vec3d> target = wavelet.inverse(open_loop, levels);
+  auto interior_normal_kept = [&](int k) { return steps[static_cast<size_t>(k - 1)][0][0] != 0; };
+  int significant = 1;
+  for (int k = levels; k >= 1; --k) {
+    size_t interior = 0, nonzero = 0;
+    for (uint32_t v = mesh.level_end[static_cast<size_t>(k - 1)]; v < mesh.level_end[static_cast<size_t>(k)]; ++v)
+      if (mesh.curve[v] < 0) {
+        ++interior;
+        nonzero += q[v][0] != 0;
+      }
+    if (interior > 0 && double(nonzero) >= kSignificantShare * double(interior)) {
+      significant = k;
+      break;
+    }
+  }
+  TileCoefficients refitted = tile;
+  WaveletCoefficients state = open_loop;
+  state.base = coded_base;
+  for (int k = 1; k <= levels; ++k) {
+    if (interior_normal_kept(k)) {
+      state.details[static_cast<size_t>(k - 1)] = open_loop.details[static_cast<size_t>(k - 1)];  // what the change is to
+      for (int j = k + 1; j <= levels; ++j) {
+        auto& d = state.details[static_cast<size_t>(j - 1)];
+        d = open_loop.details[static_cast<size_t>(j - 1)];
+        if (j <= significant) continue;
+        for (size_t i = 0; i < d.size(); ++i)
+          if (mesh.curve[mesh.level_end[static_cast<size_t>(j - 1)] + i] < 0) d[i] = Vec3d{};
+      }
+      const std::vector<double> change = refit_normal_details(wavelet, state, target, k, levels);
+      auto& d = refitted.details[static_cast<size_t>(k - 1)];
+      for (size_t i = 0; i < d.size(); ++i) d[i].x = static_cast<float>(double(d[i].x) + change[i]);
+      quantize_level(k, refitted);
+    }
+    // Level k as the decoder will have it, for the finer levels' refits.
+    const uint32_t first = mesh.level_end[static_cast<size_t>(k - 1)];
+    auto& d = state.details[static_cast<size_t>(k - 1)];
+    for (size_t i = 0; i < d.size(); ++i) {
+      const bool curve = mesh.curve[first + i] >= 0;
+      const auto x = dequantize_detail(q[first + i], steps[static_cast<size_t>(k - 1)][curve ? 1 : 0].data(), quantizer == Quantizer::lattice && !curve);
+      d[i] = Vec3d{x[0], x[1], x[2]};
+    }
+  }
+}
+
+}  // namespace
+
+EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, const StepAdjustments& adjust, bool with_errors, Refit refit) {
   const int levels = static_cast<int>(tile.details.size());
   if (levels > kMaxLevels || static_cast<int>(params.steps.size()) < levels || adjust.size() != static_cast<size_t>(levels))
     throw std::invalid_argument("tile levels exceed the coding parameters");
@@ -494,9 +567,9 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   // Details, with the steps the decoder derives (0: a dropped subband).
   const auto steps = step_table(params, adjust, levels);
   std::vector<QuantizedDetail> q(mesh.positions.size(), QuantizedDetail{0, 0, 0});
-  for (int k = 1; k <= levels; ++k) {
+  auto quantize_level = [&](int k, const TileCoefficients& from) {
     const uint32_t first = mesh.level_end[static_cast<size_t>(k - 1)];
-    const auto& d = tile.details[static_cast<size_t>(k - 1)];
+    const auto& d = from.details[static_cast<size_t>(k - 1)];
     const bool lattice_level = mask_of(adjust[static_cast<size_t>(k - 1)], params, k).lattice_vertex(false);
     for (uint32_t i = 0; i < d.size(); ++i) {
       const uint32_t v = first + i;
@@ -510,6 +583,12 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
       for (int c = 0; c < 3; ++c)
         q[v][static_cast<size_t>(c)] = step[static_cast<size_t>(c)] == 0 ? 0 : quantize(d[i][c], step[static_cast<size_t>(c)]);
     }
+  };
+  for (int k = 1; k <= levels; ++k) quantize_level(k, tile);
+  if (refit == Refit::closed_loop && levels >= 1) {
+    std::vector<Vec3d> base(coded.position.size());
+    for (size_t i = 0; i < base.size(); ++i) base[i] = from_lattice(coded.position[i], params);
+    refit_closed_loop(tile, mesh, base, steps, params.quantizer, q, quantize_level);
   }
   std::vector<std::vector<uint8_t>> chunks;
   std::vector<std::vector<uint32_t>> chunk_sizes(static_cast<size_t>(levels));

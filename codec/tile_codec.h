@@ -125,9 +125,14 @@ struct EncodedTile {
   uint32_t base_triangles = 0;       // each level has 4x the triangles of the one before
 };
 
+// Whether the encoder refits the details in closed loop (detail_refit.h) or codes them as the forward
+// transform gave them (open loop). The decoders are the same either way.
+enum class Refit { closed_loop, open_loop };
+
 // Codes a tile with the model's parameters at some quality and the interior step adjustments the
 // allocation chose. `with_errors` computes level_error (inverse transforms; trial codings skip it).
-EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, const StepAdjustments& adjust, bool with_errors = true);
+EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, const StepAdjustments& adjust, bool with_errors = true,
+                        Refit refit = Refit::closed_loop);
 // The same with the allocation at slope `lambda` for `params` taken as quality 0 (tests).
 EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, double lambda);
 

@@ -111,7 +111,9 @@ class ButterflyWavelet {
     std::vector<uint32_t> update_begin;  // per updated vertex + 1
     std::vector<uint32_t> update_odd;    // indices into odd
   };
+  const Level& tables(int k) const { return levels_.at(static_cast<size_t>(k - 1)); }  // level k = 1 .. levels()
   std::vector<Level> release_tables() { return std::move(levels_); }  // leaves the transform empty
+  uint32_t vertices_up_to(int level) const { return mesh_.level_end.at(static_cast<size_t>(level)); }
 
  private:
   std::array<Vec3d, 3> frame(const Odd& o, const std::vector<Vec3d>& x) const;

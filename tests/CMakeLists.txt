@@ -55,6 +55,7 @@ add_dependencies(partition_tests ooc-build ooc-extract ooc-remesh ooc-info)
 ooc_test(codec_tests
   codec/range_coder_test.cpp
   codec/tile_codec_test.cpp
+  codec/detail_refit_test.cpp
   codec/model_coder_test.cpp
   codec/remesh_test.cpp
   codec/wavelet_test.cpp

@@ -171,6 +171,9 @@ int main(int argc, char** argv) {
   auto* rate_option = app.add_option("--rate", rate, "Target size in bits per input vertex (the whole file)")->check(ooc::tools::finite_range(0.01, 1000.0));
   auto* quality_option = app.add_option("--quality", quality, "A quality index of the grid instead (0 finest ... 192 coarsest)")
                              ->check(CLI::Range(0, ooc::codec::kMaxQuality));
+  bool open_loop = false;
+  app.add_flag("--open-loop", open_loop,
+               "Code the details as the wavelet transform gives them, without the closed-loop refit of the finer levels (for comparisons)");
   std::string quantizer = "scalar";
   app.add_option("--quantizer", quantizer,
                  "How interior details are quantized: scalar (deadzone, per component) or lattice (BCC lattice points, per vertex, where a level codes all three components)")
@@ -218,6 +221,7 @@ int main(int argc, char** argv) {
       co.bits_per_vertex = rate;
       co.quality = quality;
       co.quantizer = quantizer == "lattice" ? ooc::codec::Quantizer::lattice : ooc::codec::Quantizer::scalar;
+      co.refit = open_loop ? ooc::codec::Refit::open_loop : ooc::codec::Refit::closed_loop;
       co.temp_dir = options.temp_dir;
       co.progress = &progress;
       const ooc::codec::ModelCodeSummary cs = ooc::codec::code_model(*part, co, output);

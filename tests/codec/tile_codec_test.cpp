@@ -422,7 +422,9 @@ TEST(TileCodec, NonManifoldBasesDecodeEveryLevel) {
   box.add(Vec3d(2, 2, 2));
   const std::vector<double> area(levels + 1, 0.1);
   const codec::CodingParams params = codec::coding_params(box, levels, 1e-9, area);
-  const codec::EncodedTile coded = codec::encode_tile(t, params, codec::StepAdjustments(levels, {0, 0, 0}), false);
+  // Open loop: this golden is the format's; the closed-loop refit (an encoder-only choice) shows in
+  // ModelCoder.FilesAreIdenticalForAnyThreadCount's.
+  const codec::EncodedTile coded = codec::encode_tile(t, params, codec::StepAdjustments(levels, {0, 0, 0}), false, codec::Refit::open_loop);
   // Golden: any change of the tile format (or of the quantizer, the contexts, the range coder) shows
   // here first; update the value only with a container version change (docs/FORMAT.md), or for an
   // encoder-only change that every decoder reads unchanged (2026-12-18: the scalar rounding 0.375 ->
@@ -433,7 +435,7 @@ TEST(TileCodec, NonManifoldBasesDecodeEveryLevel) {
   codec::CodingParams lattice_parameters = params;
   lattice_parameters.quantizer = codec::Quantizer::lattice;
   const codec::CodingParams& lattice_params = lattice_parameters;
-  const codec::EncodedTile lattice = codec::encode_tile(t, lattice_params, codec::StepAdjustments(levels, {0, 0, 0}), false);
+  const codec::EncodedTile lattice = codec::encode_tile(t, lattice_params, codec::StepAdjustments(levels, {0, 0, 0}), false, codec::Refit::open_loop);
   EXPECT_EQ(lattice.bytes.size(), kGoldenLatticeTileBytes);
   EXPECT_EQ(checksum64(lattice.bytes), kGoldenLatticeTileChecksum) << checksum64(lattice.bytes);
   for (const auto& [tile, p] : {std::pair{&coded, &params}, std::pair{&lattice, &lattice_params}})
@@ -518,6 +520,57 @@ TEST(TileCodec, RoundTripsPrefixesAndSeams) {
   }
   EXPECT_GT(matched, 300u);
   EXPECT_EQ(unmatched, 0u);
+}
+
+// The encoder's closed-loop refit (codec/detail_refit.h): at a rate where the allocation leaves the finest
+// levels nearly empty, the decoded tiles lie nearer the remeshed surface than the open-loop coding's
+// (0.37-0.42 dB nearer, vertex by vertex, when written), for about the same bytes, and the curve vertices (the seams) decode exactly as without it.
+TEST(TileCodec, ClosedLoopRefitDecodesNearerTheRemesh) {
+  OOC_SHARED_MESH(path, "bunny.ply");
+  ScratchDir dir;
+  const int levels = 4;
+  const Remeshed r = remesh(path, dir, 12000, levels);
+  Box3 box;
+  for (const auto& p : r.model.patches)
+    for (const Vec3f& q : p.result.mesh.positions) box.add(q);
+  for (const double lambda : {1e-9, 1e-10}) {
+    const codec::CodingParams params = params_for(r, levels, lambda);
+    double error[2] = {0, 0};
+    size_t bytes[2] = {0, 0}, curve_vertices = 0;
+    for (const auto& p : r.model.patches) {
+      const codec::TileCoefficients tile = codec::analyse_patch(p.result.mesh, slots_of(p));
+      const codec::SemiRegularMesh mesh = codec::subdivide(tile.topology, levels);
+      codec::WaveletCoefficients exact;
+      exact.base = tile.base;
+      for (const auto& level : tile.details) {
+        std::vector<Vec3d> d;
+        for (const Vec3f& x : level) d.push_back(Vec3d(x));
+        exact.details.push_back(d);
+      }
+      const std::vector<Vec3d> remeshed = codec::ButterflyWavelet(mesh).inverse(exact, levels);
+      codec::StepAdjustments adjust;
+      codec::TileRateModel(tile, params).estimate(0, lambda * std::pow(box.diagonal(), 4), &adjust);
+      codec::DecodedTile decoded[2];
+      for (int w = 0; w < 2; ++w) {
+        const codec::EncodedTile enc = codec::encode_tile(tile, params, adjust, false, w == 0 ? codec::Refit::open_loop : codec::Refit::closed_loop);
+        bytes[w] += enc.bytes.size();
+        std::string why;
+        ASSERT_TRUE(codec::decode_tile(enc.bytes, params, levels, decoded[w], &why)) << why;
+        ASSERT_EQ(decoded[w].mesh.positions.size(), remeshed.size());
+        for (size_t v = 0; v < remeshed.size(); ++v) error[w] += squared_length(Vec3d(decoded[w].mesh.positions[v]) - remeshed[v]);
+      }
+      for (uint32_t v = 0; v < remeshed.size(); ++v)
+        if (mesh.curve[v] >= 0) {
+          ++curve_vertices;
+          ASSERT_EQ(decoded[0].mesh.positions[v], decoded[1].mesh.positions[v]) << "a curve vertex moved";
+        }
+    }
+    EXPECT_GT(curve_vertices, 500u);
+    const double gain_db = 10 * std::log10(error[0] / error[1]);
+    EXPECT_GT(gain_db, 0.25) << "lambda " << lambda << ": open loop " << error[0] << ", closed loop " << error[1];
+    EXPECT_LT(double(bytes[1]), 1.1 * double(bytes[0])) << "lambda " << lambda;
+    std::printf("lambda %g: closed loop %.2f dB nearer the remesh, %zu against %zu bytes\n", lambda, gain_db, bytes[1], bytes[0]);
+  }
 }
 
 }  // namespace

@@ -222,6 +222,29 @@ TEST(BuildTool, BuildsAContainerThatExtractDecodes) {
   EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"coarse.ply", "cut.ooc", "full.ply", "m.ooc", "m.ply"}));
 }
 
+// --open-loop codes the details as the transform gives them (the closed-loop refit is the default): a
+// different file of the same model, which decodes to the same mesh connectivity.
+TEST(BuildTool, OpenLoopIsAnotherValidCodingOfTheSameModel) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 20000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  const std::string extract = opencl_env() + tool_path("ooc-extract");
+  std::string decoded[2];
+  for (int w = 0; w < 2; ++w) {
+    const std::string name = w == 0 ? "closed" : "open";
+    const auto build = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + dir.file(name + ".ooc") + " --patch-faces 4000 --quality 90" +
+                                   (w == 1 ? " --open-loop" : ""));
+    ASSERT_EQ(build.exit_code, 0) << build.output;
+    const auto r = run_command(extract + " " + dir.file(name + ".ooc") + " -o " + dir.file(name + ".ply") + " --device cpu");
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    decoded[w] = r.output.substr(r.output.find("output:"));
+    decoded[w] = decoded[w].substr(decoded[w].find(','));  // past the file name
+  }
+  EXPECT_FALSE(read_text(dir.file("closed.ooc")) == read_text(dir.file("open.ooc")));
+  EXPECT_EQ(decoded[0].substr(0, decoded[0].find('\n')), decoded[1].substr(0, decoded[1].find('\n')));
+}
+
 // ooc-extract plans the next batch while one decodes: one tile per batch gives the same file as one
 // batch, and a corrupt page that a later batch reads is still a clear error that leaves no output.
 TEST(BuildTool, ExtractDecodesBatchByBatchAndStopsAtACorruptPage) {

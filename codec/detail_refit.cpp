@@ -1,0 +1,139 @@
+#include "codec/detail_refit.h"
+
+#include <algorithm>
+#include <stdexcept>
+
+namespace ooc::codec {
+
+namespace {
+
+// The decoded positions as a linear function of level k's normal details: J s is the change of every
+// vertex up to `to_level` (3 doubles per vertex) for normal-detail changes s, with the frames fixed.
+// J: the inverse transform's level k (the update moves the coarse vertices by -weight x their new
+// neighbours' world details, then the new vertices are predicted from them and add their own), then the
+// finer levels' predictions (their details do not depend on s). J^T runs the same steps backwards.
+class NormalDetailMap {
+ public:
+  NormalDetailMap(const ButterflyWavelet& wavelet, std::vector<Vec3d> normal, int k, int to_level)
+      : wavelet_(wavelet), normal_(std::move(normal)), k_(k), to_level_(to_level), vertices_(wavelet.vertices_up_to(to_level)) {}
+
+  size_t unknowns() const { return normal_.size(); }
+
+  void apply(const std::vector<double>& s, std::vector<double>& dx) const {
+    dx.assign(3 * size_t{vertices_}, 0.0);
+    const ButterflyWavelet::Level& L = wavelet_.tables(k_);
+    for (size_t g = 0; g < L.update_vertex.size(); ++g) {
+      Vec3d u{};
+      for (uint32_t j = L.update_begin[g]; j < L.update_begin[g + 1]; ++j) u += normal_[L.update_odd[j]] * s[L.update_odd[j]];
+      u = u * -L.update_weight[g];
+      double* x = dx.data() + 3 * size_t{L.update_vertex[g]};
+      x[0] += u.x, x[1] += u.y, x[2] += u.z;
+    }
+    for (size_t i = 0; i < L.odd.size(); ++i) predict(L, L.odd[i], dx, normal_[i] * s[i]);
+    for (int level = k_ + 1; level <= to_level_; ++level) {
+      const ButterflyWavelet::Level& F = wavelet_.tables(level);
+      for (const ButterflyWavelet::Odd& o : F.odd) predict(F, o, dx, Vec3d{});
+    }
+  }
+
+  // g = J^T r; r is used up.
+  void apply_transpose(std::vector<double>& r, std::vector<double>& g) const {
+    for (int level = to_level_; level > k_; --level) {
+      const ButterflyWavelet::Level& F = wavelet_.tables(level);
+      for (const ButterflyWavelet::Odd& o : F.odd) spread(F, o, r);
+    }
+    const ButterflyWavelet::Level& L = wavelet_.tables(k_);
+    g.assign(normal_.size(), 0.0);
+    for (size_t i = 0; i < L.odd.size(); ++i) {
+      const double* x = r.data() + 3 * size_t{L.odd[i].vertex};
+      g[i] = normal_[i].x * x[0] + normal_[i].y * x[1] + normal_[i].z * x[2];
+      spread(L, L.odd[i], r);
+    }
+    for (size_t gi = 0; gi < L.update_vertex.size(); ++gi) {
+      const double* x = r.data() + 3 * size_t{L.update_vertex[gi]};
+      const Vec3d re{x[0], x[1], x[2]};
+      for (uint32_t j = L.update_begin[gi]; j < L.update_begin[gi + 1]; ++j) g[L.update_odd[j]] -= L.update_weight[gi] * dot(normal_[L.update_odd[j]], re);
+    }
+  }
+
+ private:
+  static void predict(const ButterflyWavelet::Level& L, const ButterflyWavelet::Odd& o, std::vector<double>& x, const Vec3d& own) {
+    const uint32_t* t = L.term_vertex.data() + o.first;
+    const double* w = L.weights.data() + o.weights;
+    double p[3] = {own.x, own.y, own.z};
+    for (uint32_t j = 0; j < o.count; ++j) {
+      const double* y = x.data() + 3 * size_t{t[j]};
+      p[0] += w[j] * y[0], p[1] += w[j] * y[1], p[2] += w[j] * y[2];
+    }
+    std::copy(p, p + 3, x.data() + 3 * size_t{o.vertex});
+  }
+  // The transpose of predict(): the vertex's residual goes to its terms.
+  static void spread(const ButterflyWavelet::Level& L, const ButterflyWavelet::Odd& o, std::vector<double>& r) {
+    const uint32_t* t = L.term_vertex.data() + o.first;
+    const double* w = L.weights.data() + o.weights;
+    const double* v = r.data() + 3 * size_t{o.vertex};
+    for (uint32_t j = 0; j < o.count; ++j) {
+      double* y = r.data() + 3 * size_t{t[j]};
+      y[0] += w[j] * v[0], y[1] += w[j] * v[1], y[2] += w[j] * v[2];
+    }
+  }
+
+  const ButterflyWavelet& wavelet_;
+  std::vector<Vec3d> normal_;  // per vertex of level k: its frame's normal, zero on a curve (not free)
+  int k_, to_level_;
+  uint32_t vertices_;
+};
+
+double squared_norm(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x * x;
+  return s;
+}
+
+}  // namespace
+
+std::vector<double> refit_normal_details(const ButterflyWavelet& wavelet, const WaveletCoefficients& state, const std::vector<Vec3d>& target,
+                                         int k, int to_level, int iterations) {
+  if (k < 1 || k > to_level || to_level > wavelet.levels()) throw std::invalid_argument("refit_normal_details: levels out of range");
+  const uint32_t vertices = wavelet.vertices_up_to(to_level);
+  if (target.size() < vertices) throw std::invalid_argument("refit_normal_details: too few target positions");
+  const std::vector<Vec3d> decoded = wavelet.inverse(state, to_level);
+  const std::vector<Vec3d> coarse = wavelet.inverse(state, k - 1);  // the decoder's frames come from here
+  const ButterflyWavelet::Level& L = wavelet.tables(k);
+  std::vector<Vec3d> normal(L.odd.size());
+  for (size_t i = 0; i < L.odd.size(); ++i) {
+    const ButterflyWavelet::Odd& o = L.odd[i];
+    if (o.curve) continue;
+    normal[i] = detail_frame(false, coarse[o.a], coarse[o.b], o.c >= 0 ? &coarse[static_cast<uint32_t>(o.c)] : nullptr,
+                             o.d >= 0 ? &coarse[static_cast<uint32_t>(o.d)] : nullptr)[0];
+  }
+  const NormalDetailMap J(wavelet, std::move(normal), k, to_level);
+
+  // Conjugate gradients on J^T J s = J^T (target - decoded), from s = 0.
+  std::vector<double> residual(3 * size_t{vertices});
+  for (uint32_t v = 0; v < vertices; ++v) {
+    const Vec3d d = target[v] - decoded[v];
+    residual[3 * size_t{v}] = d.x, residual[3 * size_t{v} + 1] = d.y, residual[3 * size_t{v} + 2] = d.z;
+  }
+  std::vector<double> s(J.unknowns(), 0.0), gradient, direction, j_direction, back;
+  J.apply_transpose(residual, gradient);
+  direction = gradient;
+  double rs = squared_norm(gradient);
+  const double rs0 = rs;
+  for (int it = 0; it < iterations && rs > 1e-24 * rs0 && rs > 0; ++it) {
+    J.apply(direction, j_direction);
+    const double curvature = squared_norm(j_direction);
+    if (!(curvature > 0)) break;
+    const double alpha = rs / curvature;
+    for (size_t i = 0; i < s.size(); ++i) s[i] += alpha * direction[i];
+    J.apply_transpose(j_direction, back);
+    for (size_t i = 0; i < s.size(); ++i) gradient[i] -= alpha * back[i];
+    const double rs_next = squared_norm(gradient);
+    const double beta = rs_next / rs;
+    rs = rs_next;
+    for (size_t i = 0; i < s.size(); ++i) direction[i] = gradient[i] + beta * direction[i];
+  }
+  return s;
+}
+
+}  // namespace ooc::codec

@@ -1,0 +1,40 @@
+// Closed-loop refit of a tile's details: the encoder's alone (the decoders and the format are unchanged).
+//
+// Open-loop coding quantizes each level's details as the forward transform gave them, against the
+// unquantized coarser levels. The decoder predicts each level from the coarser levels as it decoded
+// them, so their quantization error passes to every finer level untouched, and where the bit allocation
+// leaves the finest levels almost empty, the decoded surface there is the butterfly surface of the
+// last level coded, which the forward transform never fitted. refit_normal_details() chooses one level's
+// interior normal details by linear least squares so that the surface the decoder will build comes
+// nearest the remesher's positions: the coarser levels as they will decode, the finer ones as the
+// caller expects them (zero where the allocation leaves a level nearly empty). The encoder then
+// quantizes the refitted level and goes on to the next one with it (encode_tile(), tile_codec.h).
+//
+// Only the normal components of interior vertices move: curve (seam) vertices keep their details, so
+// that both patches of a seam still decode them bitwise alike, and the tangential components, which the
+// remesher's normal offsets make zero, stay as they are, so that they stay cheap.
+//
+// Contracts: pure and deterministic (a fixed number of conjugate-gradient iterations in a fixed order).
+// The frames are the decoder's: from the coarser levels of `state`.
+#pragma once
+
+#include <vector>
+
+#include "codec/wavelet.h"
+#include "ooc/geometry.h"
+
+namespace ooc::codec {
+
+// Conjugate-gradient iterations: 3, 6, 12 and 24 gave the same rates and PSNR (within 0.05 dB) on bunny,
+// armadillo and horse (BENCHMARKS.md); each costs two passes over the finer levels' stencils.
+constexpr int kRefitIterations = 4;
+
+// The changes of the normal details of the vertices level k adds (one per vertex, in level order; 0 for
+// curve vertices) that minimise the sum over every vertex up to level `to_level` (k <= to_level <=
+// wavelet.levels()) of the squared distance between the position the inverse transform of `state` (with
+// those changes) gives it and `target`. `state` holds every level up to `to_level`; `target` at least
+// as many positions as that level has vertices.
+std::vector<double> refit_normal_details(const ButterflyWavelet& wavelet, const WaveletCoefficients& state, const std::vector<Vec3d>& target,
+                                         int k, int to_level, int iterations = kRefitIterations);
+
+}  // namespace ooc::codec
