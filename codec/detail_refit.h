@@ -25,9 +25,10 @@
 
 namespace ooc::codec {
 
-// Conjugate-gradient iterations: 3, 6, 12 and 24 gave the same rates and PSNR (within 0.05 dB) on bunny,
-// armadillo and horse (BENCHMARKS.md); each costs two passes over the finer levels' stencils.
-constexpr int kRefitIterations = 4;
+// Conjugate-gradient iterations: 2, 4, 12 and 24 gave the same rates and PSNR (within 0.05 dB) on bunny,
+// armadillo and horse, 1 within 0.06 dB (BENCHMARKS.md); each costs two passes over the finer levels'
+// stencils.
+constexpr int kRefitIterations = 2;
 
 // The changes of the normal details of the vertices level k adds (one per vertex, in level order; 0 for
 // curve vertices) that minimise the sum over every vertex up to level `to_level` (k <= to_level <=

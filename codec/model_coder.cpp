@@ -184,11 +184,12 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
     rec.spill = spill.append(bytes.data(), bytes.size());
     bytes = {};
     const TileRateModel model(tile, reference.params);
+    const TileEncoder encoder(tile, options.refit);  // the two trial codings share its tables
     // Two real codings correct the estimated rate (a ratio, interpolated in the quality).
     auto real_ratio = [&](int q) {
       StepAdjustments adjust;
       const RatePoint e = model.estimate(q, lambda_at(reference.lambda, q), &adjust);
-      const EncodedTile coded = encode_tile(tile, at_quality(reference.params, q), adjust, false, options.refit);
+      const EncodedTile coded = encoder.encode(at_quality(reference.params, q), adjust, false);
       return e.bits > 0 ? 8.0 * double(coded.bytes.size()) / e.bits : 1.0;
     };
     const double low = real_ratio(kTrialLow), high = real_ratio(kTrialHigh);

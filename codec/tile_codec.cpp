@@ -494,19 +494,11 @@ constexpr double kSignificantShare = 0.1;
 // so the decoder shows their butterfly surface). Each refitted level is quantized again
 // (quantize_level) before the next is refitted.
 template <class Quantize>
-void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh, const std::vector<Vec3d>& coded_base,
+void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh, const ButterflyWavelet& wavelet, const WaveletCoefficients& open_loop,
+                       const std::vector<Vec3d>& target, const std::vector<Vec3d>& coded_base,
                        const std::vector<std::array<std::array<double, 3>, 2>>& steps, Quantizer quantizer,
                        const std::vector<QuantizedDetail>& q, Quantize&& quantize_level) {
   const int levels = static_cast<int>(tile.details.size());
-  const ButterflyWavelet wavelet(mesh);
-  WaveletCoefficients open_loop;
-  open_loop.base = tile.base;
-  for (const auto& level : tile.details) {
-    std::vector<Vec3d> d(level.size());
-    for (size_t i = 0; i < level.size(); ++i) d[i] = Vec3d(level[i]);
-    open_loop.details.push_back(std::move(d));
-  }
-  const std::vector<Vec3d> target = wavelet.inverse(open_loop, levels);
   auto interior_normal_kept = [&](int k) { return steps[static_cast<size_t>(k - 1)][0][0] != 0; };
   int significant = 1;
   for (int k = levels; k >= 1; --k) {
@@ -552,12 +544,39 @@ void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh
 
 }  // namespace
 
+namespace {
+
+SemiRegularMesh subdivided(const TileCoefficients& tile) {
+  const int levels = static_cast<int>(tile.details.size());
+  if (levels > kMaxLevels) throw std::invalid_argument("tile levels exceed the coding parameters");
+  SemiRegularMesh mesh = subdivide(tile.topology, levels);
+  if (mesh.level_end != tile.level_end) throw std::logic_error("tile levels do not match its base");
+  return mesh;
+}
+
+}  // namespace
+
+TileEncoder::TileEncoder(const TileCoefficients& tile, Refit refit) : tile_(tile), refit_(refit), mesh_(subdivided(tile)), wavelet_(mesh_) {
+  if (refit_ != Refit::closed_loop) return;
+  open_loop_.base = tile.base;
+  for (const auto& level : tile.details) {
+    std::vector<Vec3d> d(level.size());
+    for (size_t i = 0; i < level.size(); ++i) d[i] = Vec3d(level[i]);
+    open_loop_.details.push_back(std::move(d));
+  }
+  target_ = wavelet_.inverse(open_loop_, static_cast<int>(tile.details.size()));
+}
+
 EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, const StepAdjustments& adjust, bool with_errors, Refit refit) {
+  return TileEncoder(tile, refit).encode(params, adjust, with_errors);
+}
+
+EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustments& adjust, bool with_errors) const {
+  const TileCoefficients& tile = tile_;
+  const SemiRegularMesh& mesh = mesh_;
   const int levels = static_cast<int>(tile.details.size());
   if (levels > kMaxLevels || static_cast<int>(params.steps.size()) < levels || adjust.size() != static_cast<size_t>(levels))
     throw std::invalid_argument("tile levels exceed the coding parameters");
-  const SemiRegularMesh mesh = subdivide(tile.topology, levels);
-  if (mesh.level_end != tile.level_end) throw std::logic_error("tile levels do not match its base");
   // Base.
   std::vector<uint8_t> base_bytes;
   std::vector<uint32_t> order;
@@ -585,10 +604,10 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
     }
   };
   for (int k = 1; k <= levels; ++k) quantize_level(k, tile);
-  if (refit == Refit::closed_loop && levels >= 1) {
+  if (refit_ == Refit::closed_loop && levels >= 1) {
     std::vector<Vec3d> base(coded.position.size());
     for (size_t i = 0; i < base.size(); ++i) base[i] = from_lattice(coded.position[i], params);
-    refit_closed_loop(tile, mesh, base, steps, params.quantizer, q, quantize_level);
+    refit_closed_loop(tile, mesh, wavelet_, open_loop_, target_, base, steps, params.quantizer, q, quantize_level);
   }
   std::vector<std::vector<uint8_t>> chunks;
   std::vector<std::vector<uint32_t>> chunk_sizes(static_cast<size_t>(levels));
@@ -629,7 +648,7 @@ EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params
   std::vector<Vec3d> base(coded.position.size());
   for (size_t i = 0; i < base.size(); ++i) base[i] = from_lattice(coded.position[i], params);
   const WaveletCoefficients dq = dequantized(mesh, base, q, steps, levels, params.quantizer);
-  const ButterflyWavelet wavelet(mesh);
+  const ButterflyWavelet& wavelet = wavelet_;
   const std::vector<Vec3d> finest = wavelet.inverse(dq, levels);
   for (int k = 0; k < levels; ++k) {
     std::vector<Vec3d> x = wavelet.inverse(dq, k);

@@ -133,6 +133,25 @@ enum class Refit { closed_loop, open_loop };
 // allocation chose. `with_errors` computes level_error (inverse transforms; trial codings skip it).
 EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, const StepAdjustments& adjust, bool with_errors = true,
                         Refit refit = Refit::closed_loop);
+
+// encode_tile() for several codings of one tile (the model coder's trials): the subdivision, the
+// transform's tables and the surface the closed-loop refit aims at are built once. Keeps a reference to
+// `tile`, which must outlive it; neither copied nor moved (its transform refers to its mesh).
+class TileEncoder {
+ public:
+  explicit TileEncoder(const TileCoefficients& tile, Refit refit = Refit::closed_loop);
+  TileEncoder(const TileEncoder&) = delete;
+  TileEncoder& operator=(const TileEncoder&) = delete;
+  EncodedTile encode(const CodingParams& params, const StepAdjustments& adjust, bool with_errors = true) const;
+
+ private:
+  const TileCoefficients& tile_;
+  Refit refit_;
+  SemiRegularMesh mesh_;
+  ButterflyWavelet wavelet_;
+  WaveletCoefficients open_loop_;  // the tile's coefficients in double (closed loop only)
+  std::vector<Vec3d> target_;      // the surface they describe (closed loop only)
+};
 // The same with the allocation at slope `lambda` for `params` taken as quality 0 (tests).
 EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, double lambda);
 
