@@ -8,7 +8,8 @@ namespace ooc::codec {
 namespace {
 
 // The decoded positions as a linear function of level k's normal details: J s is the change of every
-// vertex up to `to_level` (3 doubles per vertex) for normal-detail changes s, with the frames fixed.
+// vertex up to `to_level` (3 floats per vertex: the changes are small and two iterations need no more)
+// for normal-detail changes s, with the frames fixed.
 // J: the inverse transform's level k (the update moves the coarse vertices by -weight x their new
 // neighbours' world details, then the new vertices are predicted from them and add their own), then the
 // finer levels' predictions (their details do not depend on s). J^T runs the same steps backwards.
@@ -19,15 +20,15 @@ class NormalDetailMap {
 
   size_t unknowns() const { return normal_.size(); }
 
-  void apply(const std::vector<double>& s, std::vector<double>& dx) const {
-    dx.assign(3 * size_t{vertices_}, 0.0);
+  void apply(const std::vector<double>& s, std::vector<float>& dx) const {
+    dx.assign(3 * size_t{vertices_}, 0.0f);
     const ButterflyWavelet::Level& L = wavelet_.tables(k_);
     for (size_t g = 0; g < L.update_vertex.size(); ++g) {
       Vec3d u{};
       for (uint32_t j = L.update_begin[g]; j < L.update_begin[g + 1]; ++j) u += normal_[L.update_odd[j]] * s[L.update_odd[j]];
       u = u * -L.update_weight[g];
-      double* x = dx.data() + 3 * size_t{L.update_vertex[g]};
-      x[0] += u.x, x[1] += u.y, x[2] += u.z;
+      float* x = dx.data() + 3 * size_t{L.update_vertex[g]};
+      x[0] += float(u.x), x[1] += float(u.y), x[2] += float(u.z);
     }
     for (size_t i = 0; i < L.odd.size(); ++i) predict(L, L.odd[i], dx, normal_[i] * s[i]);
     for (int level = k_ + 1; level <= to_level_; ++level) {
@@ -37,7 +38,7 @@ class NormalDetailMap {
   }
 
   // g = J^T r; r is used up.
-  void apply_transpose(std::vector<double>& r, std::vector<double>& g) const {
+  void apply_transpose(std::vector<float>& r, std::vector<double>& g) const {
     for (int level = to_level_; level > k_; --level) {
       const ButterflyWavelet::Level& F = wavelet_.tables(level);
       for (const ButterflyWavelet::Odd& o : F.odd) spread(F, o, r);
@@ -45,36 +46,38 @@ class NormalDetailMap {
     const ButterflyWavelet::Level& L = wavelet_.tables(k_);
     g.assign(normal_.size(), 0.0);
     for (size_t i = 0; i < L.odd.size(); ++i) {
-      const double* x = r.data() + 3 * size_t{L.odd[i].vertex};
+      const float* x = r.data() + 3 * size_t{L.odd[i].vertex};
       g[i] = normal_[i].x * x[0] + normal_[i].y * x[1] + normal_[i].z * x[2];
       spread(L, L.odd[i], r);
     }
     for (size_t gi = 0; gi < L.update_vertex.size(); ++gi) {
-      const double* x = r.data() + 3 * size_t{L.update_vertex[gi]};
+      const float* x = r.data() + 3 * size_t{L.update_vertex[gi]};
       const Vec3d re{x[0], x[1], x[2]};
       for (uint32_t j = L.update_begin[gi]; j < L.update_begin[gi + 1]; ++j) g[L.update_odd[j]] -= L.update_weight[gi] * dot(normal_[L.update_odd[j]], re);
     }
   }
 
  private:
-  static void predict(const ButterflyWavelet::Level& L, const ButterflyWavelet::Odd& o, std::vector<double>& x, const Vec3d& own) {
+  static void predict(const ButterflyWavelet::Level& L, const ButterflyWavelet::Odd& o, std::vector<float>& x, const Vec3d& own) {
     const uint32_t* t = L.term_vertex.data() + o.first;
     const double* w = L.weights.data() + o.weights;
-    double p[3] = {own.x, own.y, own.z};
+    float p[3] = {float(own.x), float(own.y), float(own.z)};
     for (uint32_t j = 0; j < o.count; ++j) {
-      const double* y = x.data() + 3 * size_t{t[j]};
-      p[0] += w[j] * y[0], p[1] += w[j] * y[1], p[2] += w[j] * y[2];
+      const float* y = x.data() + 3 * size_t{t[j]};
+      const auto wj = static_cast<float>(w[j]);
+      p[0] += wj * y[0], p[1] += wj * y[1], p[2] += wj * y[2];
     }
     std::copy(p, p + 3, x.data() + 3 * size_t{o.vertex});
   }
   // The transpose of predict(): the vertex's residual goes to its terms.
-  static void spread(const ButterflyWavelet::Level& L, const ButterflyWavelet::Odd& o, std::vector<double>& r) {
+  static void spread(const ButterflyWavelet::Level& L, const ButterflyWavelet::Odd& o, std::vector<float>& r) {
     const uint32_t* t = L.term_vertex.data() + o.first;
     const double* w = L.weights.data() + o.weights;
-    const double* v = r.data() + 3 * size_t{o.vertex};
+    const float v[3] = {r[3 * size_t{o.vertex}], r[3 * size_t{o.vertex} + 1], r[3 * size_t{o.vertex} + 2]};
     for (uint32_t j = 0; j < o.count; ++j) {
-      double* y = r.data() + 3 * size_t{t[j]};
-      y[0] += w[j] * v[0], y[1] += w[j] * v[1], y[2] += w[j] * v[2];
+      float* y = r.data() + 3 * size_t{t[j]};
+      const auto wj = static_cast<float>(w[j]);
+      y[0] += wj * v[0], y[1] += wj * v[1], y[2] += wj * v[2];
     }
   }
 
@@ -84,9 +87,10 @@ class NormalDetailMap {
   uint32_t vertices_;
 };
 
-double squared_norm(const std::vector<double>& v) {
+template <class T>
+double squared_norm(const std::vector<T>& v) {
   double s = 0;
-  for (double x : v) s += x * x;
+  for (T x : v) s += double(x) * double(x);
   return s;
 }
 
@@ -110,12 +114,12 @@ std::vector<double> refit_normal_details(const ButterflyWavelet& wavelet, const 
   const NormalDetailMap J(wavelet, std::move(normal), k, to_level);
 
   // Conjugate gradients on J^T J s = J^T (target - decoded), from s = 0.
-  std::vector<double> residual(3 * size_t{vertices});
+  std::vector<float> residual(3 * size_t{vertices}), j_direction;
   for (uint32_t v = 0; v < vertices; ++v) {
     const Vec3d d = target[v] - decoded[v];
-    residual[3 * size_t{v}] = d.x, residual[3 * size_t{v} + 1] = d.y, residual[3 * size_t{v} + 2] = d.z;
+    residual[3 * size_t{v}] = float(d.x), residual[3 * size_t{v} + 1] = float(d.y), residual[3 * size_t{v} + 2] = float(d.z);
   }
-  std::vector<double> s(J.unknowns(), 0.0), gradient, direction, j_direction, back;
+  std::vector<double> s(J.unknowns(), 0.0), gradient, direction, back;
   J.apply_transpose(residual, gradient);
   direction = gradient;
   double rs = squared_norm(gradient);

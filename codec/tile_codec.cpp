@@ -486,12 +486,13 @@ namespace {
 // finer levels as empty (detail_refit.h; 10% and 25% gave rates within 3% of each other, BENCHMARKS.md).
 constexpr double kSignificantShare = 0.1;
 
-// The closed-loop refit (detail_refit.h), level by level from the coarsest: level k's interior normal
-// details are refitted, against every vertex of the finest level, with the coarser levels as the decoder
-// will have them (the base as coded, their quantized details) and the finer ones as expected: as the
-// forward transform gave them up to the finest level whose normal details are significant after
-// open-loop quantization (kSignificantShare), zero beyond it (the allocation leaves those nearly empty,
-// so the decoder shows their butterfly surface). Each refitted level is quantized again
+// The closed-loop refit (detail_refit.h), level by level from the one below the finest level whose
+// normal details are significant after open-loop quantization (kSignificantShare; refitting the
+// coarser ones too gave the same rates, BENCHMARKS.md): level k's interior normal details are
+// refitted, against every vertex of the finest level, with the coarser levels as the decoder will have
+// them (the base as coded, their quantized details) and the finer ones as expected: as the forward
+// transform gave them up to that significant level, zero beyond it (the allocation leaves those nearly
+// empty, so the decoder shows their butterfly surface). Each refitted level is quantized again
 // (quantize_level) before the next is refitted.
 template <class Quantize>
 void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh, const ButterflyWavelet& wavelet, const WaveletCoefficients& open_loop,
@@ -517,7 +518,7 @@ void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh
   WaveletCoefficients state = open_loop;
   state.base = coded_base;
   for (int k = 1; k <= levels; ++k) {
-    if (interior_normal_kept(k)) {
+    if (interior_normal_kept(k) && k >= significant - 1) {
       state.details[static_cast<size_t>(k - 1)] = open_loop.details[static_cast<size_t>(k - 1)];  // what the change is to
       for (int j = k + 1; j <= levels; ++j) {
         auto& d = state.details[static_cast<size_t>(j - 1)];

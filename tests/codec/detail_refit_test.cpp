@@ -70,11 +70,12 @@ TEST(DetailRefit, RecoversKnownChangesOfTheNormalDetails) {
     }
     ASSERT_GT(interior, 0u);
     const std::vector<Vec3d> target = wavelet.inverse(changed, to_level);
+    // Iterated to convergence: the changes come back to float precision (the map runs in floats).
     const std::vector<double> found = codec::refit_normal_details(wavelet, state, target, k, to_level, 200);
     ASSERT_EQ(found.size(), truth.size());
     for (size_t i = 0; i < truth.size(); ++i) {
       if (d.mesh.curve[first + i] >= 0) EXPECT_EQ(found[i], 0.0) << "level " << k << ": a curve vertex moved";  // seams stay as they are
-      else EXPECT_NEAR(found[i], truth[i], 1e-9) << "level " << k << " to " << to_level << ", vertex " << i;
+      else EXPECT_NEAR(found[i], truth[i], 1e-7) << "level " << k << " to " << to_level << ", vertex " << i;
     }
     // Fewer iterations get part of the way, never farther from the target than no change.
     const std::vector<double> early = codec::refit_normal_details(wavelet, state, target, k, to_level, 2);

@@ -148,7 +148,7 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   // and 512-byte pages, 2026-12-21; feature snapping, 2026-12-18; buckets of at most eight patches, so
   // this sphere is cut in two; container 3.0, the butterfly's wings).
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 17031340186538531353ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 2054633432163583041ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {
