@@ -99,18 +99,20 @@ double squared_norm(const std::vector<T>& v) {
 std::vector<double> refit_normal_details(const ButterflyWavelet& wavelet, const WaveletCoefficients& state, const std::vector<Vec3d>& target,
                                          int k, int to_level, int iterations) {
   if (k < 1 || k > to_level || to_level > wavelet.levels()) throw std::invalid_argument("refit_normal_details: levels out of range");
+  return refit_normal_details(wavelet, wavelet.inverse(state, k - 1), state, target, k, to_level, iterations);
+}
+
+std::vector<double> refit_normal_details(const ButterflyWavelet& wavelet, const std::vector<Vec3d>& coarse, const WaveletCoefficients& state,
+                                         const std::vector<Vec3d>& target, int k, int to_level, int iterations) {
+  if (k < 1 || k > to_level || to_level > wavelet.levels()) throw std::invalid_argument("refit_normal_details: levels out of range");
   const uint32_t vertices = wavelet.vertices_up_to(to_level);
   if (target.size() < vertices) throw std::invalid_argument("refit_normal_details: too few target positions");
-  const std::vector<Vec3d> decoded = wavelet.inverse(state, to_level);
-  const std::vector<Vec3d> coarse = wavelet.inverse(state, k - 1);  // the decoder's frames come from here
-  const ButterflyWavelet::Level& L = wavelet.tables(k);
-  std::vector<Vec3d> normal(L.odd.size());
-  for (size_t i = 0; i < L.odd.size(); ++i) {
-    const ButterflyWavelet::Odd& o = L.odd[i];
-    if (o.curve) continue;
-    normal[i] = detail_frame(false, coarse[o.a], coarse[o.b], o.c >= 0 ? &coarse[static_cast<uint32_t>(o.c)] : nullptr,
-                             o.d >= 0 ? &coarse[static_cast<uint32_t>(o.d)] : nullptr)[0];
-  }
+  if (coarse.size() != wavelet.vertices_up_to(k - 1) || state.details.size() < static_cast<size_t>(to_level))
+    throw std::invalid_argument("refit_normal_details: coarse positions or details do not match the levels");
+  // The decoded positions, and level k's frame normals from the coarse positions (as the decoder has them).
+  std::vector<Vec3d> decoded = coarse, normal;
+  wavelet.inverse_level(k, &state.details[static_cast<size_t>(k - 1)], decoded, &normal);
+  for (int j = k + 1; j <= to_level; ++j) wavelet.inverse_level(j, &state.details[static_cast<size_t>(j - 1)], decoded);
   const NormalDetailMap J(wavelet, std::move(normal), k, to_level);
 
   // Conjugate gradients on J^T J s = J^T (target - decoded), from s = 0.

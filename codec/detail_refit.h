@@ -37,5 +37,9 @@ constexpr int kRefitIterations = 2;
 // as many positions as that level has vertices.
 std::vector<double> refit_normal_details(const ButterflyWavelet& wavelet, const WaveletCoefficients& state, const std::vector<Vec3d>& target,
                                          int k, int to_level, int iterations = kRefitIterations);
+// The same from `coarse`, the positions of levels 0 .. k - 1 as wavelet.inverse(state, k - 1) gives them
+// (an encoder that refits level after level keeps them, and saves that inverse).
+std::vector<double> refit_normal_details(const ButterflyWavelet& wavelet, const std::vector<Vec3d>& coarse, const WaveletCoefficients& state,
+                                         const std::vector<Vec3d>& target, int k, int to_level, int iterations = kRefitIterations);
 
 }  // namespace ooc::codec

@@ -517,6 +517,7 @@ void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh
   TileCoefficients refitted = tile;
   WaveletCoefficients state = open_loop;
   state.base = coded_base;
+  std::vector<Vec3d> coarse = coded_base;  // levels 0 .. k - 1 as the decoder will have them
   for (int k = 1; k <= levels; ++k) {
     if (interior_normal_kept(k) && k >= significant - 1) {
       state.details[static_cast<size_t>(k - 1)] = open_loop.details[static_cast<size_t>(k - 1)];  // what the change is to
@@ -527,7 +528,7 @@ void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh
         for (size_t i = 0; i < d.size(); ++i)
           if (mesh.curve[mesh.level_end[static_cast<size_t>(j - 1)] + i] < 0) d[i] = Vec3d{};
       }
-      const std::vector<double> change = refit_normal_details(wavelet, state, target, k, levels);
+      const std::vector<double> change = refit_normal_details(wavelet, coarse, state, target, k, levels);
       auto& d = refitted.details[static_cast<size_t>(k - 1)];
       for (size_t i = 0; i < d.size(); ++i) d[i].x = static_cast<float>(double(d[i].x) + change[i]);
       quantize_level(k, refitted);
@@ -540,6 +541,7 @@ void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh
       const auto x = dequantize_detail(q[first + i], steps[static_cast<size_t>(k - 1)][curve ? 1 : 0].data(), quantizer == Quantizer::lattice && !curve);
       d[i] = Vec3d{x[0], x[1], x[2]};
     }
+    if (k < levels) wavelet.inverse_level(k, &d, coarse);
   }
 }
 

@@ -801,28 +801,35 @@ std::vector<Vec3d> ButterflyWavelet::inverse(const WaveletCoefficients& c, int l
   level = std::clamp(level, 0, static_cast<int>(levels_.size()));
   std::vector<Vec3d> x(mesh_.level_end[static_cast<size_t>(level)]);
   std::copy(c.base.begin(), c.base.end(), x.begin());
-  std::vector<Vec3d> world;
-  for (int k = 1; k <= level; ++k) {
-    const Level& L = levels_[static_cast<size_t>(k - 1)];
-    const std::vector<Vec3d>* d = static_cast<size_t>(k - 1) < c.details.size() ? &c.details[static_cast<size_t>(k - 1)] : nullptr;
-    const bool have = d && d->size() == L.odd.size();
-    world.assign(L.odd.size(), Vec3d{});
-    if (have)
-      for (size_t i = 0; i < L.odd.size(); ++i) {
-        // A zero detail (most of the finest levels') is a zero vector in any frame: no frame needed.
-        // Every decoder takes this shortcut, so they agree to the bit, the sign of zero included.
-        const Vec3d& q = (*d)[i];
-        if (q.x == 0 && q.y == 0 && q.z == 0) continue;
-        const auto f = frame(L.odd[i], x);
-        world[i] = f[0] * q.x + f[1] * q.y + f[2] * q.z;
-      }
-    apply_update(L, world, x, -1.0);
-    for (size_t i = 0; i < L.odd.size(); ++i) {
-      const Odd& o = L.odd[i];
-      x[o.vertex] = predict(L, o, x) + world[i];
-    }
-  }
+  x.resize(mesh_.level_end[0]);
+  for (int k = 1; k <= level; ++k)
+    inverse_level(k, static_cast<size_t>(k - 1) < c.details.size() ? &c.details[static_cast<size_t>(k - 1)] : nullptr, x);
   return x;
+}
+
+void ButterflyWavelet::inverse_level(int k, const std::vector<Vec3d>* d, std::vector<Vec3d>& x, std::vector<Vec3d>* normals) const {
+  const Level& L = levels_.at(static_cast<size_t>(k - 1));
+  x.resize(mesh_.level_end[static_cast<size_t>(k)]);
+  const bool have = d && d->size() == L.odd.size();
+  thread_local std::vector<Vec3d> world;
+  world.assign(L.odd.size(), Vec3d{});
+  if (normals) normals->assign(L.odd.size(), Vec3d{});
+  for (size_t i = 0; i < L.odd.size(); ++i) {
+    // A zero detail (most of the finest levels') is a zero vector in any frame: no frame needed.
+    // Every decoder takes this shortcut, so they agree to the bit, the sign of zero included.
+    const bool zero = !have || ((*d)[i].x == 0 && (*d)[i].y == 0 && (*d)[i].z == 0);
+    if (zero && !(normals && !L.odd[i].curve)) continue;
+    const auto f = frame(L.odd[i], x);
+    if (normals && !L.odd[i].curve) (*normals)[i] = f[0];
+    if (zero) continue;
+    const Vec3d& q = (*d)[i];
+    world[i] = f[0] * q.x + f[1] * q.y + f[2] * q.z;
+  }
+  apply_update(L, world, x, -1.0);
+  for (size_t i = 0; i < L.odd.size(); ++i) {
+    const Odd& o = L.odd[i];
+    x[o.vertex] = predict(L, o, x) + world[i];
+  }
 }
 
 }  // namespace ooc::codec

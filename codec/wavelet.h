@@ -71,6 +71,10 @@ class ButterflyWavelet {
   // Positions of all vertices up to `level` (details of higher levels ignored; details[k-1] may be
   // empty: zeros).
   std::vector<Vec3d> inverse(const WaveletCoefficients& c, int level) const;
+  // One level of inverse(): x holds the positions of levels 0 .. k - 1 (as inverse(c, k - 1) gives
+  // them) and gets level k's (`details`: one per vertex level k adds, or null: zeros). With `normals`,
+  // also every vertex's frame normal (zero on a curve), from x as it was.
+  void inverse_level(int k, const std::vector<Vec3d>* details, std::vector<Vec3d>& x, std::vector<Vec3d>* normals = nullptr) const;
 
   // The prediction and the detail frame of the i-th vertex level k (1 .. levels()) adds (i < added(k),
   // in the level's order), from the positions x of the coarser levels as given: forward()'s stencils and
