@@ -30,11 +30,14 @@ namespace ooc::codec {
 // stencils.
 constexpr int kRefitIterations = 2;
 
-// The changes of the normal details of the vertices level k adds (one per vertex, in level order; 0 for
-// curve vertices) that minimise the sum over every vertex up to level `to_level` (k <= to_level <=
-// wavelet.levels()) of the squared distance between the position the inverse transform of `state` (with
-// those changes) gives it and `target`. `state` holds every level up to `to_level`; `target` at least
-// as many positions as that level has vertices.
+// Changes of the normal details of the vertices level k adds (one per vertex, in level order; 0 for
+// curve vertices) towards the least-squares minimum, over every vertex up to level `to_level` (k <=
+// to_level <= wavelet.levels()), of the squared distance between the position the inverse transform of
+// `state` (with those changes) gives it and `target`: `iterations` conjugate-gradient steps from no
+// change (never farther from the target than no change; the minimum itself once they reach the number
+// of unknowns). The frames are taken as fixed: exact when the finer levels' interior details are zero.
+// `state` holds every level up to `to_level`; `target` at least as many positions as that level has
+// vertices. Throws std::invalid_argument for levels out of range or short inputs.
 std::vector<double> refit_normal_details(const ButterflyWavelet& wavelet, const WaveletCoefficients& state, const std::vector<Vec3d>& target,
                                          int k, int to_level, int iterations = kRefitIterations);
 // The same from `coarse`, the positions of levels 0 .. k - 1 as wavelet.inverse(state, k - 1) gives them
