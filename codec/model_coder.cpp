@@ -219,6 +219,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
   // of tile data (choose_quality()).
   const double overhead_bits = 8.0 * (168 + 64 + 30.0 * n + 16.0 * part.tree().size());
   summary.quantizer = options.quantizer;
+  summary.refit = options.refit;
   summary.quality = choose_quality(tiles, options, area, box.diagonal(), part.stats().input_vertices, overhead_bits,
                                    summary.estimated_bits, summary.estimated_psnr);
   CodingParams params = at_quality(reference.params, summary.quality);

@@ -51,7 +51,8 @@ struct ModelCodeSummary {
   RemeshSummary remesh;
   int quality = 0;
   Quantizer quantizer = Quantizer::scalar;
-  double estimated_bits = 0, estimated_psnr = 0;
+  Refit refit = Refit::closed_loop;
+  double estimated_bits = 0, estimated_psnr = 0;  // of the open-loop coding (the closed loop lands above)
   uint64_t file_bytes = 0;
   uint64_t tiles = 0;
   std::vector<uint64_t> level_bytes;  // summed over tiles: the bytes of each level

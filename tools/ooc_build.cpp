@@ -126,8 +126,10 @@ void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_v
               static_cast<unsigned long long>(rs.snap_relaxed));
   print_normal_offsets(rs);
   for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
-  std::printf("coding: quality %d, %s quantizer, estimated %.2f dB against the semi-regular surface\n", cs.quality,
-              cs.quantizer == ooc::codec::Quantizer::lattice ? "lattice" : "scalar", cs.estimated_psnr);
+  std::printf("coding: quality %d, %s quantizer, %s, estimated %.2f dB against the semi-regular surface%s\n", cs.quality,
+              cs.quantizer == ooc::codec::Quantizer::lattice ? "lattice" : "scalar",
+              cs.refit == ooc::codec::Refit::closed_loop ? "closed-loop refit" : "open loop", cs.estimated_psnr,
+              cs.refit == ooc::codec::Refit::closed_loop ? " (open loop; the refit lands above it)" : "");
   uint64_t total = 0;
   for (size_t k = 0; k < cs.level_bytes.size(); ++k) {
     total += cs.level_bytes[k];

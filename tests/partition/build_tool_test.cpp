@@ -236,6 +236,8 @@ TEST(BuildTool, OpenLoopIsAnotherValidCodingOfTheSameModel) {
     const auto build = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + dir.file(name + ".ooc") + " --patch-faces 4000 --quality 90" +
                                    (w == 1 ? " --open-loop" : ""));
     ASSERT_EQ(build.exit_code, 0) << build.output;
+    EXPECT_NE(build.output.find(w == 0 ? "scalar quantizer, closed-loop refit, estimated" : "scalar quantizer, open loop, estimated"), std::string::npos)
+        << build.output;
     const auto r = run_command(extract + " " + dir.file(name + ".ooc") + " -o " + dir.file(name + ".ply") + " --device cpu");
     ASSERT_EQ(r.exit_code, 0) << r.output;
     decoded[w] = r.output.substr(r.output.find("output:"));
