@@ -426,20 +426,24 @@ std::vector<std::array<std::array<double, 3>, 2>> step_table(const CodingParams&
 // Dequantized coefficients of a tile; steps[k - 1][curve][component] (0: the subband is dropped).
 // With the lattice quantizer, interior vertices of a level that codes all three components hold
 // doubled lattice points.
+// Level k's dequantized details (one per vertex it adds).
+std::vector<Vec3d> dequantized_level(const SemiRegularMesh& mesh, const std::vector<QuantizedDetail>& q,
+                                     const std::vector<std::array<std::array<double, 3>, 2>>& steps, int k, Quantizer quantizer) {
+  std::vector<Vec3d> d;
+  const auto& level_steps = steps[static_cast<size_t>(k - 1)];
+  for (uint32_t v = mesh.level_end[static_cast<size_t>(k - 1)]; v < mesh.level_end[static_cast<size_t>(k)]; ++v) {
+    const bool curve = mesh.curve[v] >= 0;
+    const auto x = dequantize_detail(q[v], level_steps[curve ? 1 : 0].data(), quantizer == Quantizer::lattice && !curve);
+    d.push_back(Vec3d{x[0], x[1], x[2]});
+  }
+  return d;
+}
+
 WaveletCoefficients dequantized(const SemiRegularMesh& mesh, const std::vector<Vec3d>& base, const std::vector<QuantizedDetail>& q,
                                 const std::vector<std::array<std::array<double, 3>, 2>>& steps, int levels, Quantizer quantizer) {
   WaveletCoefficients c;
   c.base = base;
-  for (int k = 1; k <= levels; ++k) {
-    std::vector<Vec3d> d;
-    const auto& level_steps = steps[static_cast<size_t>(k - 1)];
-    for (uint32_t v = mesh.level_end[static_cast<size_t>(k - 1)]; v < mesh.level_end[static_cast<size_t>(k)]; ++v) {
-      const bool curve = mesh.curve[v] >= 0;
-      const auto x = dequantize_detail(q[v], level_steps[curve ? 1 : 0].data(), quantizer == Quantizer::lattice && !curve);
-      d.push_back(Vec3d{x[0], x[1], x[2]});
-    }
-    c.details.push_back(std::move(d));
-  }
+  for (int k = 1; k <= levels; ++k) c.details.push_back(dequantized_level(mesh, q, steps, k, quantizer));
   return c;
 }
 
@@ -514,40 +518,30 @@ void refit_closed_loop(const TileCoefficients& tile, const SemiRegularMesh& mesh
       break;
     }
   }
-  TileCoefficients refitted = tile;
+  // The levels as expected: finer than the significant one, the interior details zero. Each level then
+  // becomes its dequantized self once coded, for the finer levels' refits.
   WaveletCoefficients state = open_loop;
   state.base = coded_base;
+  for (int j = significant + 1; j <= levels; ++j) {
+    auto& d = state.details[static_cast<size_t>(j - 1)];
+    for (size_t i = 0; i < d.size(); ++i)
+      if (mesh.curve[mesh.level_end[static_cast<size_t>(j - 1)] + i] < 0) d[i] = Vec3d{};
+  }
+  TileCoefficients refitted = tile;
   std::vector<Vec3d> coarse = coded_base;  // levels 0 .. k - 1 as the decoder will have them
   for (int k = 1; k <= levels; ++k) {
+    auto& d = state.details[static_cast<size_t>(k - 1)];
     if (interior_normal_kept(k) && k >= significant - 1) {
-      state.details[static_cast<size_t>(k - 1)] = open_loop.details[static_cast<size_t>(k - 1)];  // what the change is to
-      for (int j = k + 1; j <= levels; ++j) {
-        auto& d = state.details[static_cast<size_t>(j - 1)];
-        d = open_loop.details[static_cast<size_t>(j - 1)];
-        if (j <= significant) continue;
-        for (size_t i = 0; i < d.size(); ++i)
-          if (mesh.curve[mesh.level_end[static_cast<size_t>(j - 1)] + i] < 0) d[i] = Vec3d{};
-      }
+      d = open_loop.details[static_cast<size_t>(k - 1)];  // what the change is to
       const std::vector<double> change = refit_normal_details(wavelet, coarse, state, target, k, levels);
-      auto& d = refitted.details[static_cast<size_t>(k - 1)];
-      for (size_t i = 0; i < d.size(); ++i) d[i].x = static_cast<float>(double(d[i].x) + change[i]);
+      auto& r = refitted.details[static_cast<size_t>(k - 1)];
+      for (size_t i = 0; i < r.size(); ++i) r[i].x = static_cast<float>(double(r[i].x) + change[i]);
       quantize_level(k, refitted);
     }
-    // Level k as the decoder will have it, for the finer levels' refits.
-    const uint32_t first = mesh.level_end[static_cast<size_t>(k - 1)];
-    auto& d = state.details[static_cast<size_t>(k - 1)];
-    for (size_t i = 0; i < d.size(); ++i) {
-      const bool curve = mesh.curve[first + i] >= 0;
-      const auto x = dequantize_detail(q[first + i], steps[static_cast<size_t>(k - 1)][curve ? 1 : 0].data(), quantizer == Quantizer::lattice && !curve);
-      d[i] = Vec3d{x[0], x[1], x[2]};
-    }
+    d = dequantized_level(mesh, q, steps, k, quantizer);
     if (k < levels) wavelet.inverse_level(k, &d, coarse);
   }
 }
-
-}  // namespace
-
-namespace {
 
 SemiRegularMesh subdivided(const TileCoefficients& tile) {
   const int levels = static_cast<int>(tile.details.size());
@@ -562,11 +556,7 @@ SemiRegularMesh subdivided(const TileCoefficients& tile) {
 TileEncoder::TileEncoder(const TileCoefficients& tile, Refit refit) : tile_(tile), refit_(refit), mesh_(subdivided(tile)), wavelet_(mesh_) {
   if (refit_ != Refit::closed_loop) return;
   open_loop_.base = tile.base;
-  for (const auto& level : tile.details) {
-    std::vector<Vec3d> d(level.size());
-    for (size_t i = 0; i < level.size(); ++i) d[i] = Vec3d(level[i]);
-    open_loop_.details.push_back(std::move(d));
-  }
+  for (const auto& level : tile.details) open_loop_.details.push_back(to_double(level));
   target_ = wavelet_.inverse(open_loop_, static_cast<int>(tile.details.size()));
 }
 
@@ -607,11 +597,10 @@ EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustment
     }
   };
   for (int k = 1; k <= levels; ++k) quantize_level(k, tile);
-  if (refit_ == Refit::closed_loop && levels >= 1) {
-    std::vector<Vec3d> base(coded.position.size());
-    for (size_t i = 0; i < base.size(); ++i) base[i] = from_lattice(coded.position[i], params);
-    refit_closed_loop(tile, mesh, wavelet_, open_loop_, target_, base, steps, params.quantizer, q, quantize_level);
-  }
+  // The base as the decoder will have it: the refit's starting point and the level errors'.
+  std::vector<Vec3d> base(coded.position.size());
+  for (size_t i = 0; i < base.size(); ++i) base[i] = from_lattice(coded.position[i], params);
+  if (refit_ == Refit::closed_loop && levels >= 1) refit_closed_loop(tile, mesh, wavelet_, open_loop_, target_, base, steps, params.quantizer, q, quantize_level);
   std::vector<std::vector<uint8_t>> chunks;
   std::vector<std::vector<uint32_t>> chunk_sizes(static_cast<size_t>(levels));
   for (int k = 1; k <= levels; ++k) {
@@ -648,8 +637,6 @@ EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustment
   out.level_error.assign(static_cast<size_t>(levels) + 1, 0.0f);
   if (!with_errors) return out;
   // The error left at each level: against the finest decoded surface.
-  std::vector<Vec3d> base(coded.position.size());
-  for (size_t i = 0; i < base.size(); ++i) base[i] = from_lattice(coded.position[i], params);
   const WaveletCoefficients dq = dequantized(mesh, base, q, steps, levels, params.quantizer);
   const ButterflyWavelet& wavelet = wavelet_;
   const std::vector<Vec3d> finest = wavelet.inverse(dq, levels);

@@ -117,15 +117,22 @@ void print_normal_offsets(const ooc::codec::RemeshSummary& rs) {
               static_cast<unsigned long long>(rs.normal_placed), static_cast<unsigned long long>(rs.normal_carried), rs.normal_rejected);
 }
 
-void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_vertices, uint64_t input_triangles,
-                        double partition_seconds, const std::string& output) {
-  const auto& rs = cs.remesh;
-  std::printf("remesh: %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features "
+// The remesh's summary lines; `patches` (when not 0) leads the first.
+void print_remesh_summary(const ooc::codec::RemeshSummary& rs, size_t patches) {
+  std::printf("remesh: ");
+  if (patches > 0) std::printf("%zu patches, ", patches);
+  std::printf("%u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features "
               "(%llu around them relaxed)\n",
               rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped),
               static_cast<unsigned long long>(rs.snap_relaxed));
   print_normal_offsets(rs);
   for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
+}
+
+void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_vertices, uint64_t input_triangles,
+                        double partition_seconds, const std::string& output) {
+  const auto& rs = cs.remesh;
+  print_remesh_summary(rs, 0);
   std::printf("coding: quality %d, %s quantizer, %s, estimated %.2f dB against the semi-regular surface%s\n", cs.quality,
               cs.quantizer == ooc::codec::Quantizer::lattice ? "lattice" : "scalar",
               cs.refit == ooc::codec::Refit::closed_loop ? "closed-loop refit" : "open loop", cs.estimated_psnr,
@@ -239,12 +246,7 @@ int main(int argc, char** argv) {
     progress.end_stage();
     const double remesh_seconds = ooc::tools::now_seconds() - t1;
     if (!quiet) {
-      std::printf("remesh: %zu patches, %u kept as input triangles, %u raw seams (%u patches remeshed again), base edge %.6g, %llu vertices snapped to features "
-                  "(%llu around them relaxed)\n",
-                  part->patches().size(), rs.fallbacks, rs.raw_seams, rs.remeshed_again, rs.base_edge, static_cast<unsigned long long>(rs.snapped),
-                  static_cast<unsigned long long>(rs.snap_relaxed));
-      print_normal_offsets(rs);
-      for (const auto& r : rs.fallback_reasons) std::printf("  kept as input: %s\n", r.c_str());
+      print_remesh_summary(rs, part->patches().size());
       for (size_t k = 0; k < rs.vertices.size(); ++k)
         std::printf("  level %zu: %llu vertices, %llu triangles (patches summed)\n", k,
                     static_cast<unsigned long long>(rs.vertices[k]), static_cast<unsigned long long>(rs.triangles[k]));
