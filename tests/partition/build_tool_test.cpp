@@ -133,6 +133,7 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio nan", "--vertex-ratio", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio 3 --base-vertices 100", "excludes", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --quantizer vector", "--quantizer", 2},
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --open-loop=maybe", "--open-loop", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --levels 9", "--levels: '9' is neither auto nor a whole number from 0 to 8", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --levels -1", "--levels", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --levels automatic", "--levels: 'automatic' is neither", 2},
