@@ -1,6 +1,7 @@
 #include "codec/model_coder.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 
@@ -11,6 +12,7 @@
 #include <map>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 
 #include "ooc/error.h"
 #include "ooc/io.h"
@@ -179,20 +181,27 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
     for (const Vec3f& q : r.result.mesh.positions) rec.box.add(q);
     const TileCoefficients tile = analyse_patch(r.result.mesh, slot_of_curve);
     r = PatchRemesh{};  // the remeshed patch is no longer needed
-    std::vector<uint8_t> bytes;
-    tile.serialize(bytes);
-    rec.spill = spill.append(bytes.data(), bytes.size());
-    bytes = {};
-    const TileRateModel model(tile, reference.params);
-    const TileEncoder encoder(tile, options.refit);  // the two trial codings share its tables
+    // The steps of one patch run side by side: with few patches per core, the last ones would
+    // otherwise leave cores idle.
+    std::optional<TileRateModel> rate_model;
+    std::optional<TileEncoder> encoder;  // the two trial codings share its tables
+    tbb::parallel_invoke(
+        [&] {
+          std::vector<uint8_t> bytes;
+          tile.serialize(bytes);
+          rec.spill = spill.append(bytes.data(), bytes.size());
+        },
+        [&] { rate_model.emplace(tile, reference.params); }, [&] { encoder.emplace(tile, options.refit); });
+    const TileRateModel& model = *rate_model;
     // Two real codings correct the estimated rate (a ratio, interpolated in the quality).
     auto real_ratio = [&](int q) {
       StepAdjustments adjust;
       const RatePoint e = model.estimate(q, lambda_at(reference.lambda, q), &adjust);
-      const EncodedTile coded = encoder.encode(at_quality(reference.params, q), adjust, false);
+      const EncodedTile coded = encoder->encode(at_quality(reference.params, q), adjust, false);
       return e.bits > 0 ? 8.0 * double(coded.bytes.size()) / e.bits : 1.0;
     };
-    const double low = real_ratio(kTrialLow), high = real_ratio(kTrialHigh);
+    double low = 1, high = 1;
+    tbb::parallel_invoke([&] { low = real_ratio(kTrialLow); }, [&] { high = real_ratio(kTrialHigh); });
     for (int i = 0; i < kGridSize; ++i) {
       const int q = i * kQualityStride;
       const double f = std::clamp(double(q - kTrialLow) / (kTrialHigh - kTrialLow), 0.0, 1.0);
