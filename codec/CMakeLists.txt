@@ -9,6 +9,7 @@ add_library(ooc_codec
   model_coder.cpp
   model_remesh.cpp
   normal_offsets.cpp
+  surface_fit.cpp
   patch_surface.cpp
   range_coder.cpp
   remesher.cpp

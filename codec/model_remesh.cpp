@@ -47,12 +47,14 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
   ro.fidelity_rounds = options.fidelity_rounds;
   ro.snap_distance = options.snap_distance;
   ro.normal_offsets = options.normal_offsets;
+  ro.surface_fit = options.surface_fit;
   ro.relax_snapped = options.relax_snapped;
   const auto n = static_cast<uint32_t>(infos.size());
   std::vector<uint8_t> fallback(n, 0);
   std::vector<std::string> reason(n);
   std::vector<uint32_t> snapped(n, 0), snap_relaxed(n, 0), normal_placed(n, 0), normal_carried(n, 0);
   std::vector<uint8_t> normal_rejected(n, 0);
+  std::vector<uint32_t> surface_fitted(n, 0), surface_held(n, 0);
   std::vector<std::vector<uint64_t>> verts(n), tris(n);
   auto run = [&](uint32_t p, const std::set<uint32_t>& raw) {
     PatchRemesh r = remesh_one(part, p, ro, raw);
@@ -64,6 +66,8 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
     normal_placed[p] = r.result.normal_placed;
     normal_carried[p] = r.result.normal_carried;
     normal_rejected[p] = r.result.normal_rejected;
+    surface_fitted[p] = r.result.surface_fitted;
+    surface_held[p] = r.result.surface_held;
     verts[p].assign(m.level_end.begin(), m.level_end.end());
     tris[p].clear();
     for (const auto& f : m.faces) tris[p].push_back(f.size());
@@ -99,6 +103,8 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
     summary.snap_relaxed += snap_relaxed[p];
     summary.normal_placed += normal_placed[p];
     summary.normal_carried += normal_carried[p];
+    summary.surface_fitted += surface_fitted[p];
+    summary.surface_held += surface_held[p];
     summary.normal_rejected += normal_rejected[p];
     if (fallback[p]) summary.fallback_reasons.push_back("patch " + std::to_string(p) + ": " + reason[p]);
     for (size_t k = 0; k < summary.vertices.size() && k < verts[p].size(); ++k) {

@@ -26,6 +26,7 @@ struct ModelRemeshOptions {
   int fidelity_rounds = 2;     // RemeshOptions::fidelity_rounds
   double snap_distance = 0.25;  // RemeshOptions::snap_distance (finest edges; 0: off)
   bool normal_offsets = true;   // RemeshOptions::normal_offsets
+  bool surface_fit = true;      // RemeshOptions::surface_fit
   bool relax_snapped = true;    // RemeshOptions::relax_snapped
 };
 
@@ -52,6 +53,8 @@ struct RemeshSummary {
   uint64_t normal_placed = 0;    // vertices on their normal lines (RemeshOptions::normal_offsets)
   uint64_t normal_carried = 0;   // and those whose line met no surface nearby
   uint32_t normal_rejected = 0;  // patches kept relaxed: the placed mesh was farther from the input
+  uint64_t surface_fitted = 0;   // vertices moved off the surface (RemeshOptions::surface_fit)
+  uint64_t surface_held = 0;     // and those held at folds
   std::vector<uint64_t> vertices, triangles;  // per level, summed over patches (seam vertices counted per side)
   std::vector<std::string> fallback_reasons;
 };

@@ -26,7 +26,7 @@ constexpr double kWalkReach = 0.25;
 }  // namespace
 
 NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge,
-                                   SemiRegularMesh& mesh) {
+                                   SemiRegularMesh& mesh, std::vector<uint32_t>* placed_foot) {
   NormalOffsetStats stats;
   if (!mesh.hierarchy.empty() || mesh.levels < 1 || foot.size() != mesh.positions.size() || !(finest_edge > 0)) return stats;
   const ButterflyWavelet wavelet(mesh);
@@ -36,6 +36,7 @@ NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vecto
   const TriangleBvh tree(input);
   const std::vector<Vec3d> relaxed(mesh.positions.begin(), mesh.positions.end());
   std::vector<Vec3d> x = relaxed;
+  if (placed_foot) *placed_foot = foot;
   std::atomic<uint32_t> placed{0}, carried{0};
   for (int k = 1; k <= wavelet.levels(); ++k) {
     tbb::parallel_for(tbb::blocked_range<size_t>(0, wavelet.added(k), 256), [&](const tbb::blocked_range<size_t>& r) {
@@ -68,9 +69,11 @@ NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vecto
         }
         if (off_line < kOnLine * finest_edge) {
           x[v] = at.point;
+          if (placed_foot) (*placed_foot)[v] = at.triangle;
           ++placed_here;
         } else {
           x[v] = start.point;
+          if (placed_foot) (*placed_foot)[v] = start.triangle;
           ++carried_here;
         }
       }

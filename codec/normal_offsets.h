@@ -32,7 +32,9 @@ struct NormalOffsetStats {
   uint32_t carried = 0;  // vertices whose line met no surface nearby (the carried point's foot)
 };
 
+// `placed_foot` (optional) gets, per vertex, the input triangle its placed position lies on (`foot`
+// for those that stay).
 NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge,
-                                   SemiRegularMesh& mesh);
+                                   SemiRegularMesh& mesh, std::vector<uint32_t>* placed_foot = nullptr);
 
 }  // namespace ooc::codec

@@ -79,7 +79,9 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
   }
 }
 
-FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const {
+FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const { return project(p, start, start); }
+
+FootPoint PatchSurface::project(const Vec3d& p, uint32_t start, uint32_t other_start) const {
   FootPoint best;
   if (triangles_.empty()) return best;
   auto eval = [&](uint32_t t) {
@@ -88,6 +90,7 @@ FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const {
     return std::make_pair(q, squared_length(p - q));
   };
   start = std::min<uint32_t>(start, triangle_count() - 1);
+  other_start = std::min<uint32_t>(other_start, triangle_count() - 1);
   auto [q0, d0] = eval(start);
   best = {start, q0, d0};
   // Triangles already measured: the fans of a triangle's corners overlap, and a triangle measured
@@ -95,6 +98,11 @@ FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const {
   uint32_t seen[128];
   size_t seen_count = 0;
   seen[seen_count++] = start;
+  if (other_start != start) {
+    auto [q1, d1] = eval(other_start);
+    if (d1 < best.distance2) best = {other_start, q1, d1};
+    seen[seen_count++] = other_start;
+  }
   auto first_visit = [&](uint32_t t) {
     for (size_t i = 0; i < seen_count; ++i)
       if (seen[i] == t) return false;

@@ -50,6 +50,9 @@ class PatchSurface {
 
   // The closest point of the surface to p, searched from `start` (a triangle index).
   FootPoint project(const Vec3d& p, uint32_t start) const;
+  // The same from the nearer of two starts (both measured first): for a point between two points
+  // whose feet are known, the walk then rarely leaves them.
+  FootPoint project(const Vec3d& p, uint32_t start, uint32_t other_start) const;
   // A triangle incident to vertex v (a start for project()).
   uint32_t some_triangle(uint32_t v) const { return fans_.first[v] < fans_.first[v + 1] ? fans_.list[fans_.first[v]] : 0; }
 

@@ -20,6 +20,7 @@
 #include "codec/edge_map.h"
 #include "codec/lloyd.h"
 #include "codec/normal_offsets.h"
+#include "codec/surface_fit.h"
 #include "codec/patch_surface.h"
 #include "ooc/surface_distance.h"
 #include "ooc/vertex_triangles.h"
@@ -1044,7 +1045,8 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     // the whole patch stays relaxed.
     // In place, with the relaxed positions kept aside (the rest of the mesh does not change).
     std::vector<Vec3f> relaxed = r.mesh.positions;
-    const NormalOffsetStats s = place_on_normals(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), r.mesh);
+    std::vector<uint32_t> placed_feet;
+    const NormalOffsetStats s = place_on_normals(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), r.mesh, &placed_feet);
     double placed_error = 0;
     std::vector<ClosestHit> placed_hits;
     missed_vertices(input, r, options, placed_error, false, placed_hits);
@@ -1061,6 +1063,7 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
       r.normal_placed = s.placed;
       r.normal_carried = s.carried;
       hits = std::move(placed_hits);
+      feet = std::move(placed_feet);
     } else {
       r.mesh.positions = std::move(relaxed);
       r.normal_rejected = true;
@@ -1071,6 +1074,11 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     const Snapped snapped = snap_features(input, r, options.snap_distance * finest_edge, std::move(hits));
     r.snapped = static_cast<uint32_t>(snapped.vertices.size());
     if (options.relax_snapped) r.snap_relaxed = relax_around_snapped(surface, feet, snapped, finest_edge, r.mesh);
+  }
+  if (options.surface_fit && !r.fallback && options.base_edge > 0 && !feet.empty()) {
+    const SurfaceFitStats s = fit_to_surface(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), r.mesh);
+    r.surface_fitted = s.moved;
+    r.surface_held = s.held;
   }
   return r;
 }

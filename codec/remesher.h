@@ -75,6 +75,9 @@ struct RemeshOptions {
   // nothing (the fidelity rounds' tests), or else when the input's summed squared distance to it (their
   // measure) grows by at most a quarter.
   bool normal_offsets = true;
+  // Surface fit (surface_fit.h), last: the two finest levels' interior vertices moved along their
+  // normals, off the surface, so that the mesh comes nearest it in the mean square.
+  bool surface_fit = true;
   std::vector<uint32_t> extra_seeds;  // input vertices seeded at the base besides the farthest-point ones
 };
 
@@ -117,6 +120,8 @@ struct RemeshResult {
   uint32_t normal_placed = 0;           // vertices on their normal lines (RemeshOptions::normal_offsets)
   uint32_t normal_carried = 0;          // and those whose line met no surface nearby
   bool normal_rejected = false;         // the placed mesh was farther from the input: kept relaxed
+  uint32_t surface_fitted = 0;          // vertices moved off the surface (RemeshOptions::surface_fit)
+  uint32_t surface_held = 0;            // and those of the fitted levels held at folds
   double max_move = 0;                  // of the last Lloyd iteration, relative to base_edge
 };
 

@@ -62,6 +62,7 @@ ooc_test(codec_tests
   codec/base_mesh_test.cpp
   codec/lloyd_test.cpp
   codec/normal_offsets_test.cpp
+  codec/surface_fit_test.cpp
 )
 target_link_libraries(codec_tests PRIVATE ooc::codec)
 

@@ -21,6 +21,9 @@
 
 namespace {
 
+// ooc-build --surface-fit auto: on from this --psnr target up (and for --rate and --quality).
+constexpr double kSurfaceFitFromPsnr = 72;
+
 using ooc::partition::Partition;
 
 void dump_patches(const Partition& part, const std::string& dir) {
@@ -112,9 +115,12 @@ std::string summary(const Partition& part, uint32_t patch_faces, double seconds)
 }
 
 void print_normal_offsets(const ooc::codec::RemeshSummary& rs) {
-  if (rs.normal_placed + rs.normal_carried + rs.normal_rejected == 0) return;
-  std::printf("normal offsets: %llu vertices on their normal lines, %llu carried; %u patches kept relaxed (farther from the input)\n",
-              static_cast<unsigned long long>(rs.normal_placed), static_cast<unsigned long long>(rs.normal_carried), rs.normal_rejected);
+  if (rs.normal_placed + rs.normal_carried + rs.normal_rejected > 0)
+    std::printf("normal offsets: %llu vertices on their normal lines, %llu carried; %u patches kept relaxed (farther from the input)\n",
+                static_cast<unsigned long long>(rs.normal_placed), static_cast<unsigned long long>(rs.normal_carried), rs.normal_rejected);
+  if (rs.surface_fitted + rs.surface_held > 0)
+    std::printf("surface fit: %llu vertices moved along their normals (least squares), %llu held at folds\n",
+                static_cast<unsigned long long>(rs.surface_fitted), static_cast<unsigned long long>(rs.surface_held));
 }
 
 // The remesh's summary lines; `patches` (when not 0) leads the first.
@@ -199,6 +205,10 @@ int main(int argc, char** argv) {
     if (stop_after.empty() && output.empty())
       ooc::fail(ooc::ErrorKind::invalid_argument, "-o OUT.ooc is required (or --stop-after partition|remesh)");
     if (psnr == 0 && rate == 0 && quality < 0) psnr = 70;
+    // The surface fit costs about a sixth of the build (igea, the 2M sphere) and brings the remesh
+    // 2-3 dB nearer the input; below 72 dB the coding error is so much larger that it saves under 1% of
+    // the file (at 75 dB: 1-6%, BENCHMARKS.md).
+    remesh.resolve_surface_fit(!(psnr > 0 && psnr < kSurfaceFitFromPsnr));
     if (!dump.empty() && stop_after != "partition")
       ooc::fail(ooc::ErrorKind::invalid_argument, "--dump-patches needs --stop-after partition");
     std::unique_ptr<tbb::global_control> limit;

@@ -79,6 +79,7 @@ int main(int argc, char** argv) {
     po.progress = &progress;
     if (!std::filesystem::is_directory(po.temp_dir))
       ooc::fail(ooc::ErrorKind::io, po.temp_dir + ": the temporary directory does not exist");
+    remesh.resolve_surface_fit(true);
     auto chosen = remesh.choose_partition(input, po, patch_faces, patch_faces_option->count() > 0, quiet);
     const std::unique_ptr<ooc::partition::Partition> part = std::move(chosen.part);
     const ooc::codec::ModelRemeshOptions& mo = remesh.options;
@@ -95,7 +96,7 @@ int main(int argc, char** argv) {
     std::printf("patches: %zu (%u kept as input triangles, %u raw seams), base edge %.6g\n", model.patches.size(),
                 model.fallbacks, model.raw_seams, model.base_edge);
     int lloyd = 0, repairs = 0;
-    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0, snap_relaxed = 0, normal_placed = 0, normal_carried = 0;
+    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0, snap_relaxed = 0, normal_placed = 0, normal_carried = 0, fitted = 0, held = 0;
     uint32_t normal_rejected = 0;
     for (const auto& p : model.patches) {
       lloyd += p.result.lloyd_iterations;
@@ -104,6 +105,8 @@ int main(int argc, char** argv) {
       normal_placed += p.result.normal_placed;
       normal_carried += p.result.normal_carried;
       normal_rejected += p.result.normal_rejected;
+      fitted += p.result.surface_fitted;
+      held += p.result.surface_held;
       repairs += p.result.repair_rounds;
       ears_flipped += p.result.ears_flipped;
       ears_left += p.result.ears_left;
@@ -116,6 +119,9 @@ int main(int argc, char** argv) {
     if (mo.normal_offsets)
       std::printf("normal offsets: %llu vertices on their normal lines, %llu carried; %u patches kept relaxed (farther from the input)\n",
                   static_cast<unsigned long long>(normal_placed), static_cast<unsigned long long>(normal_carried), normal_rejected);
+    if (mo.surface_fit)
+      std::printf("surface fit: %llu vertices moved along their normals (least squares), %llu held at folds\n",
+                  static_cast<unsigned long long>(fitted), static_cast<unsigned long long>(held));
     // The remeshing error against the input, measured after the timing above (it is not part of the
     // remesher's cost). The input is read again in memory: the partition has welded and dropped faces.
     const double t1 = ooc::tools::now_seconds();

@@ -1,5 +1,5 @@
 // The remeshing flags that ooc-build and ooc-remesh share, declared once: --levels (0 to 8 or auto),
-// --base-vertices, --vertex-ratio, --adaptive, --snap and --no-normal-offsets with their checks, and the partition and
+// --base-vertices, --vertex-ratio, --adaptive, --snap, --no-normal-offsets and --surface-fit with their checks, and the partition and
 // level count they choose together (codec::partition_for_levels).
 #pragma once
 
@@ -18,6 +18,10 @@ struct RemeshFlags {
   static constexpr int kMostLevels = 8;
   std::string levels = "4";
   codec::ModelRemeshOptions options;  // the flags' values; levels filled by choose_partition()
+  std::string surface_fit = "auto";   // options.surface_fit: resolve_surface_fit()
+
+  // --surface-fit into options.surface_fit; `when_auto` is the tool's choice for auto.
+  void resolve_surface_fit(bool when_auto) { options.surface_fit = surface_fit == "auto" ? when_auto : surface_fit == "on"; }
 
   void add_to(CLI::App& app) {
     app.add_option("--levels", levels,
@@ -38,6 +42,11 @@ struct RemeshFlags {
         ->capture_default_str();
     app.add_flag("!--no-normal-offsets", options.normal_offsets,
                  "Keep the relaxed vertices: no sliding of each onto the normal line of its prediction (which makes the coder's tangential details vanish)");
+    app.add_option("--surface-fit", surface_fit,
+                   "Move the two finest levels along their normals, off the input surface, nearer it in the mean square (on), keep every vertex on "
+                   "it (off), or auto: on, except for ooc-build with --psnr below 72 dB, where the coding error dwarfs the remesh's")
+        ->check(CLI::IsMember({"auto", "on", "off"}))
+        ->capture_default_str();
   }
 
   // Partitions `input` with `po` (its patch_faces replaced by the size chosen) for the levels asked or,

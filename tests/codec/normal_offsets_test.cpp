@@ -33,6 +33,7 @@ TEST(NormalOffsets, InteriorVerticesSlideOntoTheirNormalLinesAndTheSeamsStay) {
   o.levels = 4;
   o.snap_distance = 0;  // snapping moves a few vertices afterwards, off their lines
   o.normal_offsets = false;
+  o.surface_fit = false;  // it moves the finest levels off the surface afterwards
   const codec::ModelRemesh relaxed = codec::remesh_model(*part, o);
   o.normal_offsets = true;
   const codec::ModelRemesh placed = codec::remesh_model(*part, o);

@@ -541,6 +541,7 @@ TEST(Remesh, FeatureSnappingBringsTheCrestsOfRidgesBack) {
   codec::ModelRemeshOptions o;
   o.levels = 3;
   o.snap_distance = 0;
+  o.surface_fit = false;    // it would move the snapped vertices off their input vertices afterwards
   o.relax_snapped = false;  // the snap alone: every vertex it moves sits on an input vertex (the next test relaxes)
   const ModelRemesh plain = codec::remesh_model(*part, o);
   o.snap_distance = codec::ModelRemeshOptions{}.snap_distance;
@@ -600,6 +601,7 @@ TEST(Remesh, RelaxingAroundSnappedVerticesRemovesSpikes) {
   const auto part = partition_of(path, dir, 65536);
   codec::ModelRemeshOptions o;
   o.levels = 4;
+  o.surface_fit = false;  // it moves snapped vertices off their input vertices afterwards
   o.relax_snapped = false;
   const ModelRemesh spiky = codec::remesh_model(*part, o);
   o.relax_snapped = true;

@@ -140,6 +140,7 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --snap -1", "--snap", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --snap nan", "--snap", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --no-normal-offsets=maybe", "--no-normal-offsets", 2},
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --surface-fit maybe", "--surface-fit", 2},
       {dir.file("ok.ply") + " --stop-after partition --memory 8M", "too small", 1},
       {dir.file("ok.ply") + " --stop-after partition --memory lots", "--memory", 2},
       {dir.file("ok.ply") + " --stop-after partition --patch-faces 2", "--patch-faces", 2},
@@ -178,7 +179,7 @@ TEST(BuildTool, RemeshReportsEachLevelAndWhereTheErrorLies) {
   const auto r = run_command(tool_path("ooc-remesh") + " " + dir.file("m.ply") + " -o " + dir.file("r.ply") +
                              " --levels 3 --patch-faces 8000 --error-samples 100k");
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  for (const char* line : {"level 0: ", "level 1: ", "level 2: ", "level 3: ", "features: ", "normal offsets: ",
+  for (const char* line : {"level 0: ", "level 1: ", "level 2: ", "level 3: ", "features: ", "normal offsets: ", "surface fit: ",
                            "  input -> remesh: the worst 0.1% of triangles hold ", "  remesh -> input: the worst 0.1% of triangles hold ",
                            "euler 2, components 1"})
     EXPECT_NE(r.output.find(line), std::string::npos) << line << "\n" << r.output;
@@ -246,6 +247,29 @@ TEST(BuildTool, OpenLoopIsAnotherValidCodingOfTheSameModel) {
   }
   EXPECT_FALSE(read_text(dir.file("closed.ooc")) == read_text(dir.file("open.ooc")));
   EXPECT_EQ(decoded[0].substr(0, decoded[0].find('\n')), decoded[1].substr(0, decoded[1].find('\n')));
+}
+
+// --surface-fit auto: off for the default --psnr 70 (the coding error dwarfs the remesh's), on from
+// 72 dB and for --quality; on and off override it; the fitted model is another file.
+TEST(BuildTool, SurfaceFitRunsForHighTargetsUnlessTold) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 20000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  struct Case {
+    const char* flags;
+    bool fitted;
+  };
+  int k = 0;
+  for (const Case c : {Case{"", false}, Case{" --psnr 75", true}, Case{" --quality 90", true}, Case{" --surface-fit on", true},
+                       Case{" --psnr 75 --surface-fit off", false}}) {
+    const std::string out = dir.file("m" + std::to_string(k++) + ".ooc");
+    const auto build = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + out + " --patch-faces 4000" + c.flags);
+    ASSERT_EQ(build.exit_code, 0) << c.flags << "\n" << build.output;
+    EXPECT_EQ(build.output.find("surface fit: ") != std::string::npos, c.fitted) << c.flags << "\n" << build.output;
+  }
+  // The default and the same target fitted differ in the remesh, so in the bytes.
+  EXPECT_FALSE(read_text(dir.file("m0.ooc")) == read_text(dir.file("m3.ooc")));
 }
 
 // ooc-extract plans the next batch while one decodes: one tile per batch gives the same file as one
