@@ -131,31 +131,31 @@ SurfaceFitStats fit_to_surface(const PatchSurface& surface, const std::vector<ui
 
   // The normal equations: an offset o moves a midpoint by (o_a n_a + o_b n_b) / 2.
   std::vector<double> rhs(n, 0.0), diagonal(n, 0.0);
-  auto free = [&](uint32_t v) { return state[v] == kFree; };
+  auto is_free = [&](uint32_t v) { return state[v] == kFree; };
   for (size_t i = 0; i < samples.size(); ++i) {
     const Sample& s = samples[i];
     if (fold[i]) continue;
-    if (free(s.a)) rhs[s.a] += 0.5 * s.weight * s.along_a, diagonal[s.a] += 0.25 * s.weight;
-    if (free(s.b)) rhs[s.b] += 0.5 * s.weight * s.along_b, diagonal[s.b] += 0.25 * s.weight;
+    if (is_free(s.a)) rhs[s.a] += 0.5 * s.weight * s.along_a, diagonal[s.a] += 0.25 * s.weight;
+    if (is_free(s.b)) rhs[s.b] += 0.5 * s.weight * s.along_b, diagonal[s.b] += 0.25 * s.weight;
   }
   for (size_t v = 0; v < n; ++v)
-    if (free(static_cast<uint32_t>(v)) && !(diagonal[v] > 0)) state[v] = kHeld;
+    if (is_free(static_cast<uint32_t>(v)) && !(diagonal[v] > 0)) state[v] = kHeld;
   auto apply = [&](const std::vector<double>& in, std::vector<double>& out) {
     std::fill(out.begin(), out.end(), 0.0);
     for (size_t i = 0; i < samples.size(); ++i) {
       const Sample& s = samples[i];
       if (fold[i]) continue;
-      const double oa = free(s.a) ? in[s.a] : 0.0, ob = free(s.b) ? in[s.b] : 0.0;
+      const double oa = is_free(s.a) ? in[s.a] : 0.0, ob = is_free(s.b) ? in[s.b] : 0.0;
       const double q = 0.25 * s.weight;
-      if (free(s.a)) out[s.a] += q * (oa + s.cosine * ob);
-      if (free(s.b)) out[s.b] += q * (ob + s.cosine * oa);
+      if (is_free(s.a)) out[s.a] += q * (oa + s.cosine * ob);
+      if (is_free(s.b)) out[s.b] += q * (ob + s.cosine * oa);
     }
-    for (size_t v = 0; v < n; ++v) out[v] = free(static_cast<uint32_t>(v)) ? out[v] + kRidge * diagonal[v] * in[v] : 0.0;
+    for (size_t v = 0; v < n; ++v) out[v] = is_free(static_cast<uint32_t>(v)) ? out[v] + kRidge * diagonal[v] * in[v] : 0.0;
   };
 
   // Conjugate gradients from zero.
   std::vector<double> offset(n, 0.0), residual(n), direction(n), image(n);
-  for (size_t v = 0; v < n; ++v) residual[v] = free(static_cast<uint32_t>(v)) ? rhs[v] : 0.0;
+  for (size_t v = 0; v < n; ++v) residual[v] = is_free(static_cast<uint32_t>(v)) ? rhs[v] : 0.0;
   direction = residual;
   double rr = 0;
   for (double r : residual) rr += r * r;
@@ -179,7 +179,7 @@ SurfaceFitStats fit_to_surface(const PatchSurface& surface, const std::vector<ui
   const double largest = kLargestOffset * finest_edge;
   for (size_t v = 0; v < n; ++v) {
     if (state[v] == kHeld) ++stats.held;
-    if (!free(static_cast<uint32_t>(v)) || offset[v] == 0) continue;
+    if (!is_free(static_cast<uint32_t>(v)) || offset[v] == 0) continue;
     mesh.positions[v] = Vec3f(x[v] + normal[v] * std::clamp(offset[v], -largest, largest));
     ++stats.moved;
   }

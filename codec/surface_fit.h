@@ -3,7 +3,7 @@
 // the surface in the mean square. Vertices on the surface leave the triangles between them inside a
 // convex bump and outside a concave one (the chord's sagitta); the fit spreads that error to both
 // sides, which the coder then pays for at the finest levels only. Level-4 PSNR against the input:
-// +1.7 to +2.7 dB on the public meshes (BENCHMARKS.md).
+// +0.9 (horse) to +2.6 dB on the public meshes (BENCHMARKS.md, "The surface fit").
 //
 // The error is integrated over the finest triangles by the edge-midpoint rule (exact for quadratics:
 // each triangle's area over three at each of its edges' midpoints), each midpoint's closest surface
