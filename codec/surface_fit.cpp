@@ -13,7 +13,7 @@ namespace ooc::codec {
 
 namespace {
 
-constexpr int kFittedLevels = 2;      // the finest one adds 0.2 dB less (armadillo, bunny)
+constexpr int kFittedLevels = 2;      // the finest alone: 0.2 dB less (armadillo, bunny); three: 0.1 more
 constexpr int kIterations = 4;        // as good as 30 on the public meshes
 constexpr double kRidge = 1e-3;       // relative to each vertex's diagonal
 constexpr double kFoldDistance = 0.5;  // finest edges
