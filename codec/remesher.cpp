@@ -20,8 +20,8 @@
 #include "codec/edge_map.h"
 #include "codec/lloyd.h"
 #include "codec/normal_offsets.h"
-#include "codec/surface_fit.h"
 #include "codec/patch_surface.h"
+#include "codec/surface_fit.h"
 #include "ooc/surface_distance.h"
 #include "ooc/vertex_triangles.h"
 
