@@ -98,7 +98,7 @@ double squared_norm(const std::vector<T>& v) {
 
 std::vector<double> refit_normal_details(const ButterflyWavelet& wavelet, const WaveletCoefficients& state, const std::vector<Vec3d>& target,
                                          int k, int to_level, int iterations) {
-  if (k < 1 || k > to_level || to_level > wavelet.levels()) throw std::invalid_argument("refit_normal_details: levels out of range");
+  // inverse() clamps its level; the overload below refuses levels out of range.
   return refit_normal_details(wavelet, wavelet.inverse(state, k - 1), state, target, k, to_level, iterations);
 }
 

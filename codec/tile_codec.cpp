@@ -450,10 +450,9 @@ std::vector<std::array<std::array<double, 3>, 2>> step_table(const CodingParams&
   return steps;
 }
 
-// Dequantized coefficients of a tile; steps[k - 1][curve][component] (0: the subband is dropped).
-// With the lattice quantizer, interior vertices of a level that codes all three components hold
-// doubled lattice points.
-// Level k's dequantized details (one per vertex it adds).
+// Level k's dequantized details (one per vertex it adds); steps[k - 1][curve][component] (0: the
+// subband is dropped). With the lattice quantizer, interior vertices of a level that codes all three
+// components hold doubled lattice points.
 std::vector<Vec3d> dequantized_level(const SemiRegularMesh& mesh, const std::vector<QuantizedDetail>& q,
                                      const std::vector<std::array<std::array<double, 3>, 2>>& steps, int k, Quantizer quantizer) {
   std::vector<Vec3d> d;
@@ -466,6 +465,7 @@ std::vector<Vec3d> dequantized_level(const SemiRegularMesh& mesh, const std::vec
   return d;
 }
 
+// Dequantized coefficients of a tile: the base as given, every level's details by dequantized_level().
 WaveletCoefficients dequantized(const SemiRegularMesh& mesh, const std::vector<Vec3d>& base, const std::vector<QuantizedDetail>& q,
                                 const std::vector<std::array<std::array<double, 3>, 2>>& steps, int levels, Quantizer quantizer) {
   WaveletCoefficients c;

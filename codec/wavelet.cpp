@@ -799,8 +799,9 @@ WaveletCoefficients ButterflyWavelet::forward(const std::vector<Vec3d>& position
 
 std::vector<Vec3d> ButterflyWavelet::inverse(const WaveletCoefficients& c, int level) const {
   level = std::clamp(level, 0, static_cast<int>(levels_.size()));
-  std::vector<Vec3d> x(mesh_.level_end[static_cast<size_t>(level)]);
-  std::copy(c.base.begin(), c.base.end(), x.begin());
+  std::vector<Vec3d> x;
+  x.reserve(mesh_.level_end[static_cast<size_t>(level)]);  // inverse_level() grows it level by level
+  x.assign(c.base.begin(), c.base.end());
   x.resize(mesh_.level_end[0]);
   for (int k = 1; k <= level; ++k)
     inverse_level(k, static_cast<size_t>(k - 1) < c.details.size() ? &c.details[static_cast<size_t>(k - 1)] : nullptr, x);
