@@ -25,11 +25,10 @@ constexpr double kWalkReach = 0.25;
 
 }  // namespace
 
-NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge,
+NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge, const ButterflyWavelet& wavelet,
                                    SemiRegularMesh& mesh, std::vector<uint32_t>* placed_foot) {
   NormalOffsetStats stats;
   if (!mesh.hierarchy.empty() || mesh.levels < 1 || foot.size() != mesh.positions.size() || !(finest_edge > 0)) return stats;
-  const ButterflyWavelet wavelet(mesh);
   TriangleMesh input;
   input.positions = surface.positions();
   input.triangles = surface.triangles();

@@ -24,6 +24,7 @@
 
 #include "codec/patch_surface.h"
 #include "codec/remesher.h"
+#include "codec/wavelet.h"
 
 namespace ooc::codec {
 
@@ -32,9 +33,10 @@ struct NormalOffsetStats {
   uint32_t carried = 0;  // vertices whose line met no surface nearby (the carried point's foot)
 };
 
-// `placed_foot` (optional) gets, per vertex, the input triangle its placed position lies on (`foot`
-// for those that stay).
-NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge,
+// `wavelet` is ButterflyWavelet(mesh) (its tables are the topology's, so the remesher builds them once
+// for this and the surface fit). `placed_foot` (optional) gets, per vertex, the input triangle its
+// placed position lies on (`foot` for those that stay).
+NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge, const ButterflyWavelet& wavelet,
                                    SemiRegularMesh& mesh, std::vector<uint32_t>* placed_foot = nullptr);
 
 }  // namespace ooc::codec

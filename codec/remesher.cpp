@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <map>
+#include <optional>
 #include <set>
 #include <unordered_map>
 
@@ -1038,7 +1039,10 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     missed = std::move(next_missed);
     hits = std::move(next_hits);
   }
-  if (options.normal_offsets && !r.fallback && options.base_edge > 0 && !feet.empty()) {
+  // The wavelet's tables for the normal offsets and the surface fit (the topology does not change).
+  std::optional<ButterflyWavelet> wavelet;
+  if ((options.normal_offsets || options.surface_fit) && !r.fallback && r.mesh.levels >= 1 && r.mesh.hierarchy.empty()) wavelet.emplace(r.mesh);
+  if (options.normal_offsets && wavelet && options.base_edge > 0 && !feet.empty()) {
     // Kept when it misses no input vertex and bridges nothing (the fidelity rounds' test, without
     // distances where every input vertex is near a mesh vertex), else when the input stays about as
     // near: normal lines that diverge around a tight bend can stretch triangles into bridges, and then
@@ -1046,7 +1050,7 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     // In place, with the relaxed positions kept aside (the rest of the mesh does not change).
     std::vector<Vec3f> relaxed = r.mesh.positions;
     std::vector<uint32_t> placed_feet;
-    const NormalOffsetStats s = place_on_normals(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), r.mesh, &placed_feet);
+    const NormalOffsetStats s = place_on_normals(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), *wavelet, r.mesh, &placed_feet);
     double placed_error = 0;
     std::vector<ClosestHit> placed_hits;
     missed_vertices(input, r, options, placed_error, false, placed_hits);
@@ -1075,8 +1079,8 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     r.snapped = static_cast<uint32_t>(snapped.vertices.size());
     if (options.relax_snapped) r.snap_relaxed = relax_around_snapped(surface, feet, snapped, finest_edge, r.mesh);
   }
-  if (options.surface_fit && !r.fallback && options.base_edge > 0 && !feet.empty()) {
-    const SurfaceFitStats s = fit_to_surface(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), r.mesh);
+  if (options.surface_fit && wavelet && options.base_edge > 0 && !feet.empty()) {
+    const SurfaceFitStats s = fit_to_surface(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), *wavelet, r.mesh);
     r.surface_fitted = s.moved;
     r.surface_held = s.held;
   }

@@ -7,7 +7,6 @@
 #include <array>
 #include <cmath>
 
-#include "codec/wavelet.h"
 
 namespace ooc::codec {
 
@@ -31,12 +30,12 @@ struct Sample {
 
 }  // namespace
 
-SurfaceFitStats fit_to_surface(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge, SemiRegularMesh& mesh) {
+SurfaceFitStats fit_to_surface(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge, const ButterflyWavelet& wavelet,
+                               SemiRegularMesh& mesh) {
   SurfaceFitStats stats;
   if (!mesh.hierarchy.empty() || mesh.levels < 1 || mesh.faces.empty() || foot.size() != mesh.positions.size() || !(finest_edge > 0) ||
       surface.triangle_count() == 0)
     return stats;
-  const ButterflyWavelet wavelet(mesh);
   std::vector<Vec3d> x(mesh.positions.begin(), mesh.positions.end());
   const size_t n = x.size();
   std::vector<Vec3d> normal(n);

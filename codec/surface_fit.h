@@ -14,7 +14,8 @@
 // fold or a bridge, not a sagitta: its ends do not move. No vertex moves by more than half a finest
 // edge.
 //
-// Contracts: `foot` gives, per vertex of `mesh`, an input triangle near it (the remesher's feet).
+// Contracts: `foot` gives, per vertex of `mesh`, an input triangle near it (the remesher's feet);
+// `wavelet` is ButterflyWavelet(mesh) (topology only: built once for this and the normal offsets).
 // Only vertices of the two finest levels that are not on a curve move (the seam rule places those,
 // and both neighbours must agree), each along its prediction's normal, so the tangential details that
 // normal offsets removed stay removed. Deterministic and independent of the thread count. A mesh with
@@ -26,6 +27,7 @@
 
 #include "codec/patch_surface.h"
 #include "codec/remesher.h"
+#include "codec/wavelet.h"
 
 namespace ooc::codec {
 
@@ -34,6 +36,7 @@ struct SurfaceFitStats {
   uint32_t held = 0;   // vertices of the fitted levels held at a fold or bridge
 };
 
-SurfaceFitStats fit_to_surface(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge, SemiRegularMesh& mesh);
+SurfaceFitStats fit_to_surface(const PatchSurface& surface, const std::vector<uint32_t>& foot, double finest_edge, const ButterflyWavelet& wavelet,
+                               SemiRegularMesh& mesh);
 
 }  // namespace ooc::codec
