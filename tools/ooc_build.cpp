@@ -116,11 +116,8 @@ std::string summary(const Partition& part, uint32_t patch_faces, double seconds)
 
 void print_normal_offsets(const ooc::codec::RemeshSummary& rs) {
   if (rs.normal_placed + rs.normal_carried + rs.normal_rejected > 0)
-    std::printf("normal offsets: %llu vertices on their normal lines, %llu carried; %u patches kept relaxed (farther from the input)\n",
-                static_cast<unsigned long long>(rs.normal_placed), static_cast<unsigned long long>(rs.normal_carried), rs.normal_rejected);
-  if (rs.surface_fitted + rs.surface_held > 0)
-    std::printf("surface fit: %llu vertices moved along their normals (least squares), %llu held at folds\n",
-                static_cast<unsigned long long>(rs.surface_fitted), static_cast<unsigned long long>(rs.surface_held));
+    ooc::tools::print_normal_offsets_line(rs.normal_placed, rs.normal_carried, rs.normal_rejected);
+  if (rs.surface_fitted + rs.surface_held > 0) ooc::tools::print_surface_fit_line(rs.surface_fitted, rs.surface_held);
 }
 
 // The remesh's summary lines; `patches` (when not 0) leads the first.

@@ -116,12 +116,8 @@ int main(int argc, char** argv) {
                 lloyd, repairs, static_cast<unsigned long long>(ears_flipped), static_cast<unsigned long long>(ears_left));
     std::printf("features: %llu vertices snapped onto input vertices (--snap %g finest edges), %llu around them relaxed\n",
                 static_cast<unsigned long long>(snapped), mo.snap_distance, static_cast<unsigned long long>(snap_relaxed));
-    if (mo.normal_offsets)
-      std::printf("normal offsets: %llu vertices on their normal lines, %llu carried; %u patches kept relaxed (farther from the input)\n",
-                  static_cast<unsigned long long>(normal_placed), static_cast<unsigned long long>(normal_carried), normal_rejected);
-    if (mo.surface_fit)
-      std::printf("surface fit: %llu vertices moved along their normals (least squares), %llu held at folds\n",
-                  static_cast<unsigned long long>(fitted), static_cast<unsigned long long>(held));
+    if (mo.normal_offsets) ooc::tools::print_normal_offsets_line(normal_placed, normal_carried, normal_rejected);
+    if (mo.surface_fit) ooc::tools::print_surface_fit_line(fitted, held);
     // The remeshing error against the input, measured after the timing above (it is not part of the
     // remesher's cost). The input is read again in memory: the partition has welded and dropped faces.
     const double t1 = ooc::tools::now_seconds();
