@@ -335,6 +335,7 @@ TEST(BuildTool, ExtractAndRemeshRefuseBadInputAndLeaveNothing) {
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --snap 1000", "--snap", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --snap inf", "--snap", 2},
       {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --no-normal-offsets=maybe", "--no-normal-offsets", 2},
+      {remesh + " " + dir.file("m.ply") + " -o " + dir.file("out.ply") + " --surface-fit maybe", "--surface-fit", 2},
       {extract + " " + dir.file("m.ooc") + " -o " + dir.file("out.ply") + " --bytes-fraction nan", "--bytes-fraction", 2},
   };
   for (const Case& c : cases) {
