@@ -53,6 +53,23 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
     const double radius = std::max({length(a - at), length(b - at), length(c - at)}) * (1 + 1e-9);
     sphere_[t] = {centre.x, centre.y, centre.z, std::nextafter(static_cast<float>(radius), INFINITY)};
   }
+  prepared_.resize(nt);
+  for (size_t t = 0; t < nt; ++t) {
+    const Vec3d a(positions_[triangles_[t][0]]), b(positions_[triangles_[t][1]]), c(positions_[triangles_[t][2]]);
+    const Vec3d ab = b - a, ac = c - a, n = cross(ab, ac);
+    const double ab2 = dot(ab, ab), ac2 = dot(ac, ac), bc2 = squared_length(c - b), nn = dot(n, n);
+    Prepared& pt = prepared_[t];
+    pt.a = Vec3f(a);
+    pt.ab = Vec3f(ab);
+    pt.ac = Vec3f(ac);
+    pt.ab2 = static_cast<float>(ab2);
+    pt.ac2 = static_cast<float>(ac2);
+    pt.ab_ac = static_cast<float>(dot(ab, ac));
+    // The general test's sliver bound (ooc/surface_distance.cpp), and edges whose squares stay normal floats.
+    const bool usable = nn > 1e-20 * ab2 * ac2 && std::min({ab2, ac2, bc2}) > 1e-30;
+    pt.unit_normal = usable ? Vec3f(n / std::sqrt(nn)) : Vec3f{};
+    pt.bc2 = usable ? static_cast<float>(bc2) : 0.0f;
+  }
   ring_first_.assign(nt + 1, 0);
   ring_.reserve(12 * nt);
   for (size_t t = 0; t < nt; ++t) {
@@ -79,28 +96,60 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
   }
 }
 
+PatchSurface::Closest PatchSurface::closest_on(uint32_t t, const Vec3d& p) const { return closest_on_fast(t, p); }
+PatchSurface::Closest PatchSurface::closest_on_fast(uint32_t t, const Vec3d& p) const {
+  const Prepared& pt = prepared_[t];
+  const Vec3d a(pt.a);
+  if (pt.degenerate()) {
+    const Triangle& tri = triangles_[t];
+    const Vec3d q = closest_point_on_triangle(p, Vec3d(positions_[tri[0]]), Vec3d(positions_[tri[1]]), Vec3d(positions_[tri[2]]));
+    return {q, squared_length(p - q), false};
+  }
+  // Ericson's Voronoi regions with the edges' dot products read, not computed: bp = ap - ab and
+  // cp = ap - ac, so dot(ab, bp) = d1 - |ab|^2 and so on.
+  const Vec3d ab(pt.ab), ac(pt.ac);
+  const double ab2 = pt.ab2, ac2 = pt.ac2, ab_ac = pt.ab_ac;
+  const Vec3d ap = p - a;
+  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+  auto at = [&](const Vec3d& q) { return Closest{q, squared_length(p - q), false}; };
+  if (d1 <= 0 && d2 <= 0) return at(a);
+  const double d3 = d1 - ab2, d4 = d2 - ab_ac;
+  if (d3 >= 0 && d4 <= d3) return at(Vec3d(positions_[triangles_[t][1]]));
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return at(a + ab * (d1 / ab2));
+  const double d5 = d1 - ab_ac, d6 = d2 - ac2;
+  if (d6 >= 0 && d5 <= d6) return at(Vec3d(positions_[triangles_[t][2]]));
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return at(a + ac * (d2 / ac2));
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) return at(a + ab + (ac - ab) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))));
+  // The face region: projected on the plane (see closest_point_on_triangle for why not barycentric).
+  const Vec3d n(pt.unit_normal);
+  const double h = dot(ap, n);
+  return {p - n * h, h * h, true};
+}
+
 FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const { return project(p, start, start); }
 
 FootPoint PatchSurface::project(const Vec3d& p, uint32_t start, uint32_t other_start) const {
   FootPoint best;
   if (triangles_.empty()) return best;
-  auto eval = [&](uint32_t t) {
-    const Triangle& tri = triangles_[t];
-    const Vec3d q = closest_point_on_triangle(p, Vec3d(positions_[tri[0]]), Vec3d(positions_[tri[1]]), Vec3d(positions_[tri[2]]));
-    return std::make_pair(q, squared_length(p - q));
-  };
   start = std::min<uint32_t>(start, triangle_count() - 1);
   other_start = std::min<uint32_t>(other_start, triangle_count() - 1);
-  auto [q0, d0] = eval(start);
-  best = {start, q0, d0};
+  Closest c0 = closest_on(start, p);
+  best = {start, c0.point, c0.distance2};
+  bool interior = c0.interior;
   // Triangles already measured: the fans of a triangle's corners overlap, and a triangle measured
   // once cannot beat the best later (the best only gets nearer), so each is measured once.
   uint32_t seen[128];
   size_t seen_count = 0;
   seen[seen_count++] = start;
   if (other_start != start) {
-    auto [q1, d1] = eval(other_start);
-    if (d1 < best.distance2) best = {other_start, q1, d1};
+    const Closest c1 = closest_on(other_start, p);
+    if (c1.distance2 < best.distance2) {
+      best = {other_start, c1.point, c1.distance2};
+      interior = c1.interior;
+    }
     seen[seen_count++] = other_start;
   }
   auto first_visit = [&](uint32_t t) {
@@ -111,19 +160,8 @@ FootPoint PatchSurface::project(const Vec3d& p, uint32_t start, uint32_t other_s
   };
   // Descend through the triangles around the current best triangle's corners. A closest point inside
   // a triangle (not on its border) is a local minimum of the distance: stop there.
-  for (int step = 0; step < 256; ++step) {
+  for (int step = 0; step < 256 && !interior; ++step) {
     const uint32_t cur = best.triangle;
-    const Triangle& tri = triangles_[cur];
-    const Vec3d a(positions_[tri[0]]), b(positions_[tri[1]]), c(positions_[tri[2]]);
-    const Vec3d n = cross(b - a, c - a);
-    const double n2 = squared_length(n);
-    if (n2 > 0) {
-      // Barycentric coordinates of the foot point: all clearly positive means the interior.
-      const Vec3d& q = best.point;
-      const double u = dot(cross(c - b, q - b), n) / n2, v = dot(cross(a - c, q - c), n) / n2;
-      const double w = 1 - u - v;
-      if (u > 1e-9 && v > 1e-9 && w > 1e-9) break;
-    }
     bool improved = false;
     // No point of a triangle is nearer than its sphere: skip it when that is clearly no nearer than the
     // best (the margin keeps ties within rounding to the exact test). Skipped triangles need not be
@@ -134,9 +172,10 @@ FootPoint PatchSurface::project(const Vec3d& p, uint32_t start, uint32_t other_s
       const Sphere& sphere = sphere_[t];
       const double bound = sphere.radius + reach;
       if (squared_length(p - Vec3d{sphere.x, sphere.y, sphere.z}) > bound * bound || !first_visit(t)) continue;
-      auto [q, d] = eval(t);
-      if (d < best.distance2) {
-        best = {t, q, d};
+      const Closest c = closest_on(t, p);
+      if (c.distance2 < best.distance2) {
+        best = {t, c.point, c.distance2};
+        interior = c.interior;
         reach = std::sqrt(best.distance2 * (1 + 1e-9));
         improved = true;
       }

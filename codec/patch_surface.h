@@ -72,6 +72,26 @@ class PatchSurface {
     float x, y, z, radius;
   };
   std::vector<Sphere> sphere_;
+  // Per triangle what its closest-point test needs, read from one cache line: a corner, the two edges
+  // from it, their dot products and the unit normal (Ericson's six dot products become two, and the
+  // face region's projection one more). A triangle with a zero edge or a sliver's area has
+  // `degenerate` set and goes to the general closest_point_on_triangle.
+  struct alignas(64) Prepared {
+    Vec3f a, ab, ac, unit_normal;
+    float ab2, ac2, ab_ac, bc2;
+    bool degenerate() const { return !(bc2 > 0); }
+  };
+  static_assert(sizeof(Prepared) == 64);
+  std::vector<Prepared> prepared_;
+  // The closest point of triangle t to p, its squared distance, and whether it lies in the face's
+  // interior region (a local minimum of the distance over the surface: the walk stops there).
+  struct Closest {
+    Vec3d point;
+    double distance2;
+    bool interior;
+  };
+  Closest closest_on(uint32_t t, const Vec3d& p) const;
+  Closest closest_on_fast(uint32_t t, const Vec3d& p) const;
   // Per triangle, the other triangles around its corners, each once, in the order the corners' fans
   // meet them (corner 0's fan, then the new ones of corner 1's, then of corner 2's): project()'s steps.
   std::vector<uint32_t> ring_first_, ring_;

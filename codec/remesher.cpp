@@ -709,6 +709,9 @@ namespace {
 constexpr double kFidelityMiss = 2.0;  // in finest edge lengths
 constexpr size_t kFidelitySeedsPerRound = 64;
 constexpr double kFidelityStretch = 6.0;  // a finest edge this many finest edges long bridges a thin part
+constexpr double kFinEdge = 2.0;          // a finest triangle with an edge this long may be a fin
+constexpr size_t kFinTriangles = 256;     // the longest such triangles measured per check
+constexpr double kFinTrigger = 0.75;      // finest edges off the surface: a fin that counts
 // Normal offsets are kept when the input's summed squared distance to the placed mesh (with the bridges'
 // term, as the fidelity rounds count it) grows by at most this factor: the rate they save (a quarter
 // of the file at 70-75 dB) is worth more than a little distance, but not a bridge.
@@ -776,17 +779,19 @@ std::vector<uint8_t> curve_vertices(const RemeshInput& input) {
 // bottom of the tree without sorting (whole base triangles as blocks made the queries slower by as
 // much as the build saved). In parallel; each chunk's queries start from the previous answer, which
 // only prunes.
-std::vector<ClosestHit> nearest_on_finest(const RemeshInput& input, const SemiRegularMesh& m) {
+// `only`, when given, lists the input vertices to measure (the others get distance 0 and no triangle).
+std::vector<ClosestHit> nearest_on_finest(const RemeshInput& input, const SemiRegularMesh& m, const std::vector<uint32_t>* only = nullptr) {
   TriangleMesh finest;
   finest.positions = m.positions;
   finest.triangles = m.faces.back();
   const int block_levels = m.hierarchy.empty() ? std::min(m.levels, 2) : 0;
   const TriangleBvh bvh(finest, uint32_t{1} << (2 * block_levels));
-  const auto n = static_cast<uint32_t>(input.positions.size());
-  std::vector<ClosestHit> hit(n);
+  const auto n = static_cast<uint32_t>(only ? only->size() : input.positions.size());
+  std::vector<ClosestHit> hit(input.positions.size(), only ? ClosestHit{{}, 0.0, kNoTriangle} : ClosestHit{});
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 512), [&](const tbb::blocked_range<uint32_t>& chunk) {
     uint32_t hint = kNoTriangle;
-    for (uint32_t v = chunk.begin(); v != chunk.end(); ++v) {
+    for (uint32_t i = chunk.begin(); i != chunk.end(); ++i) {
+      const uint32_t v = only ? (*only)[i] : i;
       hit[v] = bvh.closest(Vec3d(input.positions[v]), hint);
       hint = hit[v].triangle;
     }
@@ -794,14 +799,78 @@ std::vector<ClosestHit> nearest_on_finest(const RemeshInput& input, const SemiRe
   return hit;
 }
 
+// The input vertices (off the boundary curves) that may lie farther than `threshold` from the finished
+// mesh's finest level: all but those a finest triangle proves near. Each input vertex asks the finest
+// vertices whose feet lie on its own triangles for the nearest of them, and that one's triangles for a
+// point within the threshold (the same closest-point test as the tree's, so a vertex found near here
+// is near there too). `feet`: the finest vertices' foot triangles on the input; `fans`: the finest
+// level's triangles around each vertex.
+std::vector<uint32_t> maybe_far(const RemeshInput& input, const PatchSurface& surface, const std::vector<uint32_t>& feet,
+                                const SemiRegularMesh& m, const VertexTriangles& fans, const std::vector<uint8_t>& on_curve,
+                                double threshold) {
+  const auto n = static_cast<uint32_t>(input.positions.size());
+  std::vector<uint32_t> all;
+  if (feet.size() != m.positions.size()) {
+    for (uint32_t v = 0; v < n; ++v)
+      if (!on_curve[v]) all.push_back(v);
+    return all;
+  }
+  // The finest vertices by foot triangle (a counting sort).
+  const uint32_t nt = surface.triangle_count();
+  std::vector<uint32_t> first(nt + 1, 0), by_foot(feet.size());
+  for (uint32_t t : feet) ++first[std::min(t, nt - 1) + 1];
+  for (uint32_t t = 0; t < nt; ++t) first[t + 1] += first[t];
+  {
+    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
+    for (uint32_t u = 0; u < feet.size(); ++u) by_foot[fill[std::min(feet[u], nt - 1)]++] = u;
+  }
+  const std::vector<Triangle>& tris = m.faces.back();
+  const double limit2 = threshold * threshold;
+  std::vector<uint8_t> far(n, 0);
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n, 1024), [&](const tbb::blocked_range<uint32_t>& chunk) {
+    for (uint32_t v = chunk.begin(); v != chunk.end(); ++v) {
+      if (on_curve[v]) continue;
+      const Vec3d p(input.positions[v]);
+      uint32_t nearest = UINT32_MAX;
+      double nearest2 = INFINITY;
+      for (uint32_t i = surface.fan_begin(v); i < surface.fan_end(v); ++i) {
+        const uint32_t t = surface.fan(i);
+        for (uint32_t j = first[t]; j < first[t + 1]; ++j) {
+          const double d2 = squared_length(Vec3d(m.positions[by_foot[j]]) - p);
+          if (d2 < nearest2) {
+            nearest2 = d2;
+            nearest = by_foot[j];
+          }
+        }
+      }
+      bool near = false;
+      if (nearest != UINT32_MAX)
+        for (uint32_t t : fans.around(nearest)) {
+          const Triangle& f = tris[t];
+          const Vec3d q = closest_point_on_triangle(p, Vec3d(m.positions[f[0]]), Vec3d(m.positions[f[1]]), Vec3d(m.positions[f[2]]));
+          if (squared_length(p - q) <= limit2) {
+            near = true;
+            break;
+          }
+        }
+      far[v] = !near;
+    }
+  });
+  for (uint32_t v = 0; v < n; ++v)
+    if (far[v]) all.push_back(v);
+  return all;
+}
+
 // Input vertices far from the finished mesh, worst first, then those nearest the middles of stretched
-// finest edges (bridges over thin parts), at most one per base edge of each other; `error` gets the sum
-// of the squared distances of all input vertices to it, plus the bridges' middles' squared distances to
-// the nearest input vertex weighted by the triangles they span. Without `need_error`, a mesh that
+// finest edges (bridges over thin parts), then those under the centroids of fins (stretched triangles
+// standing off the surface), at most one per base edge of each other; `error` gets the sum of the
+// squared distances of all input vertices to it, plus the bridges' middles' squared distances to the
+// nearest input vertex weighted by the triangles they span, plus the fins' (below). Without `need_error`, a mesh that
 // misses no vertex and bridges nothing may return at once (error then +infinity): a vertex near a mesh
 // vertex is near the mesh, which a grid of its vertices shows without building a tree.
-std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResult& r, const RemeshOptions& options, double& error,
-                                      bool need_error, std::vector<ClosestHit>& hit) {
+std::vector<uint32_t> missed_vertices(const RemeshInput& input, const PatchSurface& surface, const std::vector<uint32_t>& feet,
+                                      const RemeshResult& r, const RemeshOptions& options, double& error, bool need_error,
+                                      std::vector<ClosestHit>& hit) {
   const SemiRegularMesh& m = r.mesh;
   error = INFINITY;
   hit.clear();
@@ -847,8 +916,77 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
       if (std::sqrt(best) > 0.5 * finest_edge) bridged.push_back({std::sqrt(best), best_v});
     }
   }
-  if (bridged.empty() && !need_error && all_near_vertices(input.positions, on_curve, m.positions, kFidelityMiss * finest_edge)) return {};
-  error = bridge_error;
+  // Fins: a finest triangle with an edge over kFinEdge finest edges whose centroid stands more than
+  // half a finest edge off the input (its corners on both sides of a thin part, an ear or a claw, and
+  // its middle in the air: every input vertex can still be near the mesh). The input vertex nearest
+  // the centroid's foot is a seed candidate, and the centroid's squared distance counts in the error,
+  // weighted by the triangle's area over an input vertex's share of the area.
+  std::vector<std::pair<double, uint32_t>> fins;  // (distance of the centroid to the input, vertex)
+  double fin_error = 0;
+  {
+    const auto& tris = m.faces.back();
+    const double limit2 = kFinEdge * kFinEdge * finest_edge * finest_edge;
+    std::vector<std::pair<double, uint32_t>> stretched;  // (longest edge squared, triangle)
+    for (uint32_t t = 0; t < tris.size(); ++t) {
+      const Vec3d a(m.positions[tris[t][0]]), b(m.positions[tris[t][1]]), c(m.positions[tris[t][2]]);
+      const double longest2 = std::max({squared_length(b - a), squared_length(c - b), squared_length(a - c)});
+      if (longest2 > limit2) stretched.push_back({longest2, t});
+    }
+    std::sort(stretched.begin(), stretched.end(), [](const auto& x, const auto& y) { return x.first > y.first || (x.first == y.first && x.second < y.second); });
+    if (stretched.size() > kFinTriangles) stretched.resize(kFinTriangles);
+    // A walk from the corners' feet bounds the centroid's distance from above (it finds a surface
+    // point, maybe not the nearest): a triangle it finds near is no fin, and only the others are
+    // measured exactly, against a tree of the patch that most checks then need not build.
+    const bool walks = feet.size() == m.positions.size();
+    auto centroid = [&](uint32_t t) { return (Vec3d(m.positions[tris[t][0]]) + Vec3d(m.positions[tris[t][1]]) + Vec3d(m.positions[tris[t][2]])) / 3.0; };
+    std::vector<uint32_t> suspects;
+    double farthest2 = walks ? 0.0 : INFINITY;  // the suspects' largest bound
+    for (const auto& [longest2, t] : stretched) {
+      if (walks) {
+        const Vec3d c = centroid(t);
+        const Triangle& tri = tris[t];
+        const double bound2 = std::min(surface.project(c, feet[tri[0]], feet[tri[1]]).distance2, surface.project(c, feet[tri[2]]).distance2);
+        if (!(bound2 > 0.25 * finest_edge * finest_edge)) continue;
+        farthest2 = std::max(farthest2, bound2);
+      }
+      suspects.push_back(t);
+    }
+    // None can reach kFinTrigger (below): the fins would not count, so they need no measuring.
+    if (!(farthest2 >= kFinTrigger * kFinTrigger * finest_edge * finest_edge)) suspects.clear();
+    if (!suspects.empty() && !input.triangles.empty()) {
+      TriangleMesh patch;
+      patch.positions = input.positions;
+      patch.triangles = input.triangles;
+      const TriangleBvh bvh(patch);
+      const double share = std::max(surface.area() / double(input.positions.size()), 1e-300);
+      for (uint32_t t : suspects) {
+        const ClosestHit h = bvh.closest(centroid(t));
+        const double d = std::sqrt(h.distance2);
+        if (!(d > 0.5 * finest_edge)) continue;
+        const Vec3d a(m.positions[tris[t][0]]), b(m.positions[tris[t][1]]), c(m.positions[tris[t][2]]);
+        fin_error += h.distance2 * (0.5 * length(cross(b - a, c - a)) / share);
+        double nearest = INFINITY;
+        uint32_t seed = UINT32_MAX;
+        for (uint32_t v : input.triangles[h.triangle]) {
+          const double d2 = squared_length(Vec3d(input.positions[v]) - h.point);
+          if (!on_curve[v] && d2 < nearest) {
+            nearest = d2;
+            seed = v;
+          }
+        }
+        if (seed != UINT32_MAX) fins.push_back({d, seed});
+      }
+    }
+  }
+  // Fins that stand off by little are the sagitta of a stretched triangle on a bend, which a round of
+  // seeds would not remove (spheres have some in most patches): they count only when one of them
+  // stands clearly off.
+  if (!fins.empty() && std::max_element(fins.begin(), fins.end())->first < kFinTrigger * finest_edge) {
+    fins.clear();
+    fin_error = 0;
+  }
+  if (bridged.empty() && fins.empty() && !need_error && all_near_vertices(input.positions, on_curve, m.positions, kFidelityMiss * finest_edge)) return {};
+  error = bridge_error + fin_error;
   hit = nearest_on_finest(input, m);
   const auto n = static_cast<uint32_t>(input.positions.size());
   // Summed in vertex order: the same error bit for bit whatever the thread count.
@@ -860,7 +998,9 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const RemeshResu
   }
   sort_farthest_first(far);
   sort_farthest_first(bridged);
+  sort_farthest_first(fins);
   far.insert(far.end(), bridged.begin(), bridged.end());
+  far.insert(far.end(), fins.begin(), fins.end());
   std::vector<uint32_t> chosen;
   for (const auto& [d, v] : far) {
     bool apart = true;
@@ -883,22 +1023,29 @@ struct Snapped {
   std::vector<uint32_t> vertices;
   VertexTriangles fans;
 };
-Snapped snap_features(const RemeshInput& input, RemeshResult& r, double threshold, std::vector<ClosestHit> known) {
+Snapped snap_features(const RemeshInput& input, const PatchSurface& surface, const std::vector<uint32_t>& feet, RemeshResult& r,
+                      double threshold, std::vector<ClosestHit> known) {
   constexpr double kSnapCosine = 0.25;  // a triangle may turn by up to 75 degrees
   SemiRegularMesh& m = r.mesh;
   Snapped out;
   if (r.fallback || m.faces.empty() || m.faces.back().empty() || !m.hierarchy.empty()) return out;
   const std::vector<Triangle>& tris = m.faces.back();
-  const std::vector<ClosestHit> hit = known.empty() ? nearest_on_finest(input, m) : std::move(known);
+  const auto nv = static_cast<uint32_t>(m.positions.size());
+  out.fans = VertexTriangles(tris, nv);
   const std::vector<uint8_t> on_curve = curve_vertices(input);
+  std::vector<ClosestHit> hit = std::move(known);
+  if (hit.empty()) {
+    // Exact distances only where the finest triangles near a vertex's own do not settle it.
+    const std::vector<uint32_t> candidates = maybe_far(input, surface, feet, m, out.fans, on_curve, threshold);
+    if (candidates.empty()) return out;
+    hit = nearest_on_finest(input, m, &candidates);
+  }
   const auto n = static_cast<uint32_t>(input.positions.size());
   std::vector<std::pair<double, uint32_t>> far;
   for (uint32_t v = 0; v < n; ++v)
     if (!on_curve[v] && hit[v].distance2 > threshold * threshold) far.push_back({hit[v].distance2, v});
   sort_farthest_first(far);
   if (far.empty()) return out;
-  const auto nv = static_cast<uint32_t>(m.positions.size());
-  out.fans = VertexTriangles(tris, nv);
   const std::vector<uint32_t>& first = out.fans.first;
   const std::vector<uint32_t>& around = out.fans.list;
   // Turns are measured against the unsnapped mesh, so that moves of neighbouring vertices do not add up.
@@ -1020,7 +1167,7 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
   RemeshOptions again = options;
   double error = 0;
   std::vector<ClosestHit> hits;  // of r's finest level, when the fidelity check computed them
-  std::vector<uint32_t> missed = options.fidelity_rounds > 0 ? missed_vertices(input, r, again, error, false, hits) : std::vector<uint32_t>{};
+  std::vector<uint32_t> missed = options.fidelity_rounds > 0 ? missed_vertices(input, surface, feet, r, again, error, false, hits) : std::vector<uint32_t>{};
   for (int round = 0; round < options.fidelity_rounds && !missed.empty(); ++round) {
     again.extra_seeds.insert(again.extra_seeds.end(), missed.begin(), missed.end());
     // A rerun without a valid base is discarded below, so it is not refined: its input triangles
@@ -1029,9 +1176,16 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     RemeshResult next = Remesher(input, again, surface, voronoi, sampled).run(/*keep_input=*/false, &next_feet);
     double next_error = 0;
     std::vector<ClosestHit> next_hits;
-    std::vector<uint32_t> next_missed = missed_vertices(input, next, again, next_error, true, next_hits);
-    // Keep the new mesh only when it is valid and nearer the input (seeds do not always help).
-    if (next.fallback || !(next_error < error)) break;
+    std::vector<uint32_t> next_missed = missed_vertices(input, surface, next_feet, next, again, next_error, true, next_hits);
+    // Keep the new mesh only when it is valid and nearer the input. Seeds do not always help: those of
+    // one round move the whole remesh, and a rerun that is farther may miss elsewhere, so its misses
+    // still seed the next round (the seeds accumulate) while the nearer mesh stays.
+    if (next.fallback) break;
+    if (!(next_error < error)) {
+      r.lloyd_iterations += next.lloyd_iterations;
+      missed = std::move(next_missed);
+      continue;
+    }
     next.lloyd_iterations += r.lloyd_iterations;
     r = std::move(next);
     feet = std::move(next_feet);
@@ -1053,12 +1207,12 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     const NormalOffsetStats s = place_on_normals(surface, feet, options.base_edge / std::pow(2.0, r.mesh.levels), *wavelet, r.mesh, &placed_feet);
     double placed_error = 0;
     std::vector<ClosestHit> placed_hits;
-    missed_vertices(input, r, options, placed_error, false, placed_hits);
+    missed_vertices(input, surface, placed_feet, r, options, placed_error, false, placed_hits);
     bool keep = placed_hits.empty();
     if (!keep) {
       if (hits.empty()) {
         r.mesh.positions.swap(relaxed);
-        missed_vertices(input, r, options, error, true, hits);
+        missed_vertices(input, surface, feet, r, options, error, true, hits);
         r.mesh.positions.swap(relaxed);
       }
       keep = placed_error <= kNormalOffsetTolerance * error;
@@ -1075,7 +1229,7 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
   }
   if (options.snap_distance > 0 && options.base_edge > 0) {
     const double finest_edge = options.base_edge / std::pow(2.0, r.mesh.levels);
-    const Snapped snapped = snap_features(input, r, options.snap_distance * finest_edge, std::move(hits));
+    const Snapped snapped = snap_features(input, surface, feet, r, options.snap_distance * finest_edge, std::move(hits));
     r.snapped = static_cast<uint32_t>(snapped.vertices.size());
     if (options.relax_snapped) r.snap_relaxed = relax_around_snapped(surface, feet, snapped, finest_edge, r.mesh);
   }

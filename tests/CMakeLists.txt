@@ -63,6 +63,7 @@ ooc_test(codec_tests
   codec/lloyd_test.cpp
   codec/normal_offsets_test.cpp
   codec/surface_fit_test.cpp
+  codec/patch_surface_test.cpp
 )
 target_link_libraries(codec_tests PRIVATE ooc::codec)
 

@@ -1,0 +1,103 @@
+// The patch surface's closest-point walk (codec/patch_surface.h): its prepared triangles give the same
+// points as the exact test of ooc/surface_distance.h, and the walk from a nearby start finds the
+// global closest point of a smooth surface.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <random>
+
+#include "codec/patch_surface.h"
+#include "ooc/surface_distance.h"
+
+namespace ooc::test {
+namespace {
+
+// A unit sphere: an icosahedron split 1:4 `levels` times, its vertices pushed onto the sphere.
+TriangleMesh icosphere(int levels) {
+  const float g = (1 + std::sqrt(5.0f)) / 2;
+  TriangleMesh m;
+  m.positions = {{-1, g, 0}, {1, g, 0}, {-1, -g, 0}, {1, -g, 0}, {0, -1, g}, {0, 1, g},
+                 {0, -1, -g}, {0, 1, -g}, {g, 0, -1}, {g, 0, 1}, {-g, 0, -1}, {-g, 0, 1}};
+  m.triangles = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                 {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                 {3, 8, 9},  {4, 9, 5},  {2, 4, 11},  {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+  for (int level = 0; level < levels; ++level) {
+    std::map<std::pair<uint32_t, uint32_t>, uint32_t> middle;
+    auto split = [&](uint32_t a, uint32_t b) {
+      const auto key = std::minmax(a, b);
+      const auto [it, added] = middle.emplace(key, static_cast<uint32_t>(m.positions.size()));
+      if (added) m.positions.push_back((m.positions[a] + m.positions[b]) * 0.5f);
+      return it->second;
+    };
+    std::vector<Triangle> finer;
+    for (const Triangle& t : m.triangles) {
+      const uint32_t ab = split(t[0], t[1]), bc = split(t[1], t[2]), ca = split(t[2], t[0]);
+      finer.insert(finer.end(), {Triangle{t[0], ab, ca}, Triangle{t[1], bc, ab}, Triangle{t[2], ca, bc}, Triangle{ab, bc, ca}});
+    }
+    m.triangles = std::move(finer);
+  }
+  for (Vec3f& p : m.positions) p = Vec3f(normalized(Vec3d(p)));
+  return m;
+}
+
+// From a start next to the answer, the walk on a sphere lands on the tree's closest point: the same
+// distance and point within a millionth of an edge (the prepared triangles' edges and normals are
+// floats, which is far below the float positions' own rounding). The queries lie within an edge of
+// the surface.
+TEST(PatchSurface, TheWalkFindsTheClosestPointOfASmoothSurface) {
+  const TriangleMesh mesh = icosphere(5);
+  const codec::PatchSurface surface(mesh.positions, mesh.triangles);
+  const TriangleBvh tree(mesh);
+  const double edge = std::sqrt(4 * surface.area() / std::sqrt(3.0) / double(mesh.triangles.size()));
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<uint32_t> pick(0, static_cast<uint32_t>(mesh.triangles.size() - 1));
+  std::uniform_real_distribution<double> offset(-0.5 * edge, 0.5 * edge);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const Triangle& t = mesh.triangles[pick(rng)];
+    const Vec3d centre = (Vec3d(mesh.positions[t[0]]) + Vec3d(mesh.positions[t[1]]) + Vec3d(mesh.positions[t[2]])) / 3.0;
+    // Outside, where the distance over a convex surface has one local minimum (inside, the planes of two
+    // faces across a convex edge each hold one).
+    Vec3d p = centre + Vec3d{offset(rng), offset(rng), offset(rng)};
+    if (length(p) < 1) p = p * (2 / length(p) - 1);
+    const ClosestHit exact = tree.closest(p);
+    // A start one vertex fan away from the answer.
+    const uint32_t start = surface.some_triangle(mesh.triangles[exact.triangle][trial % 3]);
+    const codec::FootPoint walk = surface.project(p, start);
+    ASSERT_NEAR(std::sqrt(walk.distance2), std::sqrt(exact.distance2), 1e-6 * edge) << "trial " << trial << " walk " << walk.triangle << " exact " << exact.triangle << " start " << start << " p " << p.x << " " << p.y << " " << p.z << " d " << std::sqrt(walk.distance2) << " " << std::sqrt(exact.distance2) << " edge " << edge;
+    ASSERT_LE(length(walk.point - exact.point), 1e-6 * edge) << "trial " << trial;
+    ASSERT_NEAR(std::sqrt(walk.distance2), length(walk.point - p), 1e-6 * edge);
+  }
+}
+
+// Zero-area triangles (three collinear corners, two equal corners) and slivers go to the general test:
+// the walk over a strip of them still returns the nearest point of the strip, measured exactly.
+TEST(PatchSurface, DegenerateTrianglesAreMeasuredExactly) {
+  TriangleMesh m;
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {1, 1, 0}, {0, 1, 0}, {2, 1e-9f, 0}, {2, 1, 0}};
+  m.triangles = {{0, 1, 2},   // collinear: no area
+                 {0, 1, 3},   // a proper triangle
+                 {0, 3, 4},   // another
+                 {1, 1, 3},   // a repeated corner
+                 {1, 5, 2},   // a sliver
+                 {1, 6, 3}};  // a proper one beside it
+  const codec::PatchSurface surface(m.positions, m.triangles);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> coordinate(-0.5, 2.5);
+  for (int trial = 0; trial < 500; ++trial) {
+    const Vec3d p{coordinate(rng), coordinate(rng), coordinate(rng) - 1.0};
+    double best = INFINITY;
+    for (const Triangle& t : m.triangles)
+      best = std::min(best, squared_length(p - closest_point_on_triangle(p, Vec3d(m.positions[t[0]]), Vec3d(m.positions[t[1]]),
+                                                                          Vec3d(m.positions[t[2]]))));
+    for (uint32_t start = 0; start < m.triangles.size(); ++start) {
+      const codec::FootPoint walk = surface.project(p, start);
+      ASSERT_TRUE(std::isfinite(walk.distance2));
+      // A walk may stop at a local minimum only where the strip bends; this one is flat.
+      EXPECT_NEAR(walk.distance2, best, 1e-12) << "trial " << trial << " start " << start;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace ooc::test
