@@ -96,8 +96,7 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
   }
 }
 
-PatchSurface::Closest PatchSurface::closest_on(uint32_t t, const Vec3d& p) const { return closest_on_fast(t, p); }
-PatchSurface::Closest PatchSurface::closest_on_fast(uint32_t t, const Vec3d& p) const {
+PatchSurface::Closest PatchSurface::closest_on(uint32_t t, const Vec3d& p) const {
   const Prepared& pt = prepared_[t];
   const Vec3d a(pt.a);
   if (pt.degenerate()) {
@@ -106,7 +105,7 @@ PatchSurface::Closest PatchSurface::closest_on_fast(uint32_t t, const Vec3d& p) 
     return {q, squared_length(p - q), false};
   }
   // Ericson's Voronoi regions with the edges' dot products read, not computed: bp = ap - ab and
-  // cp = ap - ac, so dot(ab, bp) = d1 - |ab|^2 and so on.
+  // cp = ap - ac, so dot(ab, bp) = d1 - |ab|^2 and so on. The corners come exactly from the positions.
   const Vec3d ab(pt.ab), ac(pt.ac);
   const double ab2 = pt.ab2, ac2 = pt.ac2, ab_ac = pt.ab_ac;
   const Vec3d ap = p - a;

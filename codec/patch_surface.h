@@ -91,7 +91,6 @@ class PatchSurface {
     bool interior;
   };
   Closest closest_on(uint32_t t, const Vec3d& p) const;
-  Closest closest_on_fast(uint32_t t, const Vec3d& p) const;
   // Per triangle, the other triangles around its corners, each once, in the order the corners' fans
   // meet them (corner 0's fan, then the new ones of corner 1's, then of corner 2's): project()'s steps.
   std::vector<uint32_t> ring_first_, ring_;
