@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 
 namespace ooc::codec {
 
@@ -70,6 +72,7 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
     pt.unit_normal = usable ? Vec3f(n / std::sqrt(nn)) : Vec3f{};
     pt.bc2 = usable ? static_cast<float>(bc2) : 0.0f;
   }
+  if (const char* salt = std::getenv("OOC_REMESH_JITTER")) jitter_salt_ = std::strtoull(salt, nullptr, 10);
   ring_first_.assign(nt + 1, 0);
   ring_.reserve(12 * nt);
   for (size_t t = 0; t < nt; ++t) {
@@ -97,6 +100,12 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
 }
 
 PatchSurface::Closest PatchSurface::closest_on(uint32_t t, const Vec3d& p) const {
+  Closest c = closest_prepared(t, p);
+  if (jitter_salt_) jitter(t, p, c);
+  return c;
+}
+
+PatchSurface::Closest PatchSurface::closest_prepared(uint32_t t, const Vec3d& p) const {
   const Prepared& pt = prepared_[t];
   const Vec3d a(pt.a);
   if (pt.degenerate()) {
@@ -126,6 +135,24 @@ PatchSurface::Closest PatchSurface::closest_on(uint32_t t, const Vec3d& p) const
   const Vec3d n(pt.unit_normal);
   const double h = dot(ap, n);
   return {p - n * h, h * h, true};
+}
+
+void PatchSurface::jitter(uint32_t t, const Vec3d& p, Closest& c) const {
+  // SplitMix64 of the salt, the triangle and the query's bits.
+  auto mix = [](uint64_t x) {
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+  };
+  uint64_t bits[3];
+  std::memcpy(bits, &p, sizeof bits);
+  const uint64_t h = mix(mix(mix(mix(jitter_salt_) ^ t) ^ bits[0]) ^ bits[1] ^ (bits[2] << 1));
+  const Prepared& pt = prepared_[t];
+  const double scale = 1e-10 * std::sqrt(std::max(pt.ab2, pt.ac2));
+  const Vec3d offset{double(h & 0xFFFFF) / 0x80000 - 1, double((h >> 20) & 0xFFFFF) / 0x80000 - 1, double((h >> 40) & 0xFFFFF) / 0x80000 - 1};
+  c.point += offset * scale;
+  c.distance2 = squared_length(p - c.point);
 }
 
 FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const { return project(p, start, start); }

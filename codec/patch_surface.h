@@ -6,6 +6,12 @@
 // (they carry no mass). project() returns the closest point on the triangles it explores: the walk
 // descends across edges and vertex fans from the start triangle, so it finds the global closest point
 // when the start is near it (which is how the remesher calls it: from a parent's foot point).
+//
+// A measuring aid, off unless asked for: with the environment variable OOC_REMESH_JITTER set to a
+// positive integer (a salt), every closest point the walk measures moves by a pseudo-random 1e-10 of
+// its triangle's edges, a function of the salt, the triangle and the query (so the result stays
+// deterministic for each salt), which also changes the walk's choices between near ties. A remesh then draws again what rounding decides; bench/bench_remesh_draws.sh
+// measures how far the remesh's PSNR spreads over such draws (thin parts make it spread by dBs).
 #pragma once
 
 #include <cstdint>
@@ -90,11 +96,14 @@ class PatchSurface {
     double distance2;
     bool interior;
   };
-  Closest closest_on(uint32_t t, const Vec3d& p) const;
+  Closest closest_on(uint32_t t, const Vec3d& p) const;  // closest_prepared, jittered when asked
+  Closest closest_prepared(uint32_t t, const Vec3d& p) const;
   // Per triangle, the other triangles around its corners, each once, in the order the corners' fans
   // meet them (corner 0's fan, then the new ones of corner 1's, then of corner 2's): project()'s steps.
   std::vector<uint32_t> ring_first_, ring_;
   double area_ = 0;
+  uint64_t jitter_salt_ = 0;  // OOC_REMESH_JITTER; 0: none
+  void jitter(uint32_t t, const Vec3d& p, Closest& c) const;
 };
 
 }  // namespace ooc::codec

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <map>
 #include <random>
 
@@ -97,6 +98,31 @@ TEST(PatchSurface, DegenerateTrianglesAreMeasuredExactly) {
       EXPECT_NEAR(walk.distance2, best, 1e-12) << "trial " << trial << " start " << start;
     }
   }
+}
+
+// OOC_REMESH_JITTER (a measuring aid) moves the walk's points by about 1e-10 of an edge, the same way
+// for the same query, and not at all when unset.
+TEST(PatchSurface, TheJitterMovesFootPointsByAboutATenBillionthOfAnEdge) {
+  const TriangleMesh mesh = icosphere(3);
+  ASSERT_EQ(unsetenv("OOC_REMESH_JITTER"), 0);
+  const codec::PatchSurface plain(mesh.positions, mesh.triangles);
+  ASSERT_EQ(setenv("OOC_REMESH_JITTER", "3", 1), 0);
+  const codec::PatchSurface jittered(mesh.positions, mesh.triangles);
+  ASSERT_EQ(unsetenv("OOC_REMESH_JITTER"), 0);
+  const double edge = std::sqrt(4 * plain.area() / std::sqrt(3.0) / double(mesh.triangles.size()));
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> coordinate(-1.2, 1.2);
+  int moved = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Vec3d p{coordinate(rng), coordinate(rng), coordinate(rng)};
+    const codec::FootPoint a = plain.project(p, 0), b = jittered.project(p, 0), c = jittered.project(p, 0);
+    EXPECT_EQ(b.point, c.point) << "trial " << trial;
+    if (a.triangle == b.triangle) {
+      EXPECT_LE(length(a.point - b.point), 1e-9 * edge) << "trial " << trial;
+      moved += a.point != b.point;
+    }
+  }
+  EXPECT_GT(moved, 150);
 }
 
 }  // namespace
