@@ -6,10 +6,12 @@
 #include <unistd.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "ooc/error.h"
@@ -19,6 +21,38 @@
 extern char** environ;
 
 namespace ooc::test {
+
+TriangleMesh icosphere(int levels, double radius) {
+  const double t = (1 + std::sqrt(5.0)) / 2;
+  std::vector<Vec3d> p = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                          {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  for (Vec3d& q : p) q = normalized(q);
+  std::vector<Triangle> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                             {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                             {3, 8, 9},  {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+  for (int l = 0; l < levels; ++l) {
+    std::map<std::pair<uint32_t, uint32_t>, uint32_t> mid;
+    auto midpoint = [&](uint32_t a, uint32_t b) {
+      const auto key = std::minmax(a, b);
+      auto [it, fresh] = mid.try_emplace(key, static_cast<uint32_t>(p.size()));
+      if (fresh) p.push_back(normalized(p[a] + p[b]));
+      return it->second;
+    };
+    std::vector<Triangle> next;
+    for (const Triangle& tri : f) {
+      const uint32_t ab = midpoint(tri[0], tri[1]), bc = midpoint(tri[1], tri[2]), ca = midpoint(tri[2], tri[0]);
+      next.push_back({tri[0], ab, ca});
+      next.push_back({tri[1], bc, ab});
+      next.push_back({tri[2], ca, bc});
+      next.push_back({ab, bc, ca});
+    }
+    f = std::move(next);
+  }
+  TriangleMesh m;
+  for (const Vec3d& q : p) m.positions.push_back(Vec3f(q * radius));
+  m.triangles = f;
+  return m;
+}
 
 namespace fs = std::filesystem;
 

@@ -13,6 +13,9 @@
 
 namespace ooc::test {
 
+// An icosahedron subdivided `levels` times (1:4), its vertices on the sphere of the given radius.
+TriangleMesh icosphere(int levels, double radius = 1.0);
+
 // The path of ../shared/meshes/<name>. When the folder is missing the calling test is skipped, or
 // fails when OOC_REQUIRE_SHARED_MESHES=1. Use through OOC_SHARED_MESH(var, "bunny.ply").
 bool shared_mesh(const std::string& name, std::string& path, std::string& why_missing);

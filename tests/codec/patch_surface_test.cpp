@@ -5,42 +5,14 @@
 
 #include <cmath>
 #include <cstdlib>
-#include <map>
 #include <random>
 
 #include "codec/patch_surface.h"
 #include "ooc/surface_distance.h"
+#include "tests/test_support.h"
 
 namespace ooc::test {
 namespace {
-
-// A unit sphere: an icosahedron split 1:4 `levels` times, its vertices pushed onto the sphere.
-TriangleMesh icosphere(int levels) {
-  const float g = (1 + std::sqrt(5.0f)) / 2;
-  TriangleMesh m;
-  m.positions = {{-1, g, 0}, {1, g, 0}, {-1, -g, 0}, {1, -g, 0}, {0, -1, g}, {0, 1, g},
-                 {0, -1, -g}, {0, 1, -g}, {g, 0, -1}, {g, 0, 1}, {-g, 0, -1}, {-g, 0, 1}};
-  m.triangles = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-                 {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
-                 {3, 8, 9},  {4, 9, 5},  {2, 4, 11},  {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
-  for (int level = 0; level < levels; ++level) {
-    std::map<std::pair<uint32_t, uint32_t>, uint32_t> middle;
-    auto split = [&](uint32_t a, uint32_t b) {
-      const auto key = std::minmax(a, b);
-      const auto [it, added] = middle.emplace(key, static_cast<uint32_t>(m.positions.size()));
-      if (added) m.positions.push_back((m.positions[a] + m.positions[b]) * 0.5f);
-      return it->second;
-    };
-    std::vector<Triangle> finer;
-    for (const Triangle& t : m.triangles) {
-      const uint32_t ab = split(t[0], t[1]), bc = split(t[1], t[2]), ca = split(t[2], t[0]);
-      finer.insert(finer.end(), {Triangle{t[0], ab, ca}, Triangle{t[1], bc, ab}, Triangle{t[2], ca, bc}, Triangle{ab, bc, ca}});
-    }
-    m.triangles = std::move(finer);
-  }
-  for (Vec3f& p : m.positions) p = Vec3f(normalized(Vec3d(p)));
-  return m;
-}
 
 // From a start next to the answer, the walk on a sphere lands on the tree's closest point: the same
 // distance and point within a millionth of an edge (the prepared triangles' edges and normals are
