@@ -29,10 +29,7 @@ NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vecto
                                    SemiRegularMesh& mesh, std::vector<uint32_t>* placed_foot) {
   NormalOffsetStats stats;
   if (!mesh.hierarchy.empty() || mesh.levels < 1 || foot.size() != mesh.positions.size() || !(finest_edge > 0)) return stats;
-  TriangleMesh input;
-  input.positions = surface.positions();
-  input.triangles = surface.triangles();
-  const TriangleBvh tree(input);
+  const TriangleBvh& tree = surface.tree();
   const std::vector<Vec3d> relaxed(mesh.positions.begin(), mesh.positions.end());
   std::vector<Vec3d> x = relaxed;
   if (placed_foot) *placed_foot = foot;

@@ -155,6 +155,16 @@ void PatchSurface::jitter(uint32_t t, const Vec3d& p, Closest& c) const {
   c.distance2 = squared_length(p - c.point);
 }
 
+const TriangleBvh& PatchSurface::tree() const {
+  std::call_once(tree_once_, [&] {
+    TriangleMesh mesh;
+    mesh.positions = positions_;
+    mesh.triangles = triangles_;
+    tree_ = std::make_unique<TriangleBvh>(mesh);
+  });
+  return *tree_;
+}
+
 FootPoint PatchSurface::project(const Vec3d& p, uint32_t start) const { return project(p, start, start); }
 
 FootPoint PatchSurface::project(const Vec3d& p, uint32_t start, uint32_t other_start) const {

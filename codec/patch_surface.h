@@ -15,6 +15,8 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <vector>
 
 #include "ooc/geometry.h"
@@ -59,6 +61,9 @@ class PatchSurface {
   // The same from the nearer of two starts (both measured first): for a point between two points
   // whose feet are known, the walk then rarely leaves them.
   FootPoint project(const Vec3d& p, uint32_t start, uint32_t other_start) const;
+  // The exact closest point over the whole patch: a tree over its triangles, built on the first call
+  // (thread-safe) and shared by everything that measures against the patch's input.
+  const TriangleBvh& tree() const;
   // A triangle incident to vertex v (a start for project()).
   uint32_t some_triangle(uint32_t v) const { return fans_.first[v] < fans_.first[v + 1] ? fans_.list[fans_.first[v]] : 0; }
 
@@ -102,6 +107,8 @@ class PatchSurface {
   // meet them (corner 0's fan, then the new ones of corner 1's, then of corner 2's): project()'s steps.
   std::vector<uint32_t> ring_first_, ring_;
   double area_ = 0;
+  mutable std::once_flag tree_once_;
+  mutable std::unique_ptr<TriangleBvh> tree_;
   uint64_t jitter_salt_ = 0;  // OOC_REMESH_JITTER; 0: none
   void jitter(uint32_t t, const Vec3d& p, Closest& c) const;
 };

@@ -932,7 +932,7 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const PatchSurfa
       const double longest2 = std::max({squared_length(b - a), squared_length(c - b), squared_length(a - c)});
       if (longest2 > limit2) stretched.push_back({longest2, t});
     }
-    std::sort(stretched.begin(), stretched.end(), [](const auto& x, const auto& y) { return x.first > y.first || (x.first == y.first && x.second < y.second); });
+    sort_farthest_first(stretched);  // longest first, ties by triangle
     if (stretched.size() > kFinTriangles) stretched.resize(kFinTriangles);
     // A walk from the corners' feet bounds the centroid's distance from above (it finds a surface
     // point, maybe not the nearest): a triangle it finds near is no fin, and only the others are
@@ -954,10 +954,7 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const PatchSurfa
     // None can reach kFinTrigger (below): the fins would not count, so they need no measuring.
     if (!(farthest2 >= kFinTrigger * kFinTrigger * finest_edge * finest_edge)) suspects.clear();
     if (!suspects.empty() && !input.triangles.empty()) {
-      TriangleMesh patch;
-      patch.positions = input.positions;
-      patch.triangles = input.triangles;
-      const TriangleBvh bvh(patch);
+      const TriangleBvh& bvh = surface.tree();
       const double share = std::max(surface.area() / double(input.positions.size()), 1e-300);
       for (uint32_t t : suspects) {
         const ClosestHit h = bvh.closest(centroid(t));
@@ -1031,11 +1028,11 @@ Snapped snap_features(const RemeshInput& input, const PatchSurface& surface, con
   if (r.fallback || m.faces.empty() || m.faces.back().empty() || !m.hierarchy.empty()) return out;
   const std::vector<Triangle>& tris = m.faces.back();
   const auto nv = static_cast<uint32_t>(m.positions.size());
-  out.fans = VertexTriangles(tris, nv);
   const std::vector<uint8_t> on_curve = curve_vertices(input);
   std::vector<ClosestHit> hit = std::move(known);
   if (hit.empty()) {
     // Exact distances only where the finest triangles near a vertex's own do not settle it.
+    out.fans = VertexTriangles(tris, nv);
     const std::vector<uint32_t> candidates = maybe_far(input, surface, feet, m, out.fans, on_curve, threshold);
     if (candidates.empty()) return out;
     hit = nearest_on_finest(input, m, &candidates);
@@ -1046,6 +1043,7 @@ Snapped snap_features(const RemeshInput& input, const PatchSurface& surface, con
     if (!on_curve[v] && hit[v].distance2 > threshold * threshold) far.push_back({hit[v].distance2, v});
   sort_farthest_first(far);
   if (far.empty()) return out;
+  if (out.fans.first.empty()) out.fans = VertexTriangles(tris, nv);
   const std::vector<uint32_t>& first = out.fans.first;
   const std::vector<uint32_t>& around = out.fans.list;
   // Turns are measured against the unsnapped mesh, so that moves of neighbouring vertices do not add up.
