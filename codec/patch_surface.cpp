@@ -1,9 +1,12 @@
 #include "codec/patch_surface.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+
+#include "ooc/error.h"
 
 namespace ooc::codec {
 
@@ -68,11 +71,17 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
     pt.ac2 = static_cast<float>(ac2);
     pt.ab_ac = static_cast<float>(dot(ab, ac));
     // The general test's sliver bound (ooc/surface_distance.cpp), and edges whose squares stay normal floats.
-    const bool usable = nn > 1e-20 * ab2 * ac2 && std::min({ab2, ac2, bc2}) > 1e-30;
+    const bool usable = nn > kSliverSine2 * ab2 * ac2 && std::min({ab2, ac2, bc2}) > 1e-30;
     pt.unit_normal = usable ? Vec3f(n / std::sqrt(nn)) : Vec3f{};
-    pt.bc2 = usable ? static_cast<float>(bc2) : 0.0f;
+    pt.is_degenerate = usable ? 0 : 1;
   }
-  if (const char* salt = std::getenv("OOC_REMESH_JITTER")) jitter_salt_ = std::strtoull(salt, nullptr, 10);
+  if (const char* salt = std::getenv("OOC_REMESH_JITTER")) {
+    char* end = nullptr;
+    errno = 0;
+    jitter_salt_ = std::strtoull(salt, &end, 10);
+    if (*salt < '0' || *salt > '9' || end == salt || *end != '\0' || errno == ERANGE)
+      fail(ErrorKind::invalid_argument, std::string("OOC_REMESH_JITTER must be a salt, a non-negative integer (0: off), not '") + salt + "'");
+  }
   ring_first_.assign(nt + 1, 0);
   ring_.reserve(12 * nt);
   for (size_t t = 0; t < nt; ++t) {

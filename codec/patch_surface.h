@@ -89,8 +89,9 @@ class PatchSurface {
   // `degenerate` set and goes to the general closest_point_on_triangle.
   struct alignas(64) Prepared {
     Vec3f a, ab, ac, unit_normal;
-    float ab2, ac2, ab_ac, bc2;
-    bool degenerate() const { return !(bc2 > 0); }
+    float ab2, ac2, ab_ac;
+    uint32_t is_degenerate;
+    bool degenerate() const { return is_degenerate != 0; }
   };
   static_assert(sizeof(Prepared) == 64);
   std::vector<Prepared> prepared_;

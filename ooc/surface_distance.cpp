@@ -29,10 +29,6 @@ Vec3d closest_point_on_segment(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
 
 namespace {
 
-// sin^2 of the angle at a below which a triangle is searched as its edges: the region tests divide by
-// quantities that vanish with the area, and at this flatness the edges are within 1e-10 of the face.
-constexpr double kSliverSine2 = 1e-20;
-
 Vec3d closest_on_edges(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
   Vec3d best = closest_point_on_segment(p, a, b);
   double best_d2 = squared_length(p - best);

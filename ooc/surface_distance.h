@@ -43,6 +43,11 @@ Vec3d closest_point_on_segment(const Vec3d& p, const Vec3d& a, const Vec3d& b);
 // errs by at most its inradius.
 Vec3d closest_point_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c);
 
+// That sine squared (of the angle at a, as |ab x ac|^2 / (|ab|^2 |ac|^2)) below which a triangle is
+// searched as its edges: the region tests divide by quantities that vanish with the area, and at this
+// flatness the edges are within 1e-10 of the face.
+inline constexpr double kSliverSine2 = 1e-20;
+
 inline constexpr uint32_t kNoTriangle = UINT32_MAX;
 
 struct ClosestHit {

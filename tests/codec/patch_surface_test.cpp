@@ -6,8 +6,10 @@
 #include <cmath>
 #include <cstdlib>
 #include <random>
+#include <string>
 
 #include "codec/patch_surface.h"
+#include "ooc/error.h"
 #include "ooc/surface_distance.h"
 #include "tests/test_support.h"
 
@@ -95,6 +97,24 @@ TEST(PatchSurface, TheJitterMovesFootPointsByAboutATenBillionthOfAnEdge) {
     }
   }
   EXPECT_GT(moved, 150);
+}
+
+// A salt that is not a plain non-negative integer is refused by name, not read as 0 (off): a draw that
+// silently did not draw would look like the unperturbed remesh.
+TEST(PatchSurface, ABadJitterSaltIsRefusedByName) {
+  const TriangleMesh mesh = icosphere(1);
+  for (const char* bad : {"x", "3x", "-1", "", " 3", "99999999999999999999999"}) {
+    ASSERT_EQ(setenv("OOC_REMESH_JITTER", bad, 1), 0);
+    try {
+      const codec::PatchSurface surface(mesh.positions, mesh.triangles);
+      ADD_FAILURE() << "salt '" << bad << "' accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("OOC_REMESH_JITTER"), std::string::npos) << e.what();
+    }
+  }
+  ASSERT_EQ(setenv("OOC_REMESH_JITTER", "0", 1), 0);
+  EXPECT_NO_THROW(codec::PatchSurface(mesh.positions, mesh.triangles));
+  ASSERT_EQ(unsetenv("OOC_REMESH_JITTER"), 0);
 }
 
 }  // namespace
