@@ -70,7 +70,7 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
     pt.ab2 = static_cast<float>(ab2);
     pt.ac2 = static_cast<float>(ac2);
     pt.ab_ac = static_cast<float>(dot(ab, ac));
-    // The general test's sliver bound (ooc/surface_distance.cpp), and edges whose squares stay normal floats.
+    // closest_point_on_triangle's sliver bound (kSliverSine2), and edges whose squares stay normal floats.
     const bool usable = nn > kSliverSine2 * ab2 * ac2 && std::min({ab2, ac2, bc2}) > 1e-30;
     pt.unit_normal = usable ? Vec3f(n / std::sqrt(nn)) : Vec3f{};
     pt.is_degenerate = usable ? 0 : 1;

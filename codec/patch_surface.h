@@ -8,7 +8,7 @@
 // when the start is near it (which is how the remesher calls it: from a parent's foot point).
 //
 // A measuring aid, off unless asked for: with the environment variable OOC_REMESH_JITTER set to a
-// positive integer (a salt), every closest point the walk measures moves by a pseudo-random 1e-10 of
+// positive integer (a salt; 0 is off, anything but digits is refused with an error), every closest point the walk measures moves by a pseudo-random 1e-10 of
 // its triangle's edges, a function of the salt, the triangle and the query (so the result stays
 // deterministic for each salt), which also changes the walk's choices between near ties. A remesh then draws again what rounding decides; bench/bench_remesh_draws.sh
 // measures how far the remesh's PSNR spreads over such draws (thin parts make it spread by dBs).
