@@ -45,6 +45,7 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
   ro.adaptive = options.adaptive;
   ro.curvature_weight = options.curvature_weight;
   ro.fidelity_rounds = options.fidelity_rounds;
+  ro.thin_part_rounds = options.thin_part_rounds;
   ro.snap_distance = options.snap_distance;
   ro.normal_offsets = options.normal_offsets;
   ro.surface_fit = options.surface_fit;
@@ -52,7 +53,7 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
   const auto n = static_cast<uint32_t>(infos.size());
   std::vector<uint8_t> fallback(n, 0);
   std::vector<std::string> reason(n);
-  std::vector<uint32_t> snapped(n, 0), snap_relaxed(n, 0), normal_placed(n, 0), normal_carried(n, 0);
+  std::vector<uint32_t> snapped(n, 0), snap_relaxed(n, 0), normal_placed(n, 0), normal_carried(n, 0), normal_restored(n, 0);
   std::vector<uint8_t> normal_rejected(n, 0);
   std::vector<uint32_t> surface_fitted(n, 0), surface_held(n, 0);
   std::vector<std::vector<uint64_t>> verts(n), tris(n);
@@ -65,6 +66,7 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
     snap_relaxed[p] = r.result.snap_relaxed;
     normal_placed[p] = r.result.normal_placed;
     normal_carried[p] = r.result.normal_carried;
+    normal_restored[p] = r.result.normal_restored;
     normal_rejected[p] = r.result.normal_rejected;
     surface_fitted[p] = r.result.surface_fitted;
     surface_held[p] = r.result.surface_held;
@@ -103,6 +105,7 @@ RemeshSummary remesh_patches(const partition::Partition& part, const ModelRemesh
     summary.snap_relaxed += snap_relaxed[p];
     summary.normal_placed += normal_placed[p];
     summary.normal_carried += normal_carried[p];
+    summary.normal_restored += normal_restored[p];
     summary.surface_fitted += surface_fitted[p];
     summary.surface_held += surface_held[p];
     summary.normal_rejected += normal_rejected[p];

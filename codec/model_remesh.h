@@ -23,7 +23,8 @@ struct ModelRemeshOptions {
   double vertex_ratio = 2.5;   // the finest level's vertices over the input's, roughly (fidelity seeds add some)
   double adaptive = 0;
   double curvature_weight = 1.0;
-  int fidelity_rounds = 2;     // RemeshOptions::fidelity_rounds
+  int fidelity_rounds = 3;     // RemeshOptions::fidelity_rounds
+  int thin_part_rounds = 4;    // RemeshOptions::thin_part_rounds
   double snap_distance = 0.25;  // RemeshOptions::snap_distance (finest edges; 0: off)
   bool normal_offsets = true;   // RemeshOptions::normal_offsets
   bool surface_fit = true;      // RemeshOptions::surface_fit
@@ -52,6 +53,7 @@ struct RemeshSummary {
   uint64_t snap_relaxed = 0;     // their neighbours moved after them (RemeshOptions::relax_snapped)
   uint64_t normal_placed = 0;    // vertices on their normal lines (RemeshOptions::normal_offsets)
   uint64_t normal_carried = 0;   // and those whose line met no surface nearby
+  uint64_t normal_restored = 0;  // and those kept relaxed: a triangle of theirs collapsed
   uint32_t normal_rejected = 0;  // patches kept relaxed: the placed mesh was farther from the input
   uint64_t surface_fitted = 0;   // vertices moved off the surface (RemeshOptions::surface_fit)
   uint64_t surface_held = 0;     // and those held at folds

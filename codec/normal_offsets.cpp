@@ -3,7 +3,6 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include <atomic>
 #include <cmath>
 
 #include "codec/wavelet.h"
@@ -22,6 +21,8 @@ constexpr double kConverged = 1e-4;
 constexpr double kOnLine = 0.01;
 // A walk's foot farther than this from the point (in finest edges) is checked against the whole patch.
 constexpr double kWalkReach = 0.25;
+// A finest triangle whose placed area is under this share of its relaxed area has collapsed.
+constexpr double kCollapsedArea = 0.001;
 
 }  // namespace
 
@@ -33,10 +34,10 @@ NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vecto
   const std::vector<Vec3d> relaxed(mesh.positions.begin(), mesh.positions.end());
   std::vector<Vec3d> x = relaxed;
   if (placed_foot) *placed_foot = foot;
-  std::atomic<uint32_t> placed{0}, carried{0};
+  enum : uint8_t { kStayed, kPlaced, kCarried };
+  std::vector<uint8_t> state(x.size(), kStayed);  // written per vertex in the parallel loops
   for (int k = 1; k <= wavelet.levels(); ++k) {
     tbb::parallel_for(tbb::blocked_range<size_t>(0, wavelet.added(k), 256), [&](const tbb::blocked_range<size_t>& r) {
-      uint32_t placed_here = 0, carried_here = 0;
       for (size_t i = r.begin(); i != r.end(); ++i) {
         // From the coarser levels as placed so far, and as relaxed (the vertex's old offset).
         const auto now = wavelet.prediction(k, i, x);
@@ -66,20 +67,40 @@ NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vecto
         if (off_line < kOnLine * finest_edge) {
           x[v] = at.point;
           if (placed_foot) (*placed_foot)[v] = at.triangle;
-          ++placed_here;
+          state[v] = kPlaced;
         } else {
           x[v] = start.point;
           if (placed_foot) (*placed_foot)[v] = start.triangle;
-          ++carried_here;
+          state[v] = kCarried;
         }
       }
-      placed += placed_here;
-      carried += carried_here;
     });
   }
-  for (size_t v = 0; v < x.size(); ++v) mesh.positions[v] = Vec3f(x[v]);
-  stats.placed = placed;
-  stats.carried = carried;
+  // Lines can meet the surface on one crease line (the valley of a triangle wave) for all three corners
+  // of a finest triangle: a zero-area triangle. Its corners of the finest level, which nothing is
+  // predicted from, go back to their relaxed positions (every finest triangle has two or three; the
+  // relaxed triangle's area is its measure, since placing may also undo a relaxed triangle's flip).
+  const uint32_t finest_from = mesh.level_end[static_cast<size_t>(mesh.levels) - 1];
+  std::vector<uint8_t> restore(x.size(), 0);
+  for (const Triangle& t : mesh.faces.back()) {
+    const Vec3d was = cross(relaxed[t[1]] - relaxed[t[0]], relaxed[t[2]] - relaxed[t[0]]);
+    const Vec3d now = cross(x[t[1]] - x[t[0]], x[t[2]] - x[t[0]]);
+    if (dot(now, now) > kCollapsedArea * kCollapsedArea * dot(was, was)) continue;
+    for (uint32_t v : t)
+      if (v >= finest_from) restore[v] = 1;
+  }
+  for (size_t v = finest_from; v < x.size(); ++v)
+    if (restore[v] && state[v] != kStayed) {
+      x[v] = relaxed[v];
+      if (placed_foot) (*placed_foot)[v] = foot[v];
+      ++stats.restored;
+      state[v] = kStayed;
+    }
+  for (size_t v = 0; v < x.size(); ++v) {
+    mesh.positions[v] = Vec3f(x[v]);
+    stats.placed += state[v] == kPlaced;
+    stats.carried += state[v] == kCarried;
+  }
   return stats;
 }
 

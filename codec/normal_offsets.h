@@ -11,7 +11,9 @@
 // foot, alternate projections onto the line and onto the surface converge to a meeting point when
 // the line crosses the surface nearby. Where they do not (the line runs along a fold or misses a thin
 // part), the vertex takes the carried point's foot. Curve vertices (the seam rule places them) and
-// the base do not move; every vertex stays on the surface. The remesher keeps the result only where
+// the base do not move; every vertex stays on the surface. Where the lines meet the surface on one
+// crease line for all three corners of a finest triangle (the valley of a triangle wave), the triangle
+// collapses: its finest-level corners (two or three) keep their relaxed positions. The remesher keeps the result only where
 // it is no farther from the input (remesher.h, RemeshOptions::normal_offsets).
 //
 // Contracts: `foot` gives, per vertex of `mesh`, an input triangle near it (the remesher's feet: the
@@ -31,6 +33,7 @@ namespace ooc::codec {
 struct NormalOffsetStats {
   uint32_t placed = 0;   // vertices moved onto their normal line
   uint32_t carried = 0;  // vertices whose line met no surface nearby (the carried point's foot)
+  uint32_t restored = 0;  // finest-level vertices kept relaxed: placed, a triangle of theirs collapsed
 };
 
 // `wavelet` is ButterflyWavelet(mesh) (its tables are the topology's, so the remesher builds them once

@@ -37,6 +37,18 @@ uint64_t edge_key(uint32_t a, uint32_t b) { return (uint64_t{std::min(a, b)} << 
 // A boundary edge of the semi-regular mesh: its curve and the parameters of its two ends
 // (`lo` for the smaller vertex index).
 constexpr double kSecondWalk = 0.03;  // of the edge's length (split_edge)
+// Thin parts in the base (build_base, add_thin_part_seeds, RemeshOptions::thin_part_rounds): a vertex lies
+// around the rim from its region's seed when their normals' cosine is below kWrapCosine (78 degrees) and
+// its geodesic distance from the seed is over kWrapDetour times the straight one (across a crest or on a
+// noisy bump the two are nearly equal: those are no thin parts, and splitting at a crest lined triangles
+// up on it); a region wraps when such vertices hold more than kWrapShare of its mass (turns from its
+// mean normal) or kWrapSeedShare (from its seed's). A base triangle folds when its corners' normals turn
+// by more than 120 degrees (kFoldCosine). Chosen on ten draws of each public mesh (BENCHMARKS.md).
+constexpr double kWrapCosine = 0.2;
+constexpr double kWrapDetour = 1.5;
+constexpr double kWrapShare = 0.06;
+constexpr double kWrapSeedShare = 0.2;
+constexpr double kFoldCosine = -0.5;
 
 struct CurveEdge {
   int curve;
@@ -197,13 +209,50 @@ class Remesher {
     const std::vector<Seed> initial = seeds_;
     for (const bool drop_islands : {false, true}) {
       seeds_ = initial;
+      // The last valid dual before seeds went into thin parts, kept in case the repairs that follow find
+      // no valid one.
+      std::vector<Seed> before_thin_seeds;
+      DualMesh before_thin;
+      int thin_rounds = 0;
+      bool after_thin = false;
       for (int round = 0; round <= opt_.repair_rounds; ++round) {
-        const auto [its, move] = lloyd(surface_, voronoi_, seeds_, bindings_, round == 0 ? opt_.lloyd_iterations : opt_.lloyd_iterations / 2, opt_.lloyd_tolerance * h);
+        // After thin-part seeds one iteration settles the new regions for the next check; the base gets
+        // the usual iterations after the last (below).
+        const int iterations = round == 0 ? opt_.lloyd_iterations : after_thin ? 1 : opt_.lloyd_iterations / 2;
+        after_thin = false;
+        const auto [its, move] = lloyd(surface_, voronoi_, seeds_, bindings_, iterations, opt_.lloyd_tolerance * h);
         r.lloyd_iterations += its;
         r.max_move = move / h;
         std::vector<Vec3d> positions(seeds_.size());
         for (size_t s = 0; s < seeds_.size(); ++s) positions[s] = seeds_[s].position;
         DualMesh dual = build_dual(surface_, voronoi_.labels(), positions, expected, expected_curve, chi);
+        if (dual.ok() && thin_rounds < opt_.thin_part_rounds && round < opt_.repair_rounds) {
+          std::vector<Seed> before = seeds_;
+          if (add_thin_part_seeds(dual.triangles)) {
+            ++thin_rounds;
+            after_thin = true;
+            before_thin_seeds = std::move(before);
+            before_thin = std::move(dual);
+            continue;
+          }
+        }
+        if (!dual.ok() && !before_thin.triangles.empty() && round == opt_.repair_rounds) {
+          seeds_ = std::move(before_thin_seeds);
+          dual = std::move(before_thin);
+        }
+        if (dual.ok() && thin_rounds > 0) {
+          // Relaxed once after each round of thin-part seeds: the base gets the usual iterations, kept
+          // when its dual stays valid (with one only, the share of well-shaped triangles fell by 5 points).
+          std::vector<Seed> relaxed = seeds_;
+          r.lloyd_iterations += lloyd(surface_, voronoi_, relaxed, bindings_, opt_.lloyd_iterations, opt_.lloyd_tolerance * h).first;
+          std::vector<Vec3d> at(relaxed.size());
+          for (size_t s = 0; s < relaxed.size(); ++s) at[s] = relaxed[s].position;
+          DualMesh again = build_dual(surface_, voronoi_.labels(), at, expected, expected_curve, chi);
+          if (again.ok()) {
+            seeds_ = std::move(relaxed);
+            dual = std::move(again);
+          }
+        }
         if (dual.ok()) {
           r.repair_rounds = round + (drop_islands ? opt_.repair_rounds : 0);
           r.ears_flipped = dual.ears_flipped;
@@ -229,6 +278,127 @@ class Remesher {
     base_edges_[e] = a < b ? CurveEdge{curve, pa, pb} : CurveEdge{curve, pb, pa};
     expected.push_back(e);
     expected_curve.push_back(curve);
+  }
+
+  // Seeds for thin parts (an ear, a claw) that the base spans instead of following: the base triangles
+  // around them bridge the gap and their refinement stands fins across it (BENCHMARKS.md, "Thin parts
+  // in the base"). A region wraps around a thin part (its seed on one side, its mass reaching around the
+  // rim onto the other) when its vertices that face away (normals turned by over 78 degrees) and lie
+  // around a rim (geodesically kWrapDetour times farther than straight) hold over kWrapShare of its mass,
+  // the turn taken from the region's mean normal, or over kWrapSeedShare, from its seed's normal (a
+  // region reaching around an ear averages both sides, so its mean normal leans toward the rim); it gets a
+  // seed at the farthest of those vertices. A base triangle whose corners' normals, or whose own normal
+  // against them, turn by over 120 degrees folds over a thin part that no region's test caught: it gets a
+  // seed at the input vertex nearest its centroid. As many seeds leave the flattest regions (the least
+  // mass-weighted turn from their mean normal), none next to another dropped one, so that the vertex
+  // budget stays. `tris`: the current dual. Returns whether any seed was added.
+  bool add_thin_part_seeds(const std::vector<Triangle>& tris) {
+    const uint32_t nv = surface_.vertex_count();
+    if (vertex_normal_.size() != nv) {
+      vertex_normal_.assign(nv, Vec3d{});
+      for (const Triangle& t : surface_.triangles()) {
+        const Vec3d a = surface_.position(t[0]);
+        const Vec3d n = cross(surface_.position(t[1]) - a, surface_.position(t[2]) - a);  // area-weighted
+        for (uint32_t v : t) vertex_normal_[v] += n;
+      }
+      for (Vec3d& n : vertex_normal_) n = normalized(n);
+    }
+    struct Region {
+      Vec3d seed_normal, mean_normal;  // the seed's foot triangle's corners' normals; the mass-weighted mean
+      double mass = 0, turn = 0;       // turn: the mass-weighted 1 - cosine from the mean normal
+      double away_from_seed = 0, away_from_mean = 0;  // the mass facing away and around a rim
+      uint32_t far_from_seed = UINT32_MAX, far_from_mean = UINT32_MAX;  // the farthest such vertices
+    };
+    const auto n_seeds = static_cast<uint32_t>(seeds_.size());
+    std::vector<Region> region(n_seeds);
+    for (uint32_t s = 0; s < n_seeds; ++s) {
+      const Triangle& t = surface_.triangles()[seeds_[s].triangle];
+      region[s].seed_normal = normalized(vertex_normal_[t[0]] + vertex_normal_[t[1]] + vertex_normal_[t[2]]);
+    }
+    const std::vector<uint32_t> label = voronoi_.labels();
+    for (uint32_t v = 0; v < nv; ++v)
+      if (label[v] < n_seeds) {
+        region[label[v]].mass += surface_.mass(v);
+        region[label[v]].mean_normal += vertex_normal_[v] * surface_.mass(v);
+      }
+    for (Region& g : region) g.mean_normal = normalized(g.mean_normal);
+    auto farther = [&](uint32_t v, uint32_t& far) {
+      if (!surface_.on_boundary(v) && (far == UINT32_MAX || voronoi_.distance(v) > voronoi_.distance(far))) far = v;
+    };
+    for (uint32_t v = 0; v < nv; ++v) {
+      if (label[v] >= n_seeds) continue;
+      Region& g = region[label[v]];
+      const double m = surface_.mass(v), from_mean = dot(vertex_normal_[v], g.mean_normal);
+      g.turn += m * (1.0 - from_mean);
+      if (!(voronoi_.distance(v) > kWrapDetour * length(surface_.position(v) - seeds_[label[v]].position))) continue;
+      if (from_mean < kWrapCosine) {
+        g.away_from_mean += m;
+        farther(v, g.far_from_mean);
+      }
+      if (dot(vertex_normal_[v], g.seed_normal) < kWrapCosine) {
+        g.away_from_seed += m;
+        farther(v, g.far_from_seed);
+      }
+    }
+    std::vector<uint8_t> keep(n_seeds, 0);  // regions that get a seed and, once a seed is dropped, its neighbours
+    std::vector<uint32_t> added;
+    for (uint32_t s = 0; s < n_seeds; ++s) {
+      const Region& g = region[s];
+      uint32_t at = UINT32_MAX;
+      if (g.far_from_mean != UINT32_MAX && g.away_from_mean > kWrapShare * g.mass) at = g.far_from_mean;
+      else if (g.far_from_seed != UINT32_MAX && g.away_from_seed > kWrapSeedShare * g.mass) at = g.far_from_seed;
+      if (at == UINT32_MAX) continue;
+      added.push_back(at);
+      keep[s] = 1;
+    }
+    for (const Triangle& t : tris) {
+      if (keep[t[0]] || keep[t[1]] || keep[t[2]]) continue;  // split already
+      const Vec3d p[3] = {seeds_[t[0]].position, seeds_[t[1]].position, seeds_[t[2]].position};
+      const Vec3d face = normalized(cross(p[1] - p[0], p[2] - p[0]));
+      double worst = 1.0;
+      for (int k = 0; k < 3; ++k) {
+        const Vec3d& n = region[t[k]].seed_normal;
+        worst = std::min({worst, dot(n, region[t[(k + 1) % 3]].seed_normal), dot(face, n)});
+      }
+      if (!(worst < kFoldCosine)) continue;
+      const ClosestHit hit = surface_.tree().closest((p[0] + p[1] + p[2]) / 3.0);
+      if (hit.triangle == kNoTriangle) continue;
+      uint32_t at = UINT32_MAX;
+      double nearest = INFINITY;
+      for (uint32_t v : surface_.triangles()[hit.triangle]) {
+        const double d2 = squared_length(surface_.position(v) - hit.point);
+        if (!surface_.on_boundary(v) && d2 < nearest) {
+          nearest = d2;
+          at = v;
+        }
+      }
+      if (at == UINT32_MAX) continue;
+      added.push_back(at);
+      for (uint32_t c : t) keep[c] = 1;
+    }
+    if (added.empty()) return false;
+    std::vector<std::pair<double, uint32_t>> flattest;  // (mean turn, seed)
+    for (uint32_t s = boundary_seeds_; s < n_seeds; ++s)
+      if (!seeds_[s].fixed && !seeds_[s].boundary && region[s].mass > 0 && region[s].away_from_mean == 0) flattest.push_back({region[s].turn / region[s].mass, s});
+    std::sort(flattest.begin(), flattest.end());
+    std::vector<std::vector<uint32_t>> around(n_seeds);
+    for (const Triangle& t : tris)
+      for (int k = 0; k < 3; ++k) around[t[k]].insert(around[t[k]].end(), {t[(k + 1) % 3], t[(k + 2) % 3]});
+    std::vector<uint8_t> drop(n_seeds, 0);
+    size_t dropped = 0;
+    for (const auto& [mean_turn, s] : flattest) {
+      if (dropped == added.size()) break;
+      if (keep[s]) continue;
+      drop[s] = 1;
+      ++dropped;
+      for (uint32_t o : around[s]) keep[o] = 1;
+    }
+    size_t kept = 0;
+    for (uint32_t s = 0; s < n_seeds; ++s)
+      if (!drop[s]) seeds_[kept++] = seeds_[s];
+    seeds_.resize(kept);
+    for (uint32_t v : added) seeds_.push_back({surface_.position(v), surface_.some_triangle(v), false, false});
+    return true;
   }
 
   // One new seed in each offending region, at its vertex farthest from its seed (or in the largest
@@ -689,6 +859,7 @@ class Remesher {
   RemeshOptions opt_;
   const PatchSurface& surface_;
   Voronoi& voronoi_;
+  std::vector<Vec3d> vertex_normal_;  // area-weighted, made on first use (add_thin_part_seeds)
   std::vector<Seed>& sampled_;
   std::vector<Seed> seeds_;
   std::vector<std::pair<int, double>> seed_curve_;  // curve and parameter of the boundary seeds
@@ -1218,6 +1389,7 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
     if (keep) {
       r.normal_placed = s.placed;
       r.normal_carried = s.carried;
+      r.normal_restored = s.restored;
       hits = std::move(placed_hits);
       feet = std::move(placed_feet);
     } else {

@@ -47,14 +47,20 @@ struct RemeshOptions {
   double lloyd_tolerance = 0.01;  // of base_edge: Lloyd stops when no seed moves more
   int refine_iterations = 3;
   int repair_rounds = 8;
+  // Base repairs (of the repair_rounds) that put seeds into thin parts the base spans (a region wrapping
+  // around an ear or a claw, its seed on one side and its mass reaching around the rim; a base triangle
+  // folded over one), moving as many seeds from the flattest regions: at the same vertex count, every one
+  // of ten draws of each public mesh over 80 dB (BENCHMARKS.md, "Thin parts in the base"). 0: off.
+  int thin_part_rounds = 4;
   // Fidelity: when input vertices lie farther than two finest edges from the finished mesh (a spike
   // or a thin extremity the base mesh cut off), or finest edges span six finest edges or more (a
   // triangle bridging a thin part: corners on the surface, middle inside the volume), the patch is
   // remeshed again with base seeds added at the worst of those input vertices and at the input
   // vertices nearest the bridges' middles (one per base edge), up to this many times; a new mesh is
   // kept only when the input vertices' summed squared distance to it, plus the bridges' middles'
-  // squared distances to the input weighted by the triangles they span, is smaller.
-  int fidelity_rounds = 2;
+  // squared distances to the input weighted by the triangles they span, is smaller. Three: the seeds
+  // accumulate, and a fin the second round's seeds left (a horse draw at 73.5 dB) goes with the third's.
+  int fidelity_rounds = 3;
   // Feature snapping, last (uniform meshes): an input vertex farther than this many finest edges from
   // the finished mesh pulls a nearby free vertex onto itself (along the surface: onto an input vertex),
   // farthest first, each vertex moved once, none on a boundary curve, none where a triangle around it
@@ -119,6 +125,7 @@ struct RemeshResult {
   uint32_t snap_relaxed = 0;            // their neighbours moved after them (RemeshOptions::relax_snapped)
   uint32_t normal_placed = 0;           // vertices on their normal lines (RemeshOptions::normal_offsets)
   uint32_t normal_carried = 0;          // and those whose line met no surface nearby
+  uint32_t normal_restored = 0;         // and those kept relaxed: a triangle of theirs collapsed
   bool normal_rejected = false;         // the placed mesh was farther from the input: kept relaxed
   uint32_t surface_fitted = 0;          // vertices moved off the surface (RemeshOptions::surface_fit)
   uint32_t surface_held = 0;            // and those of the fitted levels held at folds

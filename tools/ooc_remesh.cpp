@@ -96,7 +96,7 @@ int main(int argc, char** argv) {
     std::printf("patches: %zu (%u kept as input triangles, %u raw seams), base edge %.6g\n", model.patches.size(),
                 model.fallbacks, model.raw_seams, model.base_edge);
     int lloyd = 0, repairs = 0;
-    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0, snap_relaxed = 0, normal_placed = 0, normal_carried = 0, fitted = 0, held = 0;
+    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0, snap_relaxed = 0, normal_placed = 0, normal_carried = 0, normal_restored = 0, fitted = 0, held = 0;
     uint32_t normal_rejected = 0;
     for (const auto& p : model.patches) {
       lloyd += p.result.lloyd_iterations;
@@ -104,6 +104,7 @@ int main(int argc, char** argv) {
       snap_relaxed += p.result.snap_relaxed;
       normal_placed += p.result.normal_placed;
       normal_carried += p.result.normal_carried;
+      normal_restored += p.result.normal_restored;
       normal_rejected += p.result.normal_rejected;
       fitted += p.result.surface_fitted;
       held += p.result.surface_held;
@@ -116,7 +117,7 @@ int main(int argc, char** argv) {
                 lloyd, repairs, static_cast<unsigned long long>(ears_flipped), static_cast<unsigned long long>(ears_left));
     std::printf("features: %llu vertices snapped onto input vertices (--snap %g finest edges), %llu around them relaxed\n",
                 static_cast<unsigned long long>(snapped), mo.snap_distance, static_cast<unsigned long long>(snap_relaxed));
-    if (mo.normal_offsets) ooc::tools::print_normal_offsets_line(normal_placed, normal_carried, normal_rejected);
+    if (mo.normal_offsets) ooc::tools::print_normal_offsets_line(normal_placed, normal_carried, normal_restored, normal_rejected);
     if (mo.surface_fit) ooc::tools::print_surface_fit_line(fitted, held);
     // The remeshing error against the input, measured after the timing above (it is not part of the
     // remesher's cost). The input is read again in memory: the partition has welded and dropped faces.

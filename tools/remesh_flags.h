@@ -15,9 +15,9 @@
 namespace ooc::tools {
 
 // The report lines of the normal offsets and the surface fit (ooc-build and ooc-remesh print the same).
-inline void print_normal_offsets_line(uint64_t placed, uint64_t carried, uint32_t rejected) {
-  std::printf("normal offsets: %llu vertices on their normal lines, %llu carried; %u patches kept relaxed (farther from the input)\n",
-              static_cast<unsigned long long>(placed), static_cast<unsigned long long>(carried), rejected);
+inline void print_normal_offsets_line(uint64_t placed, uint64_t carried, uint64_t restored, uint32_t rejected) {
+  std::printf("normal offsets: %llu vertices on their normal lines, %llu carried, %llu kept relaxed (collapsed triangles); %u patches kept relaxed (farther from the input)\n",
+              static_cast<unsigned long long>(placed), static_cast<unsigned long long>(carried), static_cast<unsigned long long>(restored), rejected);
 }
 inline void print_surface_fit_line(uint64_t moved, uint64_t held) {
   std::printf("surface fit: %llu vertices moved along their normals (least squares), %llu held at folds\n", static_cast<unsigned long long>(moved),

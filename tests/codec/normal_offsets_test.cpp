@@ -54,7 +54,7 @@ TEST(NormalOffsets, InteriorVerticesSlideOntoTheirNormalLinesAndTheSeamsStay) {
       }
       ++interior;
     }
-    EXPECT_EQ(b.normal_placed + b.normal_carried, interior);
+    EXPECT_EQ(b.normal_placed + b.normal_carried + b.normal_restored, interior);
     EXPECT_GT(b.normal_placed, 0.995 * interior) << b.normal_carried << " carried";
     // Placed vertices lie on their lines (to the placement's tolerance and float rounding) ...
     const codec::ButterflyWavelet w(b.mesh);

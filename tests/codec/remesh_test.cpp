@@ -5,6 +5,8 @@
 #include <cstring>
 #include <map>
 #include <set>
+#include <string>
+#include <utility>
 
 #include "codec/model_remesh.h"
 #include "ooc/error.h"
@@ -335,26 +337,60 @@ TEST(Remesh, AdaptiveRefinementStaysConformingAndCrackFree) {
 namespace ooc::test {
 namespace {
 
+// A remesh of 4 levels without snapping (the fidelity rounds' and the base's own effect) or, with
+// thin_part_rounds 0, seeds in the thin parts of the base; its PSNR and finest vertex count.
+std::pair<double, size_t> thin_part_remesh(const std::string& path, const partition::Partition& part, int fidelity_rounds, int thin_part_rounds) {
+  codec::ModelRemeshOptions mo;
+  mo.levels = 4;
+  mo.fidelity_rounds = fidelity_rounds;
+  mo.thin_part_rounds = thin_part_rounds;
+  mo.snap_distance = 0;
+  const ModelRemesh model = codec::remesh_model(part, mo);
+  const TriangleMesh finest = codec::weld_level(model, 4);
+  CompareOptions co;
+  co.samples = 200000;
+  return {compare_meshes(load_mesh(path), finest, co).psnr_rms, finest.positions.size()};
+}
+
 // A thin extremity (the horse's ears) that the base mesh cuts off is caught by the fidelity rounds:
-// seeds at the input vertices farthest from the finished mesh, and the patch remeshed again.
+// seeds at the input vertices farthest from the finished mesh, and the patch remeshed again. (The
+// base's own seeds in thin parts, below, catch these ears first: they are off here.)
 TEST(Remesh, FidelityRoundsReachThinExtremities) {
   OOC_SHARED_MESH(path, "horse.ply");
   ScratchDir dir;
   const auto part = partition_of(path, dir, 65536);
-  const TriangleMesh input = load_mesh(path);
-  auto psnr = [&](int rounds) {
-    codec::ModelRemeshOptions mo;
-    mo.levels = 4;
-    mo.fidelity_rounds = rounds;
-    mo.snap_distance = 0;  // the rounds' own effect
-    const ModelRemesh model = codec::remesh_model(*part, mo);
-    CompareOptions co;
-    co.samples = 200000;
-    return compare_meshes(input, codec::weld_level(model, 4), co).psnr_rms;
-  };
-  const double without = psnr(0), with = psnr(2);
+  const double without = thin_part_remesh(path, *part, 0, 0).first, with = thin_part_remesh(path, *part, 2, 0).first;
   EXPECT_LT(without, 72.0);
   EXPECT_GT(with, 74.5);
+}
+
+// Regions that wrap around the horse's ears (a seed on one side, the region reaching around the rim)
+// get seeds in the base mesh's repairs, and as many seeds leave the flattest regions: without fidelity
+// rounds the remesh comes from under 72 dB (69.7) to over 78 (76.2 without the folded triangles' seeds),
+// at the same vertex count within 3%.
+TEST(Remesh, SeedsInThinPartsReachThinExtremities) {
+  OOC_SHARED_MESH(path, "horse.ply");
+  ScratchDir dir;
+  const auto part = partition_of(path, dir, 65536);
+  const auto [without, without_vertices] = thin_part_remesh(path, *part, 0, 0);
+  const auto [with, with_vertices] = thin_part_remesh(path, *part, 0, 4);
+  EXPECT_LT(without, 72.0);
+  EXPECT_GT(with, 78.0) << without;
+  EXPECT_NEAR(double(with_vertices), double(without_vertices), 0.03 * double(without_vertices));
+}
+
+// Laurana's ear, which regions wrap around and base triangles fold over (their corners' normals turned
+// by 120 degrees and more): without fidelity rounds the remesh comes from 71.3 dB to 79.2 with seeds in
+// thin parts (78.7 with the wrap test alone), at the same vertex count within 3%.
+TEST(Remesh, SeedsInThinPartsReachLauranasEar) {
+  OOC_SHARED_MESH(path, "laurana_50k.ply");
+  ScratchDir dir;
+  const auto part = partition_of(path, dir, 65536);
+  const auto [without, without_vertices] = thin_part_remesh(path, *part, 0, 0);
+  const auto [with, with_vertices] = thin_part_remesh(path, *part, 0, 4);
+  EXPECT_LT(without, 73.0);
+  EXPECT_GT(with, 77.0) << without;
+  EXPECT_NEAR(double(with_vertices), double(without_vertices), 0.03 * double(without_vertices));
 }
 
 // Three consecutive samples of a seam made a base triangle (an "ear") in both patches of the seam, and
@@ -602,6 +638,9 @@ TEST(Remesh, RelaxingAroundSnappedVerticesRemovesSpikes) {
   codec::ModelRemeshOptions o;
   o.levels = 4;
   o.surface_fit = false;  // it moves snapped vertices off their input vertices afterwards
+  // The ears' spikes come from a base whose regions wrap around the ears; split, they leave few
+  // spikes to relax (the relaxation then changes the horse's RMS by under 1%).
+  o.thin_part_rounds = 0;
   o.relax_snapped = false;
   const ModelRemesh spiky = codec::remesh_model(*part, o);
   o.relax_snapped = true;
