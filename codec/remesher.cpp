@@ -215,6 +215,11 @@ class Remesher {
       DualMesh before_thin;
       int thin_rounds = 0;
       bool after_thin = false;
+      auto dual_of = [&](const std::vector<Seed>& seeds) {
+        std::vector<Vec3d> positions(seeds.size());
+        for (size_t s = 0; s < seeds.size(); ++s) positions[s] = seeds[s].position;
+        return build_dual(surface_, voronoi_.labels(), positions, expected, expected_curve, chi);
+      };
       for (int round = 0; round <= opt_.repair_rounds; ++round) {
         // After thin-part seeds one iteration settles the new regions for the next check; the base gets
         // the usual iterations after the last (below).
@@ -223,9 +228,7 @@ class Remesher {
         const auto [its, move] = lloyd(surface_, voronoi_, seeds_, bindings_, iterations, opt_.lloyd_tolerance * h);
         r.lloyd_iterations += its;
         r.max_move = move / h;
-        std::vector<Vec3d> positions(seeds_.size());
-        for (size_t s = 0; s < seeds_.size(); ++s) positions[s] = seeds_[s].position;
-        DualMesh dual = build_dual(surface_, voronoi_.labels(), positions, expected, expected_curve, chi);
+        DualMesh dual = dual_of(seeds_);
         if (dual.ok() && thin_rounds < opt_.thin_part_rounds && round < opt_.repair_rounds) {
           std::vector<Seed> before = seeds_;
           if (add_thin_part_seeds(dual.triangles)) {
@@ -245,9 +248,7 @@ class Remesher {
           // when its dual stays valid (with one only, the share of well-shaped triangles fell by 5 points).
           std::vector<Seed> relaxed = seeds_;
           r.lloyd_iterations += lloyd(surface_, voronoi_, relaxed, bindings_, opt_.lloyd_iterations, opt_.lloyd_tolerance * h).first;
-          std::vector<Vec3d> at(relaxed.size());
-          for (size_t s = 0; s < relaxed.size(); ++s) at[s] = relaxed[s].position;
-          DualMesh again = build_dual(surface_, voronoi_.labels(), at, expected, expected_curve, chi);
+          DualMesh again = dual_of(relaxed);
           if (again.ok()) {
             seeds_ = std::move(relaxed);
             dual = std::move(again);

@@ -115,7 +115,7 @@ std::string summary(const Partition& part, uint32_t patch_faces, double seconds)
 }
 
 void print_normal_offsets(const ooc::codec::RemeshSummary& rs) {
-  if (rs.normal_placed + rs.normal_carried + rs.normal_rejected > 0)
+  if (rs.normal_placed + rs.normal_carried + rs.normal_restored + rs.normal_rejected > 0)
     ooc::tools::print_normal_offsets_line(rs.normal_placed, rs.normal_carried, rs.normal_restored, rs.normal_rejected);
   if (rs.surface_fitted + rs.surface_held > 0) ooc::tools::print_surface_fit_line(rs.surface_fitted, rs.surface_held);
 }

@@ -352,6 +352,18 @@ std::pair<double, size_t> thin_part_remesh(const std::string& path, const partit
   return {compare_meshes(load_mesh(path), finest, co).psnr_rms, finest.positions.size()};
 }
 
+// Without fidelity rounds, the remesh of the mesh at `path` is under `without_under` dB with no seeds in
+// thin parts and over `with_over` with them, at the same vertex count within 3%.
+void expect_thin_part_seeds_reach(const std::string& path, double without_under, double with_over) {
+  ScratchDir dir;
+  const auto part = partition_of(path, dir, 65536);
+  const auto [without, without_vertices] = thin_part_remesh(path, *part, 0, 0);
+  const auto [with, with_vertices] = thin_part_remesh(path, *part, 0, 4);
+  EXPECT_LT(without, without_under);
+  EXPECT_GT(with, with_over) << without;
+  EXPECT_NEAR(double(with_vertices), double(without_vertices), 0.03 * double(without_vertices));
+}
+
 // A thin extremity (the horse's ears) that the base mesh cuts off is caught by the fidelity rounds:
 // seeds at the input vertices farthest from the finished mesh, and the patch remeshed again. (The
 // base's own seeds in thin parts, below, catch these ears first: they are off here.)
@@ -370,13 +382,7 @@ TEST(Remesh, FidelityRoundsReachThinExtremities) {
 // at the same vertex count within 3%.
 TEST(Remesh, SeedsInThinPartsReachThinExtremities) {
   OOC_SHARED_MESH(path, "horse.ply");
-  ScratchDir dir;
-  const auto part = partition_of(path, dir, 65536);
-  const auto [without, without_vertices] = thin_part_remesh(path, *part, 0, 0);
-  const auto [with, with_vertices] = thin_part_remesh(path, *part, 0, 4);
-  EXPECT_LT(without, 72.0);
-  EXPECT_GT(with, 78.0) << without;
-  EXPECT_NEAR(double(with_vertices), double(without_vertices), 0.03 * double(without_vertices));
+  expect_thin_part_seeds_reach(path, 72.0, 78.0);
 }
 
 // Laurana's ear, which regions wrap around and base triangles fold over (their corners' normals turned
@@ -384,13 +390,7 @@ TEST(Remesh, SeedsInThinPartsReachThinExtremities) {
 // thin parts (78.7 with the wrap test alone), at the same vertex count within 3%.
 TEST(Remesh, SeedsInThinPartsReachLauranasEar) {
   OOC_SHARED_MESH(path, "laurana_50k.ply");
-  ScratchDir dir;
-  const auto part = partition_of(path, dir, 65536);
-  const auto [without, without_vertices] = thin_part_remesh(path, *part, 0, 0);
-  const auto [with, with_vertices] = thin_part_remesh(path, *part, 0, 4);
-  EXPECT_LT(without, 73.0);
-  EXPECT_GT(with, 77.0) << without;
-  EXPECT_NEAR(double(with_vertices), double(without_vertices), 0.03 * double(without_vertices));
+  expect_thin_part_seeds_reach(path, 73.0, 77.0);
 }
 
 // Three consecutive samples of a seam made a base triangle (an "ear") in both patches of the seam, and
