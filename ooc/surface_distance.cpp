@@ -98,10 +98,10 @@ void check_indices(const TriangleMesh& m, const char* who) {
 
 constexpr uint32_t kLeafTriangles = 4;
 constexpr uint32_t kParallelBuildTriangles = 16384;
-constexpr int kSahBins = 16;
-// Below this depth splits follow the surface area heuristic; from there on they are median splits,
-// which halve the count: at most 48 + 32 levels for 2^32 triangles, within the query stack.
-constexpr int kSahDepth = 48;
+// Splits follow the Morton order of the box centres (21 bits per axis): at most 63 levels of bit
+// splits, then median splits of equal codes, which halve the count: at most 63 + 32 levels for 2^32
+// triangles, within the query stack.
+constexpr int kMortonBits = 21;
 constexpr int kMaxStack = 96;
 
 struct FloatBox {
@@ -116,101 +116,104 @@ struct FloatBox {
     }
   }
   double center(int k) const { return 0.5 * (static_cast<double>(lo[k]) + static_cast<double>(hi[k])); }
-  double half_area() const {
-    if (!(lo[0] <= hi[0])) return 0;
-    const double x = double{hi[0]} - lo[0], y = double{hi[1]} - lo[1], z = double{hi[2]} - lo[2];
-    return x * y + y * z + z * x;
-  }
 };
+
+// The 21 low bits of v, two zero bits after each.
+uint64_t spread_bits(uint64_t v) {
+  v &= 0x1fffff;
+  v = (v | v << 32) & 0x1f00000000ffffull;
+  v = (v | v << 16) & 0x1f0000ff0000ffull;
+  v = (v | v << 8) & 0x100f00f00f00f00full;
+  v = (v | v << 4) & 0x10c30c30c30c30c3ull;
+  v = (v | v << 2) & 0x1249249249249249ull;
+  return v;
+}
 
 // Subtrees are built into their own arrays, indices relative to their root, so that the two halves of
 // a large node can be built in parallel and the result is the same array as a sequential build.
-// The build permutes the triangles' references themselves (box and index side by side), so that every
-// pass over a node's range reads memory in order; the permutation is the same as permuting indices.
+// The references are sorted once by the Morton code of their box's centre (ties by index): a node is a
+// range of them, split where the highest bit its codes differ in changes (a spatial median split of
+// an octree cell, so the build is a sort and a linear pass, not a partition per level; the binned
+// surface area heuristic it replaced cost 3k instructions per triangle, 6-9% of a remesh, for queries
+// a few percent faster).
 struct TriangleRef {
   FloatBox box;
   uint32_t triangle;
 };
 
 struct Builder {
-  std::vector<TriangleRef>& refs;  // slot -> triangle (or block), permuted by the build
+  const std::vector<TriangleRef>& refs;  // slot -> triangle (or block), in Morton order
+  const std::vector<uint64_t>& codes;    // their codes, ascending
   // Block mode (block > 1): refs are blocks of `block` consecutive triangles, each a 1:4 subdivision
   // hierarchy in order; a node of one block becomes that block's tree, split by halving its range.
   uint32_t block = 1;
   const std::vector<FloatBox>* triangle_boxes = nullptr;
 
   // Appends the subtree over slots [begin, end) to `out` (its root at out.size()); returns its depth.
-  int build(uint32_t begin, uint32_t end, int depth, std::vector<TriangleBvh::Node>& out) {
+  int build(uint32_t begin, uint32_t end, std::vector<TriangleBvh::Node>& out) const {
     const uint32_t n = end - begin;
-    FloatBox box;
-    double clo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, chi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
-    for (uint32_t i = begin; i < end; ++i) {
-      const FloatBox& b = refs[i].box;
-      box.add(b);
-      for (int k = 0; k < 3; ++k) {
-        clo[k] = std::min(clo[k], b.center(k));
-        chi[k] = std::max(chi[k], b.center(k));
-      }
-    }
     if (block > 1 && n == 1) return build_block(refs[begin].triangle * block, begin * block, block, out);
     const size_t self = out.size();
-    TriangleBvh::Node node{};
-    std::copy(box.lo, box.lo + 3, node.lo);
-    std::copy(box.hi, box.hi + 3, node.hi);
+    out.push_back(TriangleBvh::Node{});
     if (block == 1 && n <= kLeafTriangles) {
-      node.offset = begin;
-      node.count = n;
-      out.push_back(node);
+      FloatBox box;
+      for (uint32_t i = begin; i < end; ++i) box.add(refs[i].box);
+      set_box(out[self], box);
+      out[self].offset = begin;
+      out[self].count = n;
       return 1;
     }
-    out.push_back(node);
-    const double ex = chi[0] - clo[0], ey = chi[1] - clo[1], ez = chi[2] - clo[2];
-    const int axis = ex >= ey && ex >= ez ? 0 : (ey >= ez ? 1 : 2);
-    const uint32_t mid = split(begin, end, axis, clo[axis], chi[axis] - clo[axis], depth);
-
+    const uint32_t mid = split(begin, end);
     int dl = 0, dr = 0;
     if (n >= kParallelBuildTriangles) {
       std::vector<TriangleBvh::Node> left, right;
-      tbb::parallel_invoke([&] { dl = build(begin, mid, depth + 1, left); },
-                           [&] { dr = build(mid, end, depth + 1, right); });
+      tbb::parallel_invoke([&] { dl = build(begin, mid, left); }, [&] { dr = build(mid, end, right); });
       append(left, out);
       out[self].offset = static_cast<uint32_t>(out.size());
       append(right, out);
     } else {
-      dl = build(begin, mid, depth + 1, out);
+      dl = build(begin, mid, out);
       out[self].offset = static_cast<uint32_t>(out.size());
-      dr = build(mid, end, depth + 1, out);
+      dr = build(mid, end, out);
     }
+    join_children(out, self);
     return 1 + std::max(dl, dr);
   }
 
   // The tree over `n` triangles from `first` on, at slots from `slot` on: halves of the range down to
   // leaves of four (the four children of one triangle), boxes from the children up. Returns its depth.
-  int build_block(uint32_t first, uint32_t slot, uint32_t n, std::vector<TriangleBvh::Node>& out) {
+  int build_block(uint32_t first, uint32_t slot, uint32_t n, std::vector<TriangleBvh::Node>& out) const {
     const size_t self = out.size();
     out.push_back(TriangleBvh::Node{});
-    FloatBox box;
-    int depth = 1;
     if (n <= kLeafTriangles) {
+      FloatBox box;
       for (uint32_t i = 0; i < n; ++i) box.add((*triangle_boxes)[first + i]);
+      set_box(out[self], box);
       out[self].offset = slot;
       out[self].count = n;
-    } else {
-      const uint32_t half = n / 2;
-      const int dl = build_block(first, slot, half, out);
-      out[self].offset = static_cast<uint32_t>(out.size());
-      const int dr = build_block(first + half, slot + half, n - half, out);
-      depth = 1 + std::max(dl, dr);
-      const TriangleBvh::Node& left = out[self + 1];
-      const TriangleBvh::Node& right = out[out[self].offset];
-      for (int k = 0; k < 3; ++k) {
-        box.lo[k] = std::min(left.lo[k], right.lo[k]);
-        box.hi[k] = std::max(left.hi[k], right.hi[k]);
-      }
+      return 1;
     }
-    std::copy(box.lo, box.lo + 3, out[self].lo);
-    std::copy(box.hi, box.hi + 3, out[self].hi);
-    return depth;
+    const uint32_t half = n / 2;
+    const int dl = build_block(first, slot, half, out);
+    out[self].offset = static_cast<uint32_t>(out.size());
+    const int dr = build_block(first + half, slot + half, n - half, out);
+    join_children(out, self);
+    return 1 + std::max(dl, dr);
+  }
+
+  static void set_box(TriangleBvh::Node& node, const FloatBox& box) {
+    std::copy(box.lo, box.lo + 3, node.lo);
+    std::copy(box.hi, box.hi + 3, node.hi);
+  }
+
+  // An inner node's box from its children's (the left one follows it).
+  static void join_children(std::vector<TriangleBvh::Node>& out, size_t self) {
+    const TriangleBvh::Node& left = out[self + 1];
+    const TriangleBvh::Node& right = out[out[self].offset];
+    for (int k = 0; k < 3; ++k) {
+      out[self].lo[k] = std::min(left.lo[k], right.lo[k]);
+      out[self].hi[k] = std::max(left.hi[k], right.hi[k]);
+    }
   }
 
   static void append(const std::vector<TriangleBvh::Node>& sub, std::vector<TriangleBvh::Node>& out) {
@@ -221,52 +224,14 @@ struct Builder {
     }
   }
 
-  // Binned SAH along the widest axis of the centroids; the median when the heuristic has nothing to
-  // offer (all centroids in one bin) or the tree is already deep.
-  uint32_t split(uint32_t begin, uint32_t end, int axis, double c0, double extent, int depth) {
-    const double scale = kSahBins / extent;
-    if (depth < kSahDepth && extent > 0 && std::isfinite(scale)) {
-      auto bin_of = [&](const TriangleRef& t) {
-        return std::min(kSahBins - 1, static_cast<int>((t.box.center(axis) - c0) * scale));
-      };
-      FloatBox bin_box[kSahBins];
-      uint32_t bin_count[kSahBins] = {};
-      for (uint32_t i = begin; i < end; ++i) {
-        const int k = bin_of(refs[i]);
-        bin_box[k].add(refs[i].box);
-        ++bin_count[k];
-      }
-      double right_cost[kSahBins] = {};
-      FloatBox acc;
-      uint32_t acc_count = 0;
-      for (int k = kSahBins - 1; k > 0; --k) {
-        acc.add(bin_box[k]);
-        acc_count += bin_count[k];
-        right_cost[k] = acc.half_area() * acc_count;
-      }
-      acc = FloatBox{};
-      acc_count = 0;
-      double best = HUGE_VAL;
-      int best_k = 0;
-      for (int k = 1; k < kSahBins; ++k) {
-        acc.add(bin_box[k - 1]);
-        acc_count += bin_count[k - 1];
-        const double cost = acc.half_area() * acc_count + right_cost[k];
-        if (acc_count > 0 && acc_count < end - begin && cost < best) best = cost, best_k = k;
-      }
-      if (best_k > 0) {
-        const auto it = std::partition(refs.begin() + begin, refs.begin() + end,
-                                       [&](const TriangleRef& t) { return bin_of(t) < best_k; });
-        return static_cast<uint32_t>(it - refs.begin());
-      }
-    }
-    const uint32_t mid = begin + (end - begin) / 2;
-    // Ties broken by index: the tree is a function of the mesh alone.
-    std::nth_element(refs.begin() + begin, refs.begin() + mid, refs.begin() + end, [&](const TriangleRef& x, const TriangleRef& y) {
-      const double cx = x.box.center(axis), cy = y.box.center(axis);
-      return cx < cy || (cx == cy && x.triangle < y.triangle);
-    });
-    return mid;
+  // Where the highest bit in which the range's codes differ turns from 0 to 1 (the codes share every
+  // bit above it); the middle when all codes are equal.
+  uint32_t split(uint32_t begin, uint32_t end) const {
+    const uint64_t first = codes[begin], last = codes[end - 1];
+    if (first == last) return begin + (end - begin) / 2;
+    const uint64_t bit = uint64_t{1} << (63 - __builtin_clzll(first ^ last));
+    const auto it = std::partition_point(codes.begin() + begin, codes.begin() + end, [&](uint64_t c) { return (c & bit) == 0; });
+    return static_cast<uint32_t>(it - codes.begin());
   }
 };
 
@@ -305,16 +270,44 @@ TriangleBvh::TriangleBvh(const TriangleMesh& mesh, uint32_t block) {
         }
       }
   });
-  // The references the top of the tree sorts: triangles, or blocks with the box of their triangles.
-  std::vector<TriangleRef> refs(count / block);
-  for (size_t i = 0; i < refs.size(); ++i) {
-    refs[i].triangle = static_cast<uint32_t>(i);
-    for (size_t t = i * block; t < (i + 1) * block; ++t) refs[i].box.add(boxes[t]);
+  // The references the tree orders: triangles, or blocks with the box of their triangles.
+  std::vector<TriangleRef> unsorted(count / block);
+  double clo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, chi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+  for (size_t i = 0; i < unsorted.size(); ++i) {
+    unsorted[i].triangle = static_cast<uint32_t>(i);
+    for (size_t t = i * block; t < (i + 1) * block; ++t) unsorted[i].box.add(boxes[t]);
+    for (int k = 0; k < 3; ++k) {
+      clo[k] = std::min(clo[k], unsorted[i].box.center(k));
+      chi[k] = std::max(chi[k], unsorted[i].box.center(k));
+    }
   }
+  // Morton codes in the centres' box, one scale for all axes (an octree of cubes).
+  const double extent = std::max({chi[0] - clo[0], chi[1] - clo[1], chi[2] - clo[2], 0.0});
+  const double scale = extent > 0 ? double((1u << kMortonBits) - 1) / extent : 0.0;
+  std::vector<std::pair<uint64_t, uint32_t>> keyed(unsorted.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, unsorted.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t i = r.begin(); i != r.end(); ++i) {
+      uint64_t code = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double x = std::clamp((unsorted[i].box.center(k) - clo[k]) * scale, 0.0, double((1u << kMortonBits) - 1));
+        code |= spread_bits(static_cast<uint64_t>(x)) << (2 - k);
+      }
+      keyed[i] = {code, static_cast<uint32_t>(i)};
+    }
+  });
+  tbb::parallel_sort(keyed.begin(), keyed.end());  // a total order: the tree is a function of the mesh alone
+  std::vector<TriangleRef> refs(unsorted.size());
+  std::vector<uint64_t> codes(unsorted.size());
+  for (size_t i = 0; i < keyed.size(); ++i) {
+    refs[i] = unsorted[keyed[i].second];
+    codes[i] = keyed[i].first;
+  }
+  std::vector<TriangleRef>().swap(unsorted);
+  std::vector<std::pair<uint64_t, uint32_t>>().swap(keyed);
   if (count > 0) {
     nodes_.reserve(count);  // about 2 n / 3 nodes with leaves of 3 on average
-    Builder builder{refs, block, &boxes};
-    depth_ = builder.build(0, static_cast<uint32_t>(refs.size()), 0, nodes_);
+    const Builder builder{refs, codes, block, &boxes};
+    depth_ = builder.build(0, static_cast<uint32_t>(refs.size()), nodes_);
     nodes_.shrink_to_fit();
   }
   order_.resize(count);
