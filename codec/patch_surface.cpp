@@ -108,13 +108,15 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
   }
 }
 
-PatchSurface::Closest PatchSurface::closest_on(uint32_t t, const Vec3d& p) const {
+// Inlined into the walks, which call them some 4 times per projection: the call and the returned
+// record cost as much as a third of the test.
+[[gnu::always_inline]] inline PatchSurface::Closest PatchSurface::closest_on(uint32_t t, const Vec3d& p) const {
   Closest c = closest_prepared(t, p);
   if (jitter_salt_) jitter(t, p, c);
   return c;
 }
 
-PatchSurface::Closest PatchSurface::closest_prepared(uint32_t t, const Vec3d& p) const {
+[[gnu::always_inline]] inline PatchSurface::Closest PatchSurface::closest_prepared(uint32_t t, const Vec3d& p) const {
   const Prepared& pt = prepared_[t];
   const Vec3d a(pt.a);
   if (pt.degenerate()) {
