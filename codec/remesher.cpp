@@ -987,15 +987,12 @@ std::vector<uint32_t> maybe_far(const RemeshInput& input, const PatchSurface& su
       if (!on_curve[v]) all.push_back(v);
     return all;
   }
-  // The finest vertices by foot triangle (a counting sort).
+  // The finest vertices by foot triangle.
   const uint32_t nt = surface.triangle_count();
-  std::vector<uint32_t> first(nt + 1, 0), by_foot(feet.size());
-  for (uint32_t t : feet) ++first[std::min(t, nt - 1) + 1];
-  for (uint32_t t = 0; t < nt; ++t) first[t + 1] += first[t];
-  {
-    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
-    for (uint32_t u = 0; u < feet.size(); ++u) by_foot[fill[std::min(feet[u], nt - 1)]++] = u;
-  }
+  std::vector<uint32_t> first, by_foot;
+  group_into_rows(nt, [&](auto&& emit) {
+    for (uint32_t u = 0; u < feet.size(); ++u) emit(std::min(feet[u], nt - 1), u);
+  }, first, by_foot);
   const std::vector<Triangle>& tris = m.faces.back();
   const double limit2 = threshold * threshold;
   std::vector<uint8_t> far(n, 0);

@@ -7,6 +7,7 @@
 #include <unordered_map>
 
 #include "codec/subdivision.h"
+#include "ooc/vertex_triangles.h"
 
 namespace ooc::codec {
 
@@ -638,24 +639,17 @@ void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjac
   // Update: interior coarse vertices from all their new neighbours, curve vertices from their two
   // curve neighbours, curve ends not at all.
   if (update_weight != 0) {
-    // Each coarse vertex's new neighbours in level order: a counting sort of the odd indices by coarse
-    // vertex (odd indices come in ascending order), after which vertex e's run ends at first[e].
+    // Each coarse vertex's new neighbours in level order (rows of odd indices by coarse vertex).
     auto updates = [&](const Odd& o, uint32_t e) { return mesh.curve[e] < 0 || (o.curve && mesh.curve[o.vertex] == mesh.curve[e]); };
     // Scratch kept per thread: the decoders build stencils tile after tile, and fresh memory costs a
     // page fault per 4 KiB.
     thread_local std::vector<uint32_t> first;
     thread_local std::vector<uint32_t> around;
-    first.assign(size_t{coarse_n} + 1, 0);
-    for (const Odd& o : L.odd)
-      for (uint32_t e : {o.a, o.b})
-        if (updates(o, e)) ++first[e + 1];
-    for (uint32_t e = 0; e < coarse_n; ++e) first[e + 1] += first[e];
-    around.resize(first[coarse_n]);
-    for (uint32_t i = 0; i < L.odd.size(); ++i) {
-      const Odd& o = L.odd[i];
-      for (uint32_t e : {o.a, o.b})
-        if (updates(o, e)) around[first[e]++] = i;
-    }
+    group_into_rows(coarse_n, [&](auto&& emit) {
+      for (uint32_t i = 0; i < L.odd.size(); ++i)
+        for (uint32_t e : {L.odd[i].a, L.odd[i].b})
+          if (updates(L.odd[i], e)) emit(e, i);
+    }, first, around);
     // Filled through indices into tables sized for the most they can hold, then cut to size: no
     // capacity checks in the loop.
     L.update_vertex.resize(coarse_n);
@@ -664,13 +658,13 @@ void build_level(const SemiRegularMesh& mesh, int k, double update_weight, Adjac
     L.update_odd.resize(around.size());
     size_t groups = 0, terms_used = 0;
     L.update_begin[0] = 0;
-    for (uint32_t e = 0, begin = 0; e < coarse_n; begin = first[e++]) {
-      const size_t count = first[e] - begin;
+    for (uint32_t e = 0; e < coarse_n; ++e) {
+      const size_t count = first[e + 1] - first[e];
       if (count == 0) continue;
       if (!(mesh.curve[e] >= 0 && (mesh.corner[e] || count != 2))) {  // curve ends are not updated
         L.update_vertex[groups] = e;
         L.update_weight[groups] = update_weight / static_cast<double>(count);
-        for (uint32_t m = begin; m < first[e]; ++m) L.update_odd[terms_used++] = around[m];
+        for (uint32_t m = first[e]; m < first[e + 1]; ++m) L.update_odd[terms_used++] = around[m];
         L.update_begin[++groups] = static_cast<uint32_t>(terms_used);
       }
     }

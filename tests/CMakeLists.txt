@@ -41,6 +41,7 @@ ooc_test(core_tests
   core/fuzz_corpus_test.cpp
   core/tools_test.cpp
   core/surface_distance_test.cpp
+  core/vertex_triangles_test.cpp
   core/container_test.cpp
 )
 add_dependencies(core_tests ooc-synth ooc-info ooc-compare)
