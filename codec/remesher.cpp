@@ -1108,29 +1108,29 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const PatchSurfa
     // measured exactly, against a tree of the patch that most checks then need not build.
     const bool walks = feet.size() == m.positions.size();
     auto centroid = [&](uint32_t t) { return (Vec3d(m.positions[tris[t][0]]) + Vec3d(m.positions[tris[t][1]]) + Vec3d(m.positions[tris[t][2]])) / 3.0; };
-    std::vector<uint32_t> suspects;
+    std::vector<std::pair<uint32_t, Vec3d>> suspects;  // (triangle, centroid)
     double farthest2 = walks ? 0.0 : INFINITY;  // the suspects' largest bound
     for (const auto& [longest2, t] : stretched) {
+      const Vec3d c = centroid(t);
       if (walks) {
-        const Vec3d c = centroid(t);
         const Triangle& tri = tris[t];
         const double bound2 = std::min(surface.project(c, feet[tri[0]], feet[tri[1]]).distance2, surface.project(c, feet[tri[2]]).distance2);
         if (!(bound2 > 0.25 * finest_edge * finest_edge)) continue;
         farthest2 = std::max(farthest2, bound2);
       }
-      suspects.push_back(t);
+      suspects.push_back({t, c});
     }
     // None can reach kFinTrigger (below): the fins would not count, so they need no measuring.
     if (!(farthest2 >= kFinTrigger * kFinTrigger * finest_edge * finest_edge)) suspects.clear();
     if (!suspects.empty() && !input.triangles.empty()) {
       const TriangleBvh& bvh = surface.tree();
       const double share = std::max(surface.area() / double(input.positions.size()), 1e-300);
-      for (uint32_t t : suspects) {
-        const ClosestHit h = bvh.closest(centroid(t));
+      for (const auto& [t, c] : suspects) {
+        const ClosestHit h = bvh.closest(c);
         const double d = std::sqrt(h.distance2);
         if (!(d > 0.5 * finest_edge)) continue;
-        const Vec3d a(m.positions[tris[t][0]]), b(m.positions[tris[t][1]]), c(m.positions[tris[t][2]]);
-        fin_error += h.distance2 * (0.5 * length(cross(b - a, c - a)) / share);
+        const Vec3d a(m.positions[tris[t][0]]), b(m.positions[tris[t][1]]), e(m.positions[tris[t][2]]);
+        fin_error += h.distance2 * (0.5 * length(cross(b - a, e - a)) / share);
         double nearest = INFINITY;
         uint32_t seed = UINT32_MAX;
         for (uint32_t v : input.triangles[h.triangle]) {
