@@ -84,11 +84,16 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
   }
   ring_first_.assign(nt + 1, 0);
   ring_.reserve(12 * nt);
+  std::vector<uint32_t> listed_for(nt, UINT32_MAX);  // the triangle whose ring lists u so far
   for (size_t t = 0; t < nt; ++t) {
-    const size_t begin = ring_.size();
+    const auto self = static_cast<uint32_t>(t);
+    listed_for[t] = self;
     for (uint32_t corner : triangles_[t])
       for (uint32_t u : fans_.around(corner))
-        if (u != t && std::find(ring_.begin() + static_cast<std::ptrdiff_t>(begin), ring_.end(), u) == ring_.end()) ring_.push_back(u);
+        if (listed_for[u] != self) {
+          listed_for[u] = self;
+          ring_.push_back(u);
+        }
     ring_first_[t + 1] = static_cast<uint32_t>(ring_.size());
   }
   // Curvature: the umbrella offset relative to the local edge length.
