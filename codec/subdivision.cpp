@@ -80,11 +80,9 @@ void zero_positions(SemiRegularMesh& m, Positions positions) {
   m.param.assign(m.parents.size(), 0.0);
 }
 
-// subdivide() for simple triangles: the same numbering, slots and faces, with the edges of a level
-// numbered instead of hashed. Level 0's edges by sorting; a coarse edge e with ends lo < hi splits
-// into 2e (lo's half) and 2e + 1 (hi's), and triangle t adds the inner edges 2E + 3t + {0, 1, 2}
-// (ab-ca, ab-bc, bc-ca).
-SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions positions) {
+// Level 0 of the subdivision of `base`: its vertices (their own parents), curve slots (a vertex on
+// several curves takes the smallest slot, a corner the first listed), corners and triangles.
+SemiRegularMesh level_zero(const BaseTopology& base, int levels) {
   SemiRegularMesh m;
   const uint32_t n0 = base.vertices;
   m.levels = levels;
@@ -101,6 +99,16 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
   m.base = base.triangles;
   m.faces = {base.triangles};
   m.level_end = {n0};
+  return m;
+}
+
+// subdivide() for simple triangles: the same numbering, slots and faces, with the edges of a level
+// numbered instead of hashed. Level 0's edges by sorting; a coarse edge e with ends lo < hi splits
+// into 2e (lo's half) and 2e + 1 (hi's), and triangle t adds the inner edges 2E + 3t + {0, 1, 2}
+// (ab-ca, ab-bc, bc-ca).
+SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions positions) {
+  SemiRegularMesh m = level_zero(base, levels);
+  const uint32_t n0 = base.vertices;
   // Level 0: per triangle corner k, the edge (t[k], t[k + 1]).
   const size_t f0 = base.triangles.size();
   std::vector<uint32_t> tri_edge(3 * f0);
@@ -197,22 +205,7 @@ SemiRegularMesh subdivide_simple(const BaseTopology& base, int levels, Positions
 
 SemiRegularMesh subdivide(const BaseTopology& base, int levels, Positions positions) {
   if (simple_triangles(base.triangles, base.vertices)) return subdivide_simple(base, levels, positions);
-  SemiRegularMesh m;
-  const uint32_t n0 = base.vertices;
-  m.levels = levels;
-  m.parents.resize(n0);
-  for (uint32_t v = 0; v < n0; ++v) m.parents[v] = {v, v};
-  m.curve.assign(n0, -1);
-  m.corner.assign(base.corner.begin(), base.corner.end());
-  m.corner.resize(n0, 0);
-  for (const auto& [k, slot] : base.curve_edges) {
-    const auto a = static_cast<uint32_t>(k >> 32), b = static_cast<uint32_t>(k);
-    for (uint32_t v : {a, b})
-      if (v < n0 && (m.curve[v] < 0 || (!m.corner[v] && slot < m.curve[v]))) m.curve[v] = slot;
-  }
-  m.base = base.triangles;
-  m.faces = {base.triangles};
-  m.level_end = {n0};
+  SemiRegularMesh m = level_zero(base, levels);
   std::unordered_map<uint64_t, int32_t> slots(base.curve_edges.begin(), base.curve_edges.end());
   for (int level = 1; level <= levels; ++level) {
     const std::vector<Triangle>& coarse = m.faces.back();
