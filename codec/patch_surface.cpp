@@ -96,6 +96,13 @@ PatchSurface::PatchSurface(std::vector<Vec3f> positions, std::vector<Triangle> t
         }
     ring_first_[t + 1] = static_cast<uint32_t>(ring_.size());
   }
+  vertex_normal_.assign(nv, Vec3d{});
+  for (const Triangle& t : triangles_) {
+    const Vec3d a(positions_[t[0]]);
+    const Vec3d n = cross(Vec3d(positions_[t[1]]) - a, Vec3d(positions_[t[2]]) - a);  // area-weighted
+    for (uint32_t v : t) vertex_normal_[v] += n;
+  }
+  for (Vec3d& n : vertex_normal_) n = normalized(n);
   // Curvature: the umbrella offset relative to the local edge length.
   curvature_.assign(nv, 0.0);
   for (uint32_t v = 0; v < nv; ++v) {

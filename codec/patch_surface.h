@@ -1,5 +1,5 @@
 // The original surface of one patch, as the remesher sees it: vertices with their masses (a third of
-// the area of the incident triangles) and a curvature estimate, edge adjacency, the boundary chains,
+// the area of the incident triangles), normals and a curvature estimate, edge adjacency, the boundary chains,
 // and closest-point projection onto the surface by a local walk from a starting triangle.
 //
 // Contracts: built once per patch, then read-only (thread-compatible). Zero-area triangles are kept
@@ -44,6 +44,8 @@ class PatchSurface {
   double area() const { return area_; }
   // |mean curvature| estimate times a typical edge length (dimensionless, 0 on flat parts).
   double curvature(uint32_t v) const { return curvature_[v]; }
+  // The unit normal at a vertex: its triangles' normals weighted by their areas (zero where they cancel).
+  const Vec3d& vertex_normal(uint32_t v) const { return vertex_normal_[v]; }
 
   // Neighbours of a vertex (by edges) with the edge lengths, as rows.
   uint32_t neighbour_begin(uint32_t v) const { return vv_first_[v]; }
@@ -71,6 +73,7 @@ class PatchSurface {
   std::vector<Vec3f> positions_;
   std::vector<Triangle> triangles_;
   std::vector<double> mass_, curvature_;
+  std::vector<Vec3d> vertex_normal_;
   std::vector<uint32_t> vv_first_, vv_;
   std::vector<double> vv_length_;
   VertexTriangles fans_;

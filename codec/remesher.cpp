@@ -295,15 +295,6 @@ class Remesher {
   // budget stays. `tris`: the current dual. Returns whether any seed was added.
   bool add_thin_part_seeds(const std::vector<Triangle>& tris) {
     const uint32_t nv = surface_.vertex_count();
-    if (vertex_normal_.size() != nv) {
-      vertex_normal_.assign(nv, Vec3d{});
-      for (const Triangle& t : surface_.triangles()) {
-        const Vec3d a = surface_.position(t[0]);
-        const Vec3d n = cross(surface_.position(t[1]) - a, surface_.position(t[2]) - a);  // area-weighted
-        for (uint32_t v : t) vertex_normal_[v] += n;
-      }
-      for (Vec3d& n : vertex_normal_) n = normalized(n);
-    }
     struct Region {
       Vec3d seed_normal, mean_normal;  // the seed's foot triangle's corners' normals; the mass-weighted mean
       double mass = 0, turn = 0;       // turn: the mass-weighted 1 - cosine from the mean normal
@@ -314,13 +305,13 @@ class Remesher {
     std::vector<Region> region(n_seeds);
     for (uint32_t s = 0; s < n_seeds; ++s) {
       const Triangle& t = surface_.triangles()[seeds_[s].triangle];
-      region[s].seed_normal = normalized(vertex_normal_[t[0]] + vertex_normal_[t[1]] + vertex_normal_[t[2]]);
+      region[s].seed_normal = normalized(surface_.vertex_normal(t[0]) + surface_.vertex_normal(t[1]) + surface_.vertex_normal(t[2]));
     }
     const std::vector<uint32_t> label = voronoi_.labels();
     for (uint32_t v = 0; v < nv; ++v)
       if (label[v] < n_seeds) {
         region[label[v]].mass += surface_.mass(v);
-        region[label[v]].mean_normal += vertex_normal_[v] * surface_.mass(v);
+        region[label[v]].mean_normal += surface_.vertex_normal(v) * surface_.mass(v);
       }
     for (Region& g : region) g.mean_normal = normalized(g.mean_normal);
     auto farther = [&](uint32_t v, uint32_t& far) {
@@ -329,14 +320,14 @@ class Remesher {
     for (uint32_t v = 0; v < nv; ++v) {
       if (label[v] >= n_seeds) continue;
       Region& g = region[label[v]];
-      const double m = surface_.mass(v), from_mean = dot(vertex_normal_[v], g.mean_normal);
+      const double m = surface_.mass(v), from_mean = dot(surface_.vertex_normal(v), g.mean_normal);
       g.turn += m * (1.0 - from_mean);
       if (!(voronoi_.distance(v) > kWrapDetour * length(surface_.position(v) - seeds_[label[v]].position))) continue;
       if (from_mean < kWrapCosine) {
         g.away_from_mean += m;
         farther(v, g.far_from_mean);
       }
-      if (dot(vertex_normal_[v], g.seed_normal) < kWrapCosine) {
+      if (dot(surface_.vertex_normal(v), g.seed_normal) < kWrapCosine) {
         g.away_from_seed += m;
         farther(v, g.far_from_seed);
       }
@@ -860,7 +851,6 @@ class Remesher {
   RemeshOptions opt_;
   const PatchSurface& surface_;
   Voronoi& voronoi_;
-  std::vector<Vec3d> vertex_normal_;  // area-weighted, made on first use (add_thin_part_seeds)
   std::vector<Seed>& sampled_;
   std::vector<Seed> seeds_;
   std::vector<std::pair<int, double>> seed_curve_;  // curve and parameter of the boundary seeds
