@@ -89,6 +89,22 @@ std::vector<BoundaryBinding> bindings_for(const std::vector<BoundaryCurve>& curv
   return out;
 }
 
+// The corner of the triangle a closest-point query hit that lies nearest the hit point, among those
+// `allowed` accepts (strictly nearer wins: ties go to the earlier corner); UINT32_MAX when none.
+template <class Allowed>
+uint32_t nearest_corner(const PatchSurface& surface, const ClosestHit& hit, Allowed&& allowed) {
+  uint32_t best = UINT32_MAX;
+  double nearest = INFINITY;
+  for (uint32_t v : surface.triangles()[hit.triangle]) {
+    const double d2 = squared_length(surface.position(v) - hit.point);
+    if (allowed(v) && d2 < nearest) {
+      nearest = d2;
+      best = v;
+    }
+  }
+  return best;
+}
+
 class Remesher {
  public:
   // `surface` is in's, and `voronoi` is over it (each run of a patch's fidelity rounds shares them: the
@@ -355,15 +371,7 @@ class Remesher {
       if (!(worst < kFoldCosine)) continue;
       const ClosestHit hit = surface_.tree().closest((p[0] + p[1] + p[2]) / 3.0);
       if (hit.triangle == kNoTriangle) continue;
-      uint32_t at = UINT32_MAX;
-      double nearest = INFINITY;
-      for (uint32_t v : surface_.triangles()[hit.triangle]) {
-        const double d2 = squared_length(surface_.position(v) - hit.point);
-        if (!surface_.on_boundary(v) && d2 < nearest) {
-          nearest = d2;
-          at = v;
-        }
-      }
+      const uint32_t at = nearest_corner(surface_, hit, [&](uint32_t v) { return !surface_.on_boundary(v); });
       if (at == UINT32_MAX) continue;
       added.push_back(at);
       for (uint32_t c : t) keep[c] = 1;
@@ -1121,15 +1129,7 @@ std::vector<uint32_t> missed_vertices(const RemeshInput& input, const PatchSurfa
         if (!(d > 0.5 * finest_edge)) continue;
         const Vec3d a(m.positions[tris[t][0]]), b(m.positions[tris[t][1]]), e(m.positions[tris[t][2]]);
         fin_error += h.distance2 * (0.5 * length(cross(b - a, e - a)) / share);
-        double nearest = INFINITY;
-        uint32_t seed = UINT32_MAX;
-        for (uint32_t v : input.triangles[h.triangle]) {
-          const double d2 = squared_length(Vec3d(input.positions[v]) - h.point);
-          if (!on_curve[v] && d2 < nearest) {
-            nearest = d2;
-            seed = v;
-          }
-        }
+        const uint32_t seed = nearest_corner(surface, h, [&](uint32_t v) { return !on_curve[v]; });
         if (seed != UINT32_MAX) fins.push_back({d, seed});
       }
     }
