@@ -122,13 +122,10 @@ ModelRemesh remesh_model(const partition::Partition& part, const ModelRemeshOpti
                          const std::function<void(uint32_t)>& on_patch) {
   ModelRemesh model;
   model.patches.resize(part.patches().size());
-  const RemeshSummary s = remesh_patches(part, options, [&](uint32_t p, PatchRemesh&& r) {
+  model.summary = remesh_patches(part, options, [&](uint32_t p, PatchRemesh&& r) {
     model.patches[p] = std::move(r);
     if (on_patch) on_patch(p);
   });
-  model.base_edge = s.base_edge;
-  model.fallbacks = s.fallbacks;
-  model.raw_seams = s.raw_seams;
   return model;
 }
 

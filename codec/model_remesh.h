@@ -37,13 +37,6 @@ struct PatchRemesh {
   std::vector<uint32_t> seam_of_curve;  // the seam id of each curve (UINT32_MAX: input boundary)
 };
 
-struct ModelRemesh {
-  std::vector<PatchRemesh> patches;
-  double base_edge = 0;
-  uint32_t fallbacks = 0;
-  uint32_t raw_seams = 0;
-};
-
 struct RemeshSummary {
   double base_edge = 0;
   uint32_t fallbacks = 0;        // patches kept as their input triangles (coarsened: remesher.h)
@@ -59,6 +52,11 @@ struct RemeshSummary {
   uint64_t surface_held = 0;     // and those held at folds
   std::vector<uint64_t> vertices, triangles;  // per level, summed over patches (seam vertices counted per side)
   std::vector<std::string> fallback_reasons;
+};
+
+struct ModelRemesh {
+  std::vector<PatchRemesh> patches;
+  RemeshSummary summary;  // remesh_patches()'s, over these patches
 };
 
 // Remeshes every patch in the oneTBB pool, one patch in memory per worker, and hands each result to

@@ -93,21 +93,13 @@ int main(int argc, char** argv) {
     const double seconds = ooc::tools::now_seconds() - t0;
     const uint64_t remesh_peak = ooc::peak_rss_bytes();  // before the error measurement adds the input and its tree
     if (quiet) return 0;
-    std::printf("patches: %zu (%u kept as input triangles, %u raw seams), base edge %.6g\n", model.patches.size(),
-                model.fallbacks, model.raw_seams, model.base_edge);
+    const ooc::codec::RemeshSummary& s = model.summary;
+    std::printf("patches: %zu (%u kept as input triangles, %u raw seams), base edge %.6g\n", model.patches.size(), s.fallbacks,
+                s.raw_seams, s.base_edge);
     int lloyd = 0, repairs = 0;
-    uint64_t ears_flipped = 0, ears_left = 0, snapped = 0, snap_relaxed = 0, normal_placed = 0, normal_carried = 0, normal_restored = 0, fitted = 0, held = 0;
-    uint32_t normal_rejected = 0;
+    uint64_t ears_flipped = 0, ears_left = 0;
     for (const auto& p : model.patches) {
       lloyd += p.result.lloyd_iterations;
-      snapped += p.result.snapped;
-      snap_relaxed += p.result.snap_relaxed;
-      normal_placed += p.result.normal_placed;
-      normal_carried += p.result.normal_carried;
-      normal_restored += p.result.normal_restored;
-      normal_rejected += p.result.normal_rejected;
-      fitted += p.result.surface_fitted;
-      held += p.result.surface_held;
       repairs += p.result.repair_rounds;
       ears_flipped += p.result.ears_flipped;
       ears_left += p.result.ears_left;
@@ -116,9 +108,9 @@ int main(int argc, char** argv) {
     std::printf("base meshes: %d Lloyd iterations and %d repair rounds over all patches; %llu ears on seams flipped, %llu kept\n",
                 lloyd, repairs, static_cast<unsigned long long>(ears_flipped), static_cast<unsigned long long>(ears_left));
     std::printf("features: %llu vertices snapped onto input vertices (--snap %g finest edges), %llu around them relaxed\n",
-                static_cast<unsigned long long>(snapped), mo.snap_distance, static_cast<unsigned long long>(snap_relaxed));
-    if (mo.normal_offsets) ooc::tools::print_normal_offsets_line(normal_placed, normal_carried, normal_restored, normal_rejected);
-    if (mo.surface_fit) ooc::tools::print_surface_fit_line(fitted, held);
+                static_cast<unsigned long long>(s.snapped), mo.snap_distance, static_cast<unsigned long long>(s.snap_relaxed));
+    if (mo.normal_offsets) ooc::tools::print_normal_offsets_line(s.normal_placed, s.normal_carried, s.normal_restored, s.normal_rejected);
+    if (mo.surface_fit) ooc::tools::print_surface_fit_line(s.surface_fitted, s.surface_held);
     // The remeshing error against the input, measured after the timing above (it is not part of the
     // remesher's cost). The input is read again in memory: the partition has welded and dropped faces.
     const double t1 = ooc::tools::now_seconds();

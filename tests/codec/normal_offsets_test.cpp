@@ -38,7 +38,7 @@ TEST(NormalOffsets, InteriorVerticesSlideOntoTheirNormalLinesAndTheSeamsStay) {
   o.normal_offsets = true;
   const codec::ModelRemesh placed = codec::remesh_model(*part, o);
   ASSERT_EQ(relaxed.patches.size(), placed.patches.size());
-  const double finest_edge = placed.base_edge / 16;
+  const double finest_edge = placed.summary.base_edge / 16;
   for (size_t p = 0; p < placed.patches.size(); ++p) {
     const codec::RemeshResult& a = relaxed.patches[p].result;
     const codec::RemeshResult& b = placed.patches[p].result;

@@ -144,7 +144,7 @@ TEST(Remesh, NoCracksAtSeamsForEveryCombinationOfLevels) {
   codec::ModelRemeshOptions o;
   o.levels = 4;
   const ModelRemesh model = codec::remesh_model(*part, o);
-  ASSERT_EQ(model.fallbacks, 0u);
+  ASSERT_EQ(model.summary.fallbacks, 0u);
   Box3 box;
   for (const auto& p : part->patches()) box.add(p.box);
   const double tolerance = 1e-6 * box.diagonal();
@@ -213,7 +213,7 @@ TEST_P(RemeshShared, TopologyStructureAndDeterminism) {
   codec::ModelRemeshOptions o;
   o.levels = 3;
   const ModelRemesh a = codec::remesh_model(*part, o);
-  EXPECT_EQ(a.fallbacks, 0u);
+  EXPECT_EQ(a.summary.fallbacks, 0u);
   expect_structure(a, o.levels);
   expect_seams_agree(*part, a, o.levels);
   // The welded result has the input's Euler characteristic and boundary loops.
@@ -653,7 +653,7 @@ TEST(Remesh, RelaxingAroundSnappedVerticesRemovesSpikes) {
   const TriangleMesh input = load_mesh(path);
   std::set<std::array<float, 3>> input_vertices;
   for (const Vec3f& p : input.positions) input_vertices.insert({p.x, p.y, p.z});
-  const double finest_edge = relaxed.base_edge / 16;
+  const double finest_edge = relaxed.summary.base_edge / 16;
   uint64_t moved = 0;
   for (size_t k = 0; k < relaxed.patches.size(); ++k) {
     const codec::SemiRegularMesh& a = spiky.patches[k].result.mesh;
@@ -715,7 +715,7 @@ TEST(Remesh, NoPublicMeshFallsBackOrBridgesAThinPart) {
     o.snap_distance = 0;
     o.surface_fit = false;
     const ModelRemesh model = codec::remesh_model(*part, o);
-    const double finest_edge = model.base_edge / 16;
+    const double finest_edge = model.summary.base_edge / 16;
     size_t finest = 0, stretched = 0;
     for (const auto& p : model.patches) {
       EXPECT_FALSE(p.result.fallback) << name << ": " << p.result.fallback_reason;
@@ -738,7 +738,7 @@ TEST(Remesh, NarrowPatchesGetABaseMesh) {
   ScratchDir dir;
   const RemeshedTerrain t = remesh_terrain(dir, 100000, 512, 4);
   ASSERT_GT(t.model.patches.size(), 200u);
-  EXPECT_EQ(t.model.fallbacks, 0u);
+  EXPECT_EQ(t.model.summary.fallbacks, 0u);
   for (const auto& p : t.model.patches) EXPECT_FALSE(p.result.fallback) << p.result.fallback_reason;
   expect_seams_agree(*t.part, t.model, 4);
 }
@@ -750,7 +750,7 @@ TEST(Remesh, NarrowPatchesGetABaseMesh) {
 TEST(Remesh, AFallbackNextToARawSeamDoesNotWeldIntoAPillow) {
   ScratchDir dir;
   const RemeshedTerrain t = remesh_terrain(dir, 400000, 512, 4);
-  ASSERT_GE(t.model.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
+  ASSERT_GE(t.model.summary.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
   const MeshStatistics in = compute_mesh_statistics(t.path);
   expect_welded_like_input(t.model, in, 0);
   EXPECT_EQ(compute_mesh_statistics(codec::weld_level(t.model, 0)).non_manifold_edges, 0u);
@@ -763,7 +763,7 @@ TEST(Remesh, AFallbackBaseIsTheInputCoarsenedWithItsBoundaryKept) {
   ScratchDir dir;
   const int levels = 3;
   const RemeshedTerrain t = remesh_terrain(dir, 100000, 256, levels);
-  ASSERT_GE(t.model.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
+  ASSERT_GE(t.model.summary.fallbacks, 1u) << "no patch falls back here any more: find another case for this test";
   for (size_t i = 0; i < t.model.patches.size(); ++i) {
     const codec::RemeshResult& r = t.model.patches[i].result;
     if (!r.fallback) continue;

@@ -23,7 +23,7 @@ TEST(SurfaceFit, FinestLevelsMoveAlongTheirNormalsAndComeNearerTheInput) {
   o.surface_fit = true;
   const codec::ModelRemesh fitted = codec::remesh_model(*part, o);
   ASSERT_EQ(on_surface.patches.size(), fitted.patches.size());
-  const double finest_edge = fitted.base_edge / 16;
+  const double finest_edge = fitted.summary.base_edge / 16;
   for (size_t p = 0; p < fitted.patches.size(); ++p) {
     const codec::RemeshResult& a = on_surface.patches[p].result;
     const codec::RemeshResult& b = fitted.patches[p].result;
