@@ -22,6 +22,7 @@
 #include "codec/lloyd.h"
 #include "codec/normal_offsets.h"
 #include "codec/patch_surface.h"
+#include "codec/subdivision.h"
 #include "codec/surface_fit.h"
 #include "ooc/surface_distance.h"
 #include "ooc/vertex_triangles.h"
@@ -1402,18 +1403,8 @@ RemeshResult remesh_patch(const RemeshInput& input, const RemeshOptions& options
 std::vector<BoundaryCurve> boundary_curves(const std::vector<Vec3f>& positions, const std::vector<Triangle>& triangles,
                                            const std::vector<uint32_t>& global_ids, const std::vector<SeamChain>& seams) {
   // Boundary edges of the patch (one triangle).
-  std::vector<uint64_t> keys;
-  keys.reserve(3 * triangles.size());
-  for (const Triangle& t : triangles)
-    for (int k = 0; k < 3; ++k) keys.push_back(edge_key(t[k], t[(k + 1) % 3]));
-  std::sort(keys.begin(), keys.end());
   std::set<Edge> boundary;
-  for (size_t i = 0; i < keys.size();) {
-    size_t j = i;
-    while (j < keys.size() && keys[j] == keys[i]) ++j;
-    if (j - i == 1) boundary.insert(Edge{static_cast<uint32_t>(keys[i] >> 32), static_cast<uint32_t>(keys[i])});
-    i = j;
-  }
+  for (uint64_t key : boundary_edges(triangles)) boundary.insert(Edge{static_cast<uint32_t>(key >> 32), static_cast<uint32_t>(key)});
   std::unordered_map<uint32_t, uint32_t> local;
   for (uint32_t v = 0; v < global_ids.size(); ++v) local.emplace(global_ids[v], v);
   std::vector<BoundaryCurve> curves;

@@ -5,6 +5,7 @@
 #include <unordered_map>
 
 #include "codec/edge_map.h"
+#include "ooc/radix_sort.h"
 
 namespace ooc::codec {
 
@@ -19,7 +20,7 @@ std::vector<uint64_t> boundary_edges(const std::vector<Triangle>& triangles) {
   all.reserve(triangles.size() * 3);
   for (const Triangle& t : triangles)
     for (int k = 0; k < 3; ++k) all.push_back(edge_key(t[k], t[(k + 1) % 3]));
-  std::sort(all.begin(), all.end());
+  radix_sort(all);
   std::vector<uint64_t> out;
   for (size_t i = 0; i < all.size();) {
     size_t j = i;
@@ -37,7 +38,7 @@ std::vector<uint32_t> level_sizes(uint32_t vertices, const std::vector<Triangle>
   keys.reserve(3 * triangles.size());
   for (const Triangle& t : triangles)
     for (int k = 0; k < 3; ++k) keys.push_back(edge_key(t[k], t[(k + 1) % 3]));
-  std::sort(keys.begin(), keys.end());
+  radix_sort(keys);
   const uint64_t edges = static_cast<uint64_t>(std::unique(keys.begin(), keys.end()) - keys.begin());
   return level_sizes(vertices, edges, triangles.size(), levels);
 }

@@ -13,34 +13,19 @@
 #include "codec/subdivision.h"
 #include "codec/wavelet.h"
 #include "ooc/bytes.h"
+#include "ooc/radix_sort.h"
 
 namespace ooc::codec {
 
 namespace {
 
-// Sorts magnitudes (non-negative, not NaN) ascending: their bit patterns order like their values, so
-// a least-significant-digit radix sort by 16-bit digits gives std::sort's result, several times faster
-// on the finest levels' hundreds of thousands (a digit that all share, like the top one, is skipped).
+// Sorts magnitudes (non-negative, not NaN) ascending: their bit patterns order like their values.
 void sort_magnitudes(std::vector<double>& values) {
-  constexpr size_t kRadixFrom = 4096;
-  const size_t n = values.size();
-  if (n < kRadixFrom) {
-    std::sort(values.begin(), values.end());
-    return;
-  }
-  std::vector<uint64_t> keys(n), other(n);
-  for (size_t i = 0; i < n; ++i) std::memcpy(&keys[i], &values[i], sizeof(double));
-  std::vector<uint32_t> count(size_t{1} << 16);
-  for (int shift = 0; shift < 64; shift += 16) {
-    std::fill(count.begin(), count.end(), 0);
-    for (uint64_t k : keys) ++count[(k >> shift) & 0xffff];
-    if (count[(keys[0] >> shift) & 0xffff] == n) continue;
-    uint32_t sum = 0;
-    for (uint32_t& c : count) sum += std::exchange(c, sum);
-    for (uint64_t k : keys) other[count[(k >> shift) & 0xffff]++] = k;
-    keys.swap(other);
-  }
-  for (size_t i = 0; i < n; ++i) std::memcpy(&values[i], &keys[i], sizeof(double));
+  radix_sort_by_key(values, [](double v) {
+    uint64_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    return bits;
+  });
 }
 
 constexpr double kLn2 = 0.69314718055994530942;

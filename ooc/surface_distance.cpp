@@ -14,6 +14,7 @@
 #include <utility>
 
 #include "ooc/error.h"
+#include "ooc/radix_sort.h"
 
 namespace ooc {
 
@@ -129,27 +130,10 @@ uint64_t spread_bits(uint64_t v) {
   return v;
 }
 
-// Sorts (code, index) pairs whose indices ascend, by code then index: for many, a least-significant-
-// digit radix sort by 16-bit digits (stable, so equal codes keep their index order; a digit that all
-// share, like the top one of 63-bit codes, is skipped), several times cheaper than a comparison sort.
+// Sorts (code, index) pairs whose indices ascend, by code then index (the radix sort is stable, so
+// equal codes keep their index order).
 void sort_by_code(std::vector<std::pair<uint64_t, uint32_t>>& keyed) {
-  constexpr size_t kRadixFrom = 4096;
-  const size_t n = keyed.size();
-  if (n < kRadixFrom) {
-    std::sort(keyed.begin(), keyed.end());
-    return;
-  }
-  std::vector<std::pair<uint64_t, uint32_t>> other(n);
-  std::vector<uint32_t> count(size_t{1} << 16);
-  for (int shift = 0; shift < 64; shift += 16) {
-    std::fill(count.begin(), count.end(), 0);
-    for (const auto& k : keyed) ++count[(k.first >> shift) & 0xffff];
-    if (count[(keyed[0].first >> shift) & 0xffff] == n) continue;
-    uint32_t sum = 0;
-    for (uint32_t& c : count) sum += std::exchange(c, sum);
-    for (const auto& k : keyed) other[count[(k.first >> shift) & 0xffff]++] = k;
-    keyed.swap(other);
-  }
+  radix_sort_by_key(keyed, [](const std::pair<uint64_t, uint32_t>& k) { return k.first; });
 }
 
 // Subtrees are built into their own arrays, indices relative to their root, so that the two halves of

@@ -42,6 +42,7 @@ ooc_test(core_tests
   core/tools_test.cpp
   core/surface_distance_test.cpp
   core/vertex_triangles_test.cpp
+  core/radix_sort_test.cpp
   core/container_test.cpp
 )
 add_dependencies(core_tests ooc-synth ooc-info ooc-compare)
