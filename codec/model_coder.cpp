@@ -55,7 +55,7 @@ ReferenceModel reference_model(const partition::Partition& part, const ModelReme
   for (int k = 0; k <= options.levels; ++k) vertex_area.push_back(std::sqrt(3.0) / 2.0 * h * h / std::pow(4.0, k));
   const double lattice = std::ldexp(std::max(box.diagonal(), 1e-30), kReferenceLatticeExponent);
   // coding_params() turns lambda into steps as sqrt(6 lambda / (w ln 2)); invert it for the lattice.
-  const double w0 = subband_weight(0, options.levels, 0, vertex_area[0]);
+  const double w0 = allocation_weight(0, options.levels, 0, vertex_area[0]);
   ReferenceModel r;
   r.lambda = lattice * lattice * w0 * std::log(2.0) / 6.0;
   r.params = coding_params(box, options.levels, r.lambda, vertex_area);

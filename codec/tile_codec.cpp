@@ -42,6 +42,19 @@ constexpr double kGain[3][8] = {
 };
 constexpr double kBaseGain = 1.0;
 
+// The bit allocation's weights differ from those gains, which model the open-loop error (the PSNR
+// estimate's): the closed-loop refit (detail_refit.h) absorbs part of a coarse level's quantization error
+// into the finer levels' details, so the coarser a level, the less of its error reaches the decoded
+// surface. The allocation weighs the normal details of level k of L, and the base (k = 0), by
+// kCoarserLevelShare^(L - k), and the tangential details by kTangentialAllocationGain at every level
+// (twice the estimate's 0.02; relative to the base's weight, 15 times more). Measured on the five public
+// meshes, rate at equal PSNR against the estimate's weights (BENCHMARKS.md, "The allocation's
+// weights"): geometric means -2.4%, -2.4%, -3.7% and -5.3% at 60, 65, 70 and 75 dB; a share of 0.5 or
+// 0.7 did about as well below 75 dB and 1 point worse there, a tangential gain of 0.08 0.6 points worse,
+// and the same share applied to the tangential details too lost most of the gain at 75 dB.
+constexpr double kCoarserLevelShare = 0.6;
+constexpr double kTangentialAllocationGain = 0.04;
+
 // The interior base vertices' tangential step, in lattice steps (base_coder.h). Measured on bunny and
 // armadillo against the 5.0 coder (one lattice step on every axis; rate at equal PSNR, with one
 // parallelogram as the prediction): 2 and 3 save 0.3-0.8% at 70 dB and about 2% at 60 dB; 7
@@ -86,6 +99,13 @@ double subband_weight(int k, int levels, int component, double vertex_area) {
   return kGain[component][j] * vertex_area;
 }
 
+double allocation_weight(int k, int levels, int component, double vertex_area) {
+  if (k > 0 && component > 0) return kTangentialAllocationGain * vertex_area;
+  double share = 1.0;  // by multiplication, not pow(): the same bits everywhere
+  for (int i = k; i < levels; ++i) share *= kCoarserLevelShare;
+  return share * subband_weight(k, levels, component, vertex_area);
+}
+
 int step_exponent(double step, double lattice_step) {
   const double e = 8.0 * std::log2(step / lattice_step);
   if (!(std::fabs(e) <= kMaxStepExponent)) throw std::invalid_argument("coding parameters: a step out of range of the lattice step");
@@ -99,12 +119,12 @@ CodingParams coding_params(const Box3& box, int levels, double lambda, const std
   p.levels = levels;
   p.origin = box.lo;
   auto step_for = [&](double w) { return std::sqrt(6.0 * lambda / (w * kLn2)); };
-  p.lattice_step = step_for(subband_weight(0, levels, 0, vertex_area[0]));
+  p.lattice_step = step_for(allocation_weight(0, levels, 0, vertex_area[0]));
   // On the eighth-octave grid of the lattice step (the container stores the exponents).
   for (int k = 1; k <= levels; ++k) {
     std::array<double, 3> s{};
     for (int c = 0; c < 3; ++c) {
-      const double step = step_for(subband_weight(k, levels, c, vertex_area[static_cast<size_t>(k)]));
+      const double step = step_for(allocation_weight(k, levels, c, vertex_area[static_cast<size_t>(k)]));
       s[static_cast<size_t>(c)] = step_at(p.lattice_step, step_exponent(step, p.lattice_step));
     }
     p.steps.push_back(s);
@@ -328,17 +348,19 @@ TileRateModel::TileRateModel(const TileCoefficients& t, const CodingParams& refe
     const uint32_t first = t.level_end[static_cast<size_t>(k - 1)] - t.level_end[0];
     const double area = t.area / std::max<double>(1.0, t.level_end[static_cast<size_t>(k)]);
     std::array<std::array<Curve, 2>, 3> level;
-    std::array<std::array<double, 2>, 3> w{};
+    std::array<std::array<double, 2>, 3> w{}, physical{};
     for (int c = 0; c < 3; ++c)
       for (int curve = 0; curve < 2; ++curve) {
         std::vector<double> mags;
         for (size_t i = 0; i < d.size(); ++i)
           if (t.on_curve[first + i] == curve) mags.push_back(std::fabs(double(d[i][c])));
         level[static_cast<size_t>(c)][static_cast<size_t>(curve)] = measure(std::move(mags), reference.steps[static_cast<size_t>(k - 1)][static_cast<size_t>(c)]);
-        w[static_cast<size_t>(c)][static_cast<size_t>(curve)] = subband_weight(k, levels, c, area);
+        w[static_cast<size_t>(c)][static_cast<size_t>(curve)] = allocation_weight(k, levels, c, area);
+        physical[static_cast<size_t>(c)][static_cast<size_t>(curve)] = subband_weight(k, levels, c, area);
       }
     curves_.push_back(std::move(level));
     weight_.push_back(w);
+    distortion_weight_.push_back(physical);
   }
   // The base: its real size at two qualities (in between and beyond, linear in the quality: each
   // coordinate's residual loses 1/8 bit per step of the grid), never below the connectivity alone.
@@ -370,10 +392,11 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
     for (int c = 0; c < 3; ++c) {
       const auto& pair = curves_[k][static_cast<size_t>(c)];
       const auto& w = weight_[k][static_cast<size_t>(c)];
+      const auto& wd = distortion_weight_[k][static_cast<size_t>(c)];
       double b = 0, d = 0;
-      // Interior: the adjustment with the least D + lambda R, or dropping the subband.
+      // Interior: the adjustment with the least D + lambda R (allocation weights), or dropping the subband.
       const Curve& s = pair[0];
-      double best = w[0] * s.energy, best_bits = 0, best_dist = w[0] * s.energy;
+      double best = w[0] * s.energy, best_bits = 0, best_dist = wd[0] * s.energy;
       int best_j = kDropped;
       if (s.count > 0) {
         const int hi = s.lo + static_cast<int>(s.bits.size()) - 1;
@@ -387,7 +410,7 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
           if (cost < best) {
             best = cost;
             best_bits = b;
-            best_dist = w[0] * d;
+            best_dist = wd[0] * d;
             best_j = j;
           }
         }
@@ -398,11 +421,11 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
       // Curve subband.
       const int jc = curve == CurveEstimate::like_interior ? best_j : 0;
       if (jc == kDropped) {
-        r.distortion += w[1] * pair[1].energy;
+        r.distortion += wd[1] * pair[1].energy;
       } else {
         pair[1].at(quality + jc, b, d);
         r.bits += b;
-        r.distortion += w[1] * d;
+        r.distortion += wd[1] * d;
       }
     }
   r.bits += std::max(base_connectivity_, base_bits0_ + (base_bits64_ - base_bits0_) * quality / 64.0) + overhead_bits_;

@@ -111,7 +111,8 @@ class TileRateModel {
   };
   static Curve measure(std::vector<double> magnitudes, double reference);
   std::vector<std::array<std::array<Curve, 2>, 3>> curves_;  // [k - 1][component][curve]
-  std::vector<std::array<std::array<double, 2>, 3>> weight_;
+  std::vector<std::array<std::array<double, 2>, 3>> weight_;             // allocation_weight()
+  std::vector<std::array<std::array<double, 2>, 3>> distortion_weight_;  // subband_weight(): the estimate's
   double base_bits0_ = 0, base_bits64_ = 0, base_connectivity_ = 0, base_weight_ = 0, lattice0_ = 0;
   uint32_t base_vertices_ = 0;
   double overhead_bits_ = 0;
@@ -204,7 +205,11 @@ constexpr int kMaxStepExponent = 2048;
 std::vector<uint8_t> serialize_params(const CodingParams& params);
 bool parse_params(std::span<const uint8_t> bytes, const Vec3d& lattice_origin, double lattice_step, CodingParams& params);
 
-// The distortion weight of one unit of squared error in subband (level k of L, component c).
+// The distortion weight of one unit of squared error in subband (level k of L, component c): the
+// open-loop surface error, which the estimated PSNR sums.
 double subband_weight(int k, int levels, int component, double vertex_area);
+// The bit allocation's weight of the same subband (k = 0: the base), which coding_params() turns into
+// steps and TileRateModel trades against rate: the closed loop makes coarse levels weigh less.
+double allocation_weight(int k, int levels, int component, double vertex_area);
 
 }  // namespace ooc::codec

@@ -355,10 +355,10 @@ TEST(CoefficientCoder, RoundTripsLatticeChunksAndDecodesPrefixes) {
   }
 }
 
-constexpr size_t kGoldenTileBytes = 423;
-constexpr uint64_t kGoldenTileChecksum = 14448379492463858527ull;
-constexpr size_t kGoldenLatticeTileBytes = 404;
-constexpr uint64_t kGoldenLatticeTileChecksum = 2880302615336446004ull;
+constexpr size_t kGoldenTileBytes = 436;
+constexpr uint64_t kGoldenTileChecksum = 7361492424377882558ull;
+constexpr size_t kGoldenLatticeTileBytes = 462;
+constexpr uint64_t kGoldenLatticeTileChecksum = 7288623754798323519ull;
 
 // The model's parameters round-trip through the index's blob, the lattice coming from the header;
 // steps off the lattice step's eighth-octave grid are refused, and so are truncated or extended blobs.
