@@ -54,6 +54,10 @@ constexpr double kBaseGain = 1.0;
 // and the same share applied to the tangential details too lost most of the gain at 75 dB.
 constexpr double kCoarserLevelShare = 0.6;
 constexpr double kTangentialAllocationGain = 0.04;
+// Chosen at the default 4 levels; at 3 it saves as much (bunny and armadillo 2-4% at 70-75 dB), at 5
+// (`--levels 5`, or auto on large models) it was mixed (armadillo 3-6% smaller, bunny 4-11% and the 2M
+// sphere up to 4% larger at 60-65 dB), so deeper hierarchies keep the open-loop weights.
+constexpr int kMostLevelsWithOwnWeights = 4;
 
 // The interior base vertices' tangential step, in lattice steps (base_coder.h). Measured on bunny and
 // armadillo against the 5.0 coder (one lattice step on every axis; rate at equal PSNR, with one
@@ -100,6 +104,7 @@ double subband_weight(int k, int levels, int component, double vertex_area) {
 }
 
 double allocation_weight(int k, int levels, int component, double vertex_area) {
+  if (levels > kMostLevelsWithOwnWeights) return subband_weight(k, levels, component, vertex_area);
   if (k > 0 && component > 0) return kTangentialAllocationGain * vertex_area;
   double share = 1.0;  // by multiplication, not pow(): the same bits everywhere
   for (int i = k; i < levels; ++i) share *= kCoarserLevelShare;

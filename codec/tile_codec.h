@@ -209,7 +209,8 @@ bool parse_params(std::span<const uint8_t> bytes, const Vec3d& lattice_origin, d
 // open-loop surface error, which the estimated PSNR sums.
 double subband_weight(int k, int levels, int component, double vertex_area);
 // The bit allocation's weight of the same subband (k = 0: the base), which coding_params() turns into
-// steps and TileRateModel trades against rate: the closed loop makes coarse levels weigh less.
+// steps and TileRateModel trades against rate: the closed loop makes coarse levels weigh less (up to 4
+// levels; deeper hierarchies use subband_weight()).
 double allocation_weight(int k, int levels, int component, double vertex_area);
 
 }  // namespace ooc::codec
