@@ -33,8 +33,10 @@ constexpr double kLn2 = 0.69314718055994530942;
 // Synthesis gains: the weight of a unit of squared quantization error of a subband, per unit of the
 // level's area per vertex, in the surface error the decoder sees. Components: (frame normal, tangent
 // along the split edge, tangent across it). Tangential details move a vertex along the surface and
-// hardly change it. Calibrated by the measured PSNR at equal rate on the public meshes (BENCHMARKS.md,
-// "Coding"): tangential weights of 0.01 to 0.02 are best (0.05: -0.5 dB, 1: -2 dB at 2-4 bpv).
+// hardly change it. Calibrated when they were also the allocation's weights (before the closed-loop
+// refit), by the measured PSNR at equal rate on the public meshes (BENCHMARKS.md, "Coding"): tangential
+// weights of 0.01 to 0.02 were best (0.05: -0.5 dB, 1: -2 dB at 2-4 bpv). They now weigh the estimated
+// distortion, and the allocation's weights for hierarchies of up to 4 levels (below) are derived from them.
 constexpr double kGain[3][8] = {
     {1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0},
     {0.02, 0.02, 0.02, 0.02, 0.02, 0.02, 0.02, 0.02},
