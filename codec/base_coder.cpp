@@ -120,8 +120,9 @@ template <bool Encode>
 class Traversal {
  public:
   // Encoder.
-  Traversal(const BaseTopology& in, const std::vector<LatticeCoordinates>& position, int tangent_steps, std::vector<uint8_t>& out)
-      : in_(&in), in_position_(&position), tangent_steps_(tangent_steps), enc_(std::make_unique<RangeEncoder>(out)) {}
+  Traversal(const BaseTopology& in, const std::vector<LatticeCoordinates>& position, int tangent_steps, Estimate estimate,
+            std::vector<uint8_t>& out)
+      : in_(&in), in_position_(&position), tangent_steps_(tangent_steps), enc_(std::make_unique<RangeEncoder>(out, estimate)) {}
   // Decoder.
   Traversal(std::span<const uint8_t> in, uint32_t vertices, uint32_t triangles)
       : dec_(std::make_unique<RangeDecoder>(in)), max_vertices_(vertices), max_triangles_(triangles) {}
@@ -555,10 +556,24 @@ CodedBase encode_base(const BaseTopology& input, const std::vector<LatticeCoordi
                       std::vector<uint8_t>& out, std::vector<uint32_t>& old_of_new) {
   if (tangent_steps < 1 || tangent_steps > kMaxTangentSteps) throw std::invalid_argument("base mesh encoder: tangential step out of range");
   if (position.size() != input.vertices) throw std::invalid_argument("base mesh encoder: one position per vertex needed");
-  Traversal<true> t(input, position, tangent_steps, out);
+  // Both estimates (range_coder.h); the shorter stream (the mixed one on a tie) is kept. The traversal
+  // and the closed-loop positions do not depend on the estimate, only the bytes do.
   CodedBase coded;
-  std::string why;
-  if (!t.run(coded, &old_of_new, &why)) throw std::logic_error("base mesh encoder: " + why);
+  std::vector<uint8_t> best;
+  for (const Estimate estimate : {Estimate::mixed, Estimate::slow}) {
+    std::vector<uint8_t> bytes;
+    std::vector<uint32_t> order;
+    CodedBase c;
+    Traversal<true> t(input, position, tangent_steps, estimate, bytes);
+    std::string why;
+    if (!t.run(c, &order, &why)) throw std::logic_error("base mesh encoder: " + why);
+    if (estimate == Estimate::mixed || bytes.size() < best.size()) {
+      best = std::move(bytes);
+      old_of_new = std::move(order);
+      coded = std::move(c);
+    }
+  }
+  out.insert(out.end(), best.begin(), best.end());
   return coded;
 }
 

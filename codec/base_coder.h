@@ -22,6 +22,8 @@
 //   reconstruction is double arithmetic in a fixed order (this file is compiled without
 //   floating-point contraction), so every decoder reconstructs the same bits.
 //
+// The stream is one range-coded stream (range_coder.h) with the estimate that codes it shorter.
+//
 // Contracts: encode_base() returns what decode_base() will produce (the same topology in the new
 // numbering, new-to-old vertex map); the decoder never reads outside its input, validates every index
 // and stops at the stated vertex and triangle counts, so corrupt input fails cleanly.

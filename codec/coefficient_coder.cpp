@@ -10,16 +10,24 @@ namespace ooc::codec {
 
 namespace {
 
-constexpr int kUnary = 14;      // magnitude bins coded with contexts before the escape
+// A magnitude m >= 0: kMagnitudeUnaryBins unary bins, then (m >= kMagnitudeUnaryBins) an Exp-Golomb code of
+// x = m - kMagnitudeUnaryBins + 1 whose exponent is unary in context-coded bins (one per exponent, the last shared
+// by the larger ones) and whose mantissa bits are raw. The coarse levels' magnitudes are wide (mean ~20
+// steps on armadillo's first level); adaptive exponent bins code them near their entropy, where a long
+// unary prefix learns slowly and a raw Exp-Golomb prefix pays a bit per octave (BENCHMARKS.md, "Dual-rate
+// probabilities and adaptive escapes").
+constexpr int kUnary = kMagnitudeUnaryBins;
+constexpr int kEscapeBins = 12;
+constexpr int kMagnitudeBins = kUnary + kEscapeBins;
 constexpr int kNeighbours = 3;  // neighbourhood classes
 
 // The contexts of one chunk: [curve][component][neighbourhood] for zero flags and magnitude bins.
 struct Models {
   BitModel zero[2][3][kNeighbours];
-  BitModel magnitude[2][3][2][kUnary];  // [..][first bin context: neighbourhood small/large][bin]
+  BitModel magnitude[2][3][2][kMagnitudeBins];  // [..][first bin context: neighbourhood small/large][bin]
   // Lattice vertices: the coset flag by the normal component's neighbourhood, the odd coset's magnitudes.
   BitModel coset[kNeighbours];
-  BitModel half_magnitude[3][2][kUnary];
+  BitModel half_magnitude[3][2][kMagnitudeBins];
   // Signs: [curve][component][3 x parents' sign sum class + previous sign class] (classes: -, 0, +).
   BitModel sign[2][3][9];
 };
@@ -31,15 +39,6 @@ int neighbourhood(int prev_abs, uint8_t parent) {
   return std::min(kNeighbours - 1, (prev_abs > 0 ? 1 : 0) + (parent > 0 ? 1 : 0) + (parent > 1 ? 1 : 0));
 }
 
-template <class Coder, class Bit>
-void exp_golomb(Coder& c, uint32_t v, Bit&& bypass) {
-  // Order-0 Exp-Golomb in bypass bits: a prefix of n zeros, then v + 1 in n + 1 bits.
-  const uint32_t x = v + 1;
-  const int n = 31 - __builtin_clz(x);
-  for (int i = 0; i < n; ++i) bypass(c, 0);
-  for (int i = n; i >= 0; --i) bypass(c, (x >> i) & 1);
-}
-
 }  // namespace
 
 uint8_t parent_class(const QuantizedDetail& a, const QuantizedDetail& b) {
@@ -49,21 +48,29 @@ uint8_t parent_class(const QuantizedDetail& a, const QuantizedDetail& b) {
 
 namespace {
 
-// A magnitude >= 0 in unary bins with an Exp-Golomb escape.
+BitModel& exponent_bin(BitModel* bins, int exponent) { return bins[kUnary + std::min(exponent, kEscapeBins - 1)]; }
+
 void encode_magnitude(RangeEncoder& enc, BitModel* bins, uint32_t mag) {
   uint32_t b = 0;
   for (; b < kUnary && b < mag; ++b) enc.encode(bins[b], 1);
-  if (b < kUnary) enc.encode(bins[b], 0);
-  else exp_golomb(enc, mag - kUnary, [](RangeEncoder& e, int bit) { e.encode_direct(static_cast<uint32_t>(bit), 1); });
+  if (b < kUnary) {
+    enc.encode(bins[b], 0);
+    return;
+  }
+  const uint32_t x = mag - kUnary + 1;
+  const int n = 31 - __builtin_clz(x);
+  for (int i = 0; i < n; ++i) enc.encode(exponent_bin(bins, i), 0);
+  enc.encode(exponent_bin(bins, n), 1);
+  for (int i = n - 1; i >= 0; --i) enc.encode_direct((x >> i) & 1, 1);
 }
 
 uint32_t decode_magnitude(RangeDecoder& dec, BitModel* bins) {
   uint32_t mag = 0;
   while (mag < kUnary && dec.decode(bins[mag])) ++mag;
   if (mag == kUnary) {
-    // Exp-Golomb escape; a corrupt stream could ask for more than 30 bits: clamp.
+    // The escape; a corrupt stream could ask for more than 30 bits: clamp.
     int zeros = 0;
-    while (zeros < 30 && dec.decode_direct(1) == 0) ++zeros;
+    while (zeros < 30 && dec.decode(exponent_bin(bins, zeros)) == 0) ++zeros;
     uint32_t x = 1;
     for (int k = 0; k < zeros; ++k) x = (x << 1) | dec.decode_direct(1);
     mag += x - 1;
@@ -71,11 +78,9 @@ uint32_t decode_magnitude(RangeDecoder& dec, BitModel* bins) {
   return std::min<uint32_t>(mag, 0x3fffffff);
 }
 
-}  // namespace
-
-void encode_chunk(std::span<const QuantizedDetail> q, std::span<const CoefficientContext> ctx, ComponentMask mask,
-                  std::vector<uint8_t>& out) {
-  RangeEncoder enc(out);
+void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const CoefficientContext> ctx, ComponentMask mask, Estimate estimate,
+                       std::vector<uint8_t>& out) {
+  RangeEncoder enc(out, estimate);
   auto models = std::make_unique<Models>();
   int prev[3] = {0, 0, 0};
   int prev_sign[3] = {0, 0, 0};
@@ -109,6 +114,18 @@ void encode_chunk(std::span<const QuantizedDetail> q, std::span<const Coefficien
     }
   }
   enc.finish();
+}
+
+}  // namespace
+
+void encode_chunk(std::span<const QuantizedDetail> q, std::span<const CoefficientContext> ctx, ComponentMask mask,
+                  std::vector<uint8_t>& out) {
+  // Both estimates; the shorter stream (the mixed one on a tie) is kept.
+  std::vector<uint8_t> mixed, slow;
+  encode_chunk_with(q, ctx, mask, Estimate::mixed, mixed);
+  encode_chunk_with(q, ctx, mask, Estimate::slow, slow);
+  const std::vector<uint8_t>& best = slow.size() < mixed.size() ? slow : mixed;
+  out.insert(out.end(), best.begin(), best.end());
 }
 
 size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const CoefficientContext> ctx, ComponentMask mask,

@@ -1,13 +1,13 @@
 // Entropy coding of quantized wavelet coefficients (three integer components per vertex) with the
-// adaptive binary range coder: per coefficient a zero flag, a sign, and the magnitude as a unary
-// prefix of context-coded bins with an Exp-Golomb escape. Contexts: the subband (component, curve or
+// adaptive binary range coder: per coefficient a zero flag, a sign, and the magnitude as a short unary
+// prefix of context-coded bins with an Exp-Golomb escape whose exponent is context-coded too. Contexts: the subband (component, curve or
 // not) and the neighbourhood (the previous coefficient of the chunk and the parents' coefficients,
 // which the decoder has from the coarser level); the sign's, by the signs of the parents' and of the
 // previous coefficient's same component (a surface that bends one way keeps its details' signs);
 // levels are kept apart because every chunk starts with fresh contexts.
 //
-// Contracts: a chunk is coded independently (fresh contexts, its own range coder), so the chunks of a
-// level decode in parallel. decode_chunk() never reads outside its input and always terminates; a
+// Contracts: a chunk is coded independently (fresh contexts, its own range coder, with the estimate
+// that codes it shorter: range_coder.h), so the chunks of a level decode in parallel. decode_chunk() never reads outside its input and always terminates; a
 // corrupt chunk decodes to bounded garbage (the container's checksums catch corruption).
 #pragma once
 
@@ -19,6 +19,10 @@
 namespace ooc::codec {
 
 using QuantizedDetail = std::array<int32_t, 3>;
+
+// A magnitude m = |q| - 1 below this is unary in context-coded bins; from it on, the escape (the rate
+// model, tile_codec.cpp, counts the same bins).
+constexpr int kMagnitudeUnaryBins = 4;
 
 struct CoefficientContext {
   uint8_t parent_class = 0;             // 0: parents insignificant, 1: small, 2: large

@@ -26,8 +26,12 @@ void RangeEncoder::shift_low() {
   low_ = (low_ & 0x00ffffffu) << 8;
 }
 
+RangeEncoder::RangeEncoder(std::vector<uint8_t>& out, Estimate estimate) : out_(out), start_(out.size()), estimate_(estimate) {
+  encode_direct(static_cast<uint32_t>(estimate), 1);
+}
+
 void RangeEncoder::encode(BitModel& m, int bit) {
-  const uint32_t bound = (range_ >> BitModel::kBits) * clamp_p(m.p0());
+  const uint32_t bound = (range_ >> BitModel::kBits) * clamp_p(m.p0(estimate_));
   if (bit == 0) {
     range_ = bound;
   } else {
@@ -71,10 +75,11 @@ void RangeEncoder::finish() {
 RangeDecoder::RangeDecoder(std::span<const uint8_t> in) : in_(in) {
   // The encoder's first byte (always 0) is implied.
   for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next_byte();
+  estimate_ = decode_direct(1) == 0 ? Estimate::mixed : Estimate::slow;
 }
 
 int RangeDecoder::decode(BitModel& m) {
-  const uint32_t bound = (range_ >> BitModel::kBits) * clamp_p(m.p0());
+  const uint32_t bound = (range_ >> BitModel::kBits) * clamp_p(m.p0(estimate_));
   int bit;
   if (code_ < bound) {
     range_ = bound;

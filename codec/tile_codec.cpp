@@ -326,21 +326,19 @@ TileRateModel::Curve TileRateModel::measure(std::vector<double> mags, double ref
       begin = end;
     }
     // Unary magnitude bins: bin t decides |q| >= t + 2 among |q| >= t + 1.
-    for (int t = 0; t < 14; ++t) {
+    for (int t = 0; t < kMagnitudeUnaryBins; ++t) {
       const double total = double(at_least((t + 1 - kRounding) * step));
       if (total == 0) break;
       const double ones = double(at_least((t + 2 - kRounding) * step));
       bits += entropy_bits(ones, total);
     }
-    // Exp-Golomb escape of |q| - 15: one bit, two more per octave.
-    const double escapes = double(at_least((15 + 1 - kRounding) * step));
-    if (escapes > 0) {
-      bits += escapes;
-      for (int j = 1; j < 31; ++j) {
-        const double c = double(at_least((std::ldexp(1.0, j) + 15 - kRounding) * step));
-        if (c == 0) break;
-        bits += 2 * c;
-      }
+    // The escape of x = |q| - kMagnitudeUnaryBins >= 1: exponent bin j decides x >= 2^(j+1) among
+    // x >= 2^j; every x >= 2^(j+1) pays one raw mantissa bit more.
+    for (int j = 0; j < 31; ++j) {
+      const double total = double(at_least((std::ldexp(1.0, j) + kMagnitudeUnaryBins - kRounding) * step));
+      if (total == 0) break;
+      const double more = double(at_least((std::ldexp(1.0, j + 1) + kMagnitudeUnaryBins - kRounding) * step));
+      bits += entropy_bits(more, total) + more;
     }
     s.bits.push_back(bits);
     s.dist.push_back(dist);

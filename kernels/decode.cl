@@ -13,14 +13,20 @@
 #define PROB_MIN 31u
 
 typedef struct {
-  ushort p, seen;
+  ushort slow, fast, seen;
 } BitModel;
+
+void model_init(BitModel* m) {
+  m->slow = m->fast = 1 << 14;
+  m->seen = 0;
+}
 
 typedef struct {
   __global const uchar* in;
   uint size, pos;
   uint range, code;
   int overrun;
+  int mixed;  // the stream's estimate (its first bit): 1 the mean of slow and fast, 0 slow alone
 } Decoder;
 
 uchar next_byte(Decoder* d) {
@@ -36,18 +42,25 @@ void decoder_init(Decoder* d, __global const uchar* in, uint size) {
   d->range = 0xffffffffu;
   d->code = 0;
   d->overrun = 0;
+  d->mixed = 1;
   for (int i = 0; i < 4; ++i) d->code = (d->code << 8) | next_byte(d);
 }
 
 void model_update(BitModel* m, int bit) {
-  const int shift = m->seen < 4 ? 2 : m->seen < 16 ? 4 : m->seen < 64 ? 5 : m->seen < 256 ? 6 : 7;
+  const int slow_shift = m->seen < 4 ? 2 : m->seen < 16 ? 4 : m->seen < 64 ? 5 : m->seen < 256 ? 6 : 7;
+  const int fast_shift = m->seen < 4 ? 2 : 3;
   if (m->seen < 256) ++m->seen;
-  if (bit == 0) m->p = (ushort)(m->p + (((1u << PROB_BITS) - m->p) >> shift));
-  else m->p = (ushort)(m->p - (m->p >> shift));
+  if (bit == 0) {
+    m->slow = (ushort)(m->slow + (((1u << PROB_BITS) - m->slow) >> slow_shift));
+    m->fast = (ushort)(m->fast + (((1u << PROB_BITS) - m->fast) >> fast_shift));
+  } else {
+    m->slow = (ushort)(m->slow - (m->slow >> slow_shift));
+    m->fast = (ushort)(m->fast - (m->fast >> fast_shift));
+  }
 }
 
 int decode_bit(Decoder* d, BitModel* m) {
-  uint p = m->p;
+  uint p = d->mixed ? ((uint)m->slow + m->fast) >> 1 : m->slow;
   p = p < PROB_MIN ? PROB_MIN : (p > (1u << PROB_BITS) - PROB_MIN ? (1u << PROB_BITS) - PROB_MIN : p);
   const uint bound = (d->range >> PROB_BITS) * p;
   int bit;
@@ -80,7 +93,9 @@ uint decode_direct_bit(Decoder* d) {
 
 // --- coefficient chunks (codec/coefficient_coder.cpp)
 
-#define UNARY 14
+#define UNARY 4
+#define ESCAPE_BINS 12
+#define MAGNITUDE_BINS (UNARY + ESCAPE_BINS)
 #define NEIGHBOURS 3
 
 int sign_class(int s) { return s < 0 ? 0 : (s == 0 ? 1 : 2); }
@@ -98,7 +113,7 @@ uint decode_magnitude(Decoder* d, BitModel* bins) {
   while (mag < UNARY && decode_bit(d, &bins[mag])) ++mag;
   if (mag == UNARY) {
     int zeros = 0;
-    while (zeros < 30 && decode_direct_bit(d) == 0) ++zeros;
+    while (zeros < 30 && decode_bit(d, &bins[UNARY + min(zeros, ESCAPE_BINS - 1)]) == 0) ++zeros;
     uint x = 1;
     for (int k = 0; k < zeros; ++k) x = (x << 1) | decode_direct_bit(d);
     mag += x - 1;
@@ -116,37 +131,25 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
   const uint first = chunk[2], count = chunk[3] & 0xffffu, mask = (chunk[3] >> 16) & 0xffu;
   const int complete = (chunk[3] >> 24) & 1u;
   BitModel zero[2][3][NEIGHBOURS];
-  BitModel magnitude[2][3][2][UNARY];
+  BitModel magnitude[2][3][2][MAGNITUDE_BINS];
   BitModel coset[NEIGHBOURS];
-  BitModel half_magnitude[3][2][UNARY];
+  BitModel half_magnitude[3][2][MAGNITUDE_BINS];
   BitModel sign[2][3][9];
   for (int i = 0; i < 2; ++i)
     for (int c = 0; c < 3; ++c) {
-      for (int n = 0; n < NEIGHBOURS; ++n) {
-        zero[i][c][n].p = 1 << 14;
-        zero[i][c][n].seen = 0;
-      }
-      for (int n = 0; n < 9; ++n) {
-        sign[i][c][n].p = 1 << 14;
-        sign[i][c][n].seen = 0;
-      }
+      for (int n = 0; n < NEIGHBOURS; ++n) model_init(&zero[i][c][n]);
+      for (int n = 0; n < 9; ++n) model_init(&sign[i][c][n]);
       for (int n = 0; n < 2; ++n)
-        for (int b = 0; b < UNARY; ++b) {
-          magnitude[i][c][n][b].p = 1 << 14;
-          magnitude[i][c][n][b].seen = 0;
-          if (i == 0) {
-            half_magnitude[c][n][b].p = 1 << 14;
-            half_magnitude[c][n][b].seen = 0;
-          }
+        for (int b = 0; b < MAGNITUDE_BINS; ++b) {
+          model_init(&magnitude[i][c][n][b]);
+          if (i == 0) model_init(&half_magnitude[c][n][b]);
         }
     }
-  for (int n = 0; n < NEIGHBOURS; ++n) {
-    coset[n].p = 1 << 14;
-    coset[n].seen = 0;
-  }
+  for (int n = 0; n < NEIGHBOURS; ++n) model_init(&coset[n]);
   const int lattice_chunk = (mask >> 6) & 1u;
   Decoder d;
   decoder_init(&d, bytes + chunk[0], chunk[1]);
+  d.mixed = decode_direct_bit(&d) == 0;
   int prev[3] = {0, 0, 0};
   int prev_sign[3] = {0, 0, 0};
   for (uint i = 0; i < count; ++i) {

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -7,26 +8,58 @@
 namespace ooc::codec {
 namespace {
 
+// Codes `bits` with one adaptive context; checks the round trip and the estimate read back; returns the bytes.
+size_t code_with_one_context(const std::vector<int>& bits, Estimate estimate) {
+  std::vector<uint8_t> bytes;
+  RangeEncoder enc(bytes, estimate);
+  BitModel m;
+  for (int b : bits) enc.encode(m, b);
+  enc.finish();
+  RangeDecoder dec(bytes);
+  EXPECT_EQ(dec.estimate(), estimate);
+  BitModel d;
+  for (size_t i = 0; i < bits.size(); ++i) EXPECT_EQ(dec.decode(d), bits[i]) << "bit " << i;
+  EXPECT_LE(dec.position(), bytes.size());
+  EXPECT_FALSE(bytes.empty());
+  if (!bytes.empty()) {
+    EXPECT_NE(bytes.back(), 0) << "the flush leaves no trailing zero byte";
+  }
+  return bytes.size();
+}
+
+double entropy_bytes(double p1, size_t n) { return -(p1 * std::log2(p1) + (1 - p1) * std::log2(1 - p1)) * double(n) / 8; }
+
+// A stationary source: the slow estimate alone codes it within 3% of the entropy; the mixed one pays
+// its fast estimate's noise, at most about 1/70 bit per decision (measured: 0.013 at p = 0.05, 0.006 at
+// p = 0.01), the price of following drifting sources (below).
 TEST(RangeCoder, RoundTripsAndApproachesTheEntropy) {
   for (const double p1 : {0.5, 0.2, 0.05, 0.01}) {
     std::mt19937 rng(7);
     std::bernoulli_distribution bit(p1);
     std::vector<int> bits(200000);
     for (int& b : bits) b = bit(rng);
-    std::vector<uint8_t> bytes;
-    RangeEncoder enc(bytes);
-    BitModel m;
-    for (int b : bits) enc.encode(m, b);
-    enc.finish();
-    RangeDecoder dec(bytes);
-    BitModel d;
-    for (size_t i = 0; i < bits.size(); ++i) ASSERT_EQ(dec.decode(d), bits[i]) << "bit " << i;
-    EXPECT_LE(dec.position(), bytes.size());
-    ASSERT_FALSE(bytes.empty());
-    EXPECT_NE(bytes.back(), 0) << "the flush leaves no trailing zero byte";
-    const double entropy = -(p1 * std::log2(p1) + (1 - p1) * std::log2(1 - p1)) * bits.size() / 8;
-    EXPECT_LT(bytes.size(), entropy * 1.03 + 16) << "p1 " << p1;
+    const double entropy = entropy_bytes(p1, bits.size());
+    const size_t slow = code_with_one_context(bits, Estimate::slow);
+    const size_t mixed = code_with_one_context(bits, Estimate::mixed);
+    EXPECT_LT(double(slow), entropy * 1.03 + 16) << "p1 " << p1;
+    EXPECT_LT(double(mixed), entropy + 0.015 * double(bits.size()) / 8 + 16) << "p1 " << p1;
+    EXPECT_GT(double(std::min(slow, mixed)), entropy * 0.99) << "p1 " << p1 << ": below the entropy?";
   }
+}
+
+// A drifting source (p alternating between 0.02 and 0.4 every 500 decisions): the mixed estimate follows
+// it within 10% of the piecewise entropy (measured: 8.5%); the slow one lags behind each switch (18%).
+TEST(RangeCoder, FollowsADriftingSource) {
+  std::mt19937 rng(11);
+  std::vector<int> bits(200000);
+  double entropy = 0;
+  for (size_t i = 0; i < bits.size(); ++i) {
+    const double p1 = (i / 500) % 2 ? 0.4 : 0.02;
+    bits[i] = std::bernoulli_distribution(p1)(rng);
+    entropy += entropy_bytes(p1, 1);
+  }
+  EXPECT_LT(double(code_with_one_context(bits, Estimate::mixed)), entropy * 1.10) << "piecewise entropy " << entropy;
+  EXPECT_GT(double(code_with_one_context(bits, Estimate::slow)), entropy * 1.15) << "piecewise entropy " << entropy;
 }
 
 TEST(RangeCoder, MixedModelsAndDirectBits) {
@@ -113,16 +146,19 @@ TEST(RangeCoder, TruncatedOrGarbageInputNeverReadsOutside) {
   EXPECT_TRUE(dec.overrun());
 }
 
-// A golden byte array: the bitstream format cannot change by accident.
+// Golden byte arrays, one per estimate: the bitstream format cannot change by accident.
 TEST(RangeCoder, GoldenBytes) {
-  std::vector<uint8_t> bytes;
-  RangeEncoder enc(bytes);
-  BitModel m;
-  for (int i = 0; i < 64; ++i) enc.encode(m, (i * 7) % 5 == 0);
-  enc.encode_direct(0xabcd, 16);
-  enc.finish();
-  const std::vector<uint8_t> golden = {0x89, 0xe1, 0xcb, 0x6f, 0xcd, 0x83, 0x73, 0x96};
-  EXPECT_EQ(bytes, golden) << ::testing::PrintToString(bytes);
+  for (const Estimate estimate : {Estimate::mixed, Estimate::slow}) {
+    std::vector<uint8_t> bytes;
+    RangeEncoder enc(bytes, estimate);
+    BitModel m;
+    for (int i = 0; i < 64; ++i) enc.encode(m, (i * 7) % 5 == 0);
+    enc.encode_direct(0xabcd, 16);
+    enc.finish();
+    const std::vector<uint8_t> golden = estimate == Estimate::mixed ? std::vector<uint8_t>{0x44, 0xfb, 0x36, 0xf5, 0x80, 0x14, 0x3a, 0x4e, 0xe0}
+                                                                    : std::vector<uint8_t>{0xc4, 0xf0, 0xc1, 0xfb, 0x03, 0x4b, 0xaf, 0x79, 0x40};
+    EXPECT_EQ(bytes, golden) << ::testing::PrintToString(bytes);
+  }
 }
 
 }  // namespace

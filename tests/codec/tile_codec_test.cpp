@@ -12,6 +12,7 @@
 #include "codec/quantizer.h"
 #include "codec/model_remesh.h"
 #include "codec/subdivision.h"
+#include "codec/range_coder.h"
 #include "codec/tile_codec.h"
 #include "ooc/container.h"
 #include "tests/partition_support.h"
@@ -289,6 +290,30 @@ TEST(CoefficientCoder, RoundTripsChunksAndDecodesPrefixes) {
   }
 }
 
+// Every chunk is coded with the estimate that codes it shorter (range_coder.h), which its first bit
+// names: a stationary chunk (independent coefficients) with the slow estimate alone, one whose density
+// drifts (blocks of 400 vertices alternating between 5% and 60% nonzero) with the mixed one.
+TEST(CoefficientCoder, ChunksTakeTheShorterEstimate) {
+  for (const bool drifting : {false, true}) {
+    std::mt19937 rng(5);
+    std::geometric_distribution<int> mag(0.4);
+    std::vector<codec::QuantizedDetail> q(16000);
+    const std::vector<codec::CoefficientContext> ctx(q.size());
+    for (size_t i = 0; i < q.size(); ++i) {
+      const double density = drifting ? ((i / 400) % 2 ? 0.6 : 0.05) : 0.3;
+      const int v = std::bernoulli_distribution(density)(rng) ? 1 + mag(rng) : 0;
+      q[i] = {rng() % 2 ? v : -v, 0, 0};
+    }
+    const codec::ComponentMask mask{1, 1};
+    std::vector<uint8_t> bytes;
+    codec::encode_chunk(q, ctx, mask, bytes);
+    EXPECT_EQ(codec::RangeDecoder(bytes).estimate(), drifting ? codec::Estimate::mixed : codec::Estimate::slow) << drifting;
+    std::vector<codec::QuantizedDetail> out(q.size());
+    ASSERT_EQ(codec::decode_chunk(bytes, true, ctx, mask, out), q.size());
+    EXPECT_EQ(out, q);
+  }
+}
+
 // The BCC lattice quantizer: the nearest lattice point (against every candidate of both cosets around
 // the point), a valid doubled point, the error within the lattice's covering radius, odd symmetry
 // away from zero components.
@@ -355,10 +380,10 @@ TEST(CoefficientCoder, RoundTripsLatticeChunksAndDecodesPrefixes) {
   }
 }
 
-constexpr size_t kGoldenTileBytes = 436;
-constexpr uint64_t kGoldenTileChecksum = 7361492424377882558ull;
-constexpr size_t kGoldenLatticeTileBytes = 462;
-constexpr uint64_t kGoldenLatticeTileChecksum = 7288623754798323519ull;
+constexpr size_t kGoldenTileBytes = 326;
+constexpr uint64_t kGoldenTileChecksum = 12341880171059890088ull;
+constexpr size_t kGoldenLatticeTileBytes = 353;
+constexpr uint64_t kGoldenLatticeTileChecksum = 4224382645056293138ull;
 
 // The model's parameters round-trip through the index's blob, the lattice coming from the header;
 // steps off the lattice step's eighth-octave grid are refused, and so are truncated or extended blobs.
@@ -428,7 +453,8 @@ TEST(TileCodec, NonManifoldBasesDecodeEveryLevel) {
   // Golden: any change of the tile format (or of the quantizer, the contexts, the range coder) shows
   // here first; update the value only with a container version change (docs/FORMAT.md), or for an
   // encoder-only change that every decoder reads unchanged (2026-12-18: the scalar rounding 0.375 ->
-  // 0.5).
+  // 0.5; 2026-12-25, container 9.0: dual-rate probabilities chosen per stream, adaptive magnitude
+  // escapes: 436 -> 326 bytes).
   EXPECT_EQ(coded.bytes.size(), kGoldenTileBytes);
   EXPECT_EQ(checksum64(coded.bytes), kGoldenTileChecksum) << std::hex << checksum64(coded.bytes);
   // The same tile with the lattice quantizer (its interior vertices are lattice points).
