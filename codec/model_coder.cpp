@@ -193,25 +193,35 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
         },
         [&] { rate_model.emplace(tile, reference.params); }, [&] { encoder.emplace(tile, options.refit); });
     const TileRateModel& model = *rate_model;
-    // Two real codings correct the estimated rate (a ratio, interpolated in the quality).
+    // Two real codings correct the estimated rate and distortion (ratios, interpolated in the quality):
+    // the distortion the decoder will show is measured (TileEncoder::encode), which the closed-loop
+    // refit makes 2-3x less than the open-loop estimate at 70-75 dB (BENCHMARKS.md, "A --psnr that
+    // lands on its target").
+    struct Ratio {
+      double bits = 1, distortion = 1;
+    };
     auto real_ratio = [&](int q) {
       StepAdjustments adjust;
       const RatePoint e = model.estimate(q, lambda_at(reference.lambda, q), &adjust);
-      const EncodedTile coded = encoder->encode(at_quality(reference.params, q), adjust, false);
-      return e.bits > 0 ? 8.0 * double(coded.bytes.size()) / e.bits : 1.0;
+      double distortion = 0;
+      const EncodedTile coded = encoder->encode(at_quality(reference.params, q), adjust, false, &distortion);
+      Ratio ratio;
+      if (e.bits > 0) ratio.bits = 8.0 * double(coded.bytes.size()) / e.bits;
+      if (e.distortion > 0 && distortion > 0) ratio.distortion = distortion / e.distortion;
+      return ratio;
     };
-    double low = 1, high = 1;
+    Ratio low, high;
     tbb::parallel_invoke([&] { low = real_ratio(kTrialLow); }, [&] { high = real_ratio(kTrialHigh); });
     for (int i = 0; i < kGridSize; ++i) {
       const int q = i * kQualityStride;
       const double f = std::clamp(double(q - kTrialLow) / (kTrialHigh - kTrialLow), 0.0, 1.0);
-      // The trial codings' ratio corrects the estimate with the seams' subbands as the model will
+      // The trial codings' ratios correct the estimate with the seams' subbands as the model will
       // code them (about the tile's own interior adjustments: curve_adjustments() below).
       StepAdjustments adjust;
       const RatePoint e = model.estimate(q, lambda_at(reference.lambda, q), &adjust, TileRateModel::CurveEstimate::like_interior);
       rec.adjust.push_back(std::move(adjust));
-      rec.bits[static_cast<size_t>(i)] = static_cast<float>(e.bits * (low + (high - low) * f));
-      rec.dist[static_cast<size_t>(i)] = static_cast<float>(e.distortion);
+      rec.bits[static_cast<size_t>(i)] = static_cast<float>(e.bits * (low.bits + (high.bits - low.bits) * f));
+      rec.dist[static_cast<size_t>(i)] = static_cast<float>(e.distortion * (low.distortion + (high.distortion - low.distortion) * f));
     }
     rec.present = true;
     std::lock_guard lock(record_mutex);

@@ -3,6 +3,7 @@
 //   pass 1  (pool) every patch remeshed, analysed into wavelet coefficients (spilled to a temporary
 //           LZ4 blob file, one patch in memory per worker), and its rate-distortion table measured on
 //           the model-wide quality grid; two real trial codings per tile correct the table's rate
+//           and its distortion (measured on what the decoder will show)
 //   choice  one quality for the whole model (every tile's steps scale together, so seams quantize
 //           alike on both sides): the coarsest that meets --psnr, or the finest that fits --rate
 //   pass 2  (pool) every tile coded at that quality and appended to the container; the index gets the
@@ -52,7 +53,7 @@ struct ModelCodeSummary {
   int quality = 0;
   Quantizer quantizer = Quantizer::scalar;
   Refit refit = Refit::closed_loop;
-  double estimated_bits = 0, estimated_psnr = 0;  // of the open-loop coding (the closed loop lands above)
+  double estimated_bits = 0, estimated_psnr = 0;  // of the chosen quality, corrected by the trial codings
   uint64_t file_bytes = 0;
   uint64_t tiles = 0;
   std::vector<uint64_t> level_bytes;  // summed over tiles: the bytes of each level

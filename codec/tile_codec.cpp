@@ -594,17 +594,27 @@ SemiRegularMesh subdivided(const TileCoefficients& tile) {
 }  // namespace
 
 TileEncoder::TileEncoder(const TileCoefficients& tile, Refit refit) : tile_(tile), refit_(refit), mesh_(subdivided(tile)), wavelet_(mesh_) {
-  if (refit_ != Refit::closed_loop) return;
+  const int levels = static_cast<int>(tile.details.size());
   open_loop_.base = tile.base;
   for (const auto& level : tile.details) open_loop_.details.push_back(to_double(level));
-  target_ = wavelet_.inverse(open_loop_, static_cast<int>(tile.details.size()));
+  target_ = wavelet_.inverse(open_loop_, levels);
+  // The axes of the measured distortion: the finest triangles' normals, scaled so that the squares
+  // of the errors along them sum to the integral (a linear e over a triangle of area A integrates e^2
+  // to A / 6 (e0^2 + e1^2 + e2^2 + e0 e1 + e1 e2 + e2 e0)).
+  const auto& faces = mesh_.faces[static_cast<size_t>(levels)];
+  error_axis_.resize(faces.size());
+  for (size_t i = 0; i < faces.size(); ++i) {
+    const Triangle& t = faces[i];
+    const Vec3d n = cross(target_[t[1]] - target_[t[0]], target_[t[2]] - target_[t[0]]);  // twice the area
+    error_axis_[i] = normalized(n) * std::sqrt(length(n) / 12.0);
+  }
 }
 
 EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, const StepAdjustments& adjust, bool with_errors, Refit refit) {
   return TileEncoder(tile, refit).encode(params, adjust, with_errors);
 }
 
-EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustments& adjust, bool with_errors) const {
+EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustments& adjust, bool with_errors, double* distortion) const {
   const TileCoefficients& tile = tile_;
   const SemiRegularMesh& mesh = mesh_;
   const int levels = static_cast<int>(tile.details.size());
@@ -675,11 +685,23 @@ EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustment
     out.level_end.push_back(static_cast<uint32_t>(out.bytes.size()));
   }
   out.level_error.assign(static_cast<size_t>(levels) + 1, 0.0f);
-  if (!with_errors) return out;
-  // The error left at each level: against the finest decoded surface.
+  if (!with_errors && !distortion) return out;
   const WaveletCoefficients dq = dequantized(mesh, base, q, steps, levels, params.quantizer);
   const ButterflyWavelet& wavelet = wavelet_;
   const std::vector<Vec3d> finest = wavelet.inverse(dq, levels);
+  if (distortion) {
+    double sum = 0;
+    const auto& faces = mesh.faces[static_cast<size_t>(levels)];
+    for (size_t i = 0; i < faces.size(); ++i) {
+      const Triangle& t = faces[i];
+      double e[3];
+      for (int c = 0; c < 3; ++c) e[c] = dot(finest[t[c]] - target_[t[c]], error_axis_[i]);
+      sum += e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[0] * e[1] + e[1] * e[2] + e[2] * e[0];
+    }
+    *distortion = sum;
+  }
+  if (!with_errors) return out;
+  // The error left at each level: against the finest decoded surface.
   for (int k = 0; k < levels; ++k) {
     std::vector<Vec3d> x = wavelet.inverse(dq, k);
     x.resize(finest.size());

@@ -143,15 +143,22 @@ class TileEncoder {
   explicit TileEncoder(const TileCoefficients& tile, Refit refit = Refit::closed_loop);
   TileEncoder(const TileEncoder&) = delete;
   TileEncoder& operator=(const TileEncoder&) = delete;
-  EncodedTile encode(const CodingParams& params, const StepAdjustments& adjust, bool with_errors = true) const;
+  // `distortion` (optional): what the coding's decoder will show, measured as RatePoint::distortion
+  // estimates it: the integral of the squared normal error over the finest level's surface, the error
+  // of each triangle's corners (decoded against the tile's own, along the triangle's normal)
+  // interpolated linearly across it. The closed-loop refit makes this less than the open-loop
+  // estimate, and the quantization noise of fine steps, uncorrelated from vertex to vertex, averages
+  // down inside the triangles; the model coder corrects its estimates with it.
+  EncodedTile encode(const CodingParams& params, const StepAdjustments& adjust, bool with_errors = true, double* distortion = nullptr) const;
 
  private:
   const TileCoefficients& tile_;
   Refit refit_;
   SemiRegularMesh mesh_;
   ButterflyWavelet wavelet_;
-  WaveletCoefficients open_loop_;  // the tile's coefficients in double (closed loop only)
-  std::vector<Vec3d> target_;      // the surface they describe (closed loop only)
+  WaveletCoefficients open_loop_;  // the tile's coefficients in double
+  std::vector<Vec3d> target_;      // the surface they describe: the finest level's vertices
+  std::vector<Vec3d> error_axis_;  // per finest triangle, its unit normal times sqrt(its area / 6)
 };
 // The same with the allocation at slope `lambda` for `params` taken as quality 0 (tests).
 EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, double lambda);
@@ -206,7 +213,8 @@ std::vector<uint8_t> serialize_params(const CodingParams& params);
 bool parse_params(std::span<const uint8_t> bytes, const Vec3d& lattice_origin, double lattice_step, CodingParams& params);
 
 // The distortion weight of one unit of squared error in subband (level k of L, component c): the
-// open-loop surface error, which the estimated PSNR sums.
+// open-loop surface error, which TileRateModel's estimated distortion sums (the model coder corrects
+// that sum with measured trial codings).
 double subband_weight(int k, int levels, int component, double vertex_area);
 // The bit allocation's weight of the same subband (k = 0: the base), which coding_params() turns into
 // steps and TileRateModel trades against rate: the closed loop makes coarse levels weigh less (up to 4

@@ -136,10 +136,9 @@ void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_v
                         double partition_seconds, const std::string& output) {
   const auto& rs = cs.remesh;
   print_remesh_summary(rs, 0);
-  std::printf("coding: quality %d, %s quantizer, %s, estimated %.2f dB against the semi-regular surface%s\n", cs.quality,
+  std::printf("coding: quality %d, %s quantizer, %s, estimated %.2f dB against the semi-regular surface\n", cs.quality,
               cs.quantizer == ooc::codec::Quantizer::lattice ? "lattice" : "scalar",
-              cs.refit == ooc::codec::Refit::closed_loop ? "closed-loop refit" : "open loop", cs.estimated_psnr,
-              cs.refit == ooc::codec::Refit::closed_loop ? " (open loop; the refit lands above it)" : "");
+              cs.refit == ooc::codec::Refit::closed_loop ? "closed-loop refit" : "open loop", cs.estimated_psnr);
   uint64_t total = 0;
   for (size_t k = 0; k < cs.level_bytes.size(); ++k) {
     total += cs.level_bytes[k];

@@ -197,6 +197,31 @@ TEST(ModelCoder, RateTargetIsMetWithinAFewPercent) {
   }
 }
 
+// --psnr: the quality chosen from the trial codings' measured distortion lands the decoded surface on
+// its target against the semi-regular one (measured on the public meshes at 60-80 dB: -0.3 to +1.0 dB,
+// the quality grid's eighth-octave steps moving the PSNR by about 0.75 dB each; before the measurement
+// the open-loop estimate landed 3-5 dB above).
+TEST(ModelCoder, PsnrTargetLandsOnItsTarget) {
+  OOC_SHARED_MESH(path, "bunny.ply");
+  ScratchDir dir;
+  const auto part = partition_of(path, dir, 20000);
+  codec::ModelRemeshOptions remesh;
+  remesh.levels = 4;
+  const TriangleMesh semi_regular = codec::weld_level(codec::remesh_model(*part, remesh), 4);
+  for (const double target : {62.0, 70.0}) {
+    const Coded c = code(path, dir, "b.ooc", 20000, 4, [&](codec::ModelCodeOptions& o) {
+      o.quality = -1;
+      o.psnr = target;
+    });
+    const auto container = Container::open(c.path);
+    const double psnr = compare_meshes(semi_regular, codec::decode_model(*container, {}).mesh).psnr_rms;
+    EXPECT_GE(psnr, target - 0.5) << "estimated " << c.summary.estimated_psnr;
+    EXPECT_LE(psnr, target + 1.2) << "estimated " << c.summary.estimated_psnr;
+    EXPECT_NEAR(c.summary.estimated_psnr, target, 0.8);
+    std::remove(c.path.c_str());
+  }
+}
+
 // The lattice quantizer (an option) at equal rate against the scalar one, on a real scan: the rate
 // target holds, the decoded surface is manifold, and it is about as accurate (measured: 0 to
 // +0.4 dB on the public meshes, BENCHMARKS.md, "The quantizer"; -0.10 dB here since seams are sampled
