@@ -25,9 +25,10 @@ namespace {
 constexpr int kGridSize = kMaxQuality / kQualityStride + 1;
 constexpr double kPageChecksumShare = 1.0 + 4.0 / kPageBytes;  // the tile data's bytes with their pages' checksums
 constexpr int kReferenceLatticeExponent = -24;
-// The qualities of the two real trial codings that correct each tile's estimated rate (the useful
-// range, 60 to 85 dB, lies between them).
-constexpr int kTrialLow = 96, kTrialHigh = 136;
+// The qualities of the real trial codings that correct each tile's estimated rate and distortion (the
+// useful range, 60 to 85 dB, lies between the first and the last; between them the corrections are
+// interpolated linearly, beyond them held).
+constexpr std::array<int, 3> kTrialQualities = {96, 116, 136};
 
 double seconds_since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
@@ -184,7 +185,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
     // The steps of one patch run side by side: with few patches per core, the last ones would
     // otherwise leave cores idle.
     std::optional<TileRateModel> rate_model;
-    std::optional<TileEncoder> encoder;  // the two trial codings share its tables
+    std::optional<TileEncoder> encoder;  // the trial codings share its tables
     tbb::parallel_invoke(
         [&] {
           std::vector<uint8_t> bytes;
@@ -193,10 +194,10 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
         },
         [&] { rate_model.emplace(tile, reference.params); }, [&] { encoder.emplace(tile, options.refit); });
     const TileRateModel& model = *rate_model;
-    // Two real codings correct the estimated rate and distortion (ratios, interpolated in the quality):
-    // the distortion the decoder will show is measured (TileEncoder::encode), which the closed-loop
-    // refit makes 2-3x less than the open-loop estimate at 70-75 dB (BENCHMARKS.md, "A --psnr that
-    // lands on its target").
+    // Real codings correct the estimated rate and distortion (ratios, interpolated in the quality): the
+    // distortion the decoder will show is measured (TileEncoder::encode), which the closed-loop refit
+    // makes 2-3x less than the open-loop estimate at 70-75 dB (BENCHMARKS.md, "A --psnr that lands on
+    // its target").
     struct Ratio {
       double bits = 1, distortion = 1;
     };
@@ -210,18 +211,28 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
       if (e.distortion > 0 && distortion > 0) ratio.distortion = distortion / e.distortion;
       return ratio;
     };
-    Ratio low, high;
-    tbb::parallel_invoke([&] { low = real_ratio(kTrialLow); }, [&] { high = real_ratio(kTrialHigh); });
+    std::array<Ratio, kTrialQualities.size()> trial;
+    tbb::parallel_for(size_t{0}, trial.size(), [&](size_t j) { trial[j] = real_ratio(kTrialQualities[j]); });
+    auto corrected = [&](int q) {
+      if (q <= kTrialQualities.front()) return trial.front();
+      for (size_t j = 1; j < trial.size(); ++j)
+        if (q <= kTrialQualities[j]) {
+          const double f = double(q - kTrialQualities[j - 1]) / double(kTrialQualities[j] - kTrialQualities[j - 1]);
+          return Ratio{trial[j - 1].bits + (trial[j].bits - trial[j - 1].bits) * f,
+                       trial[j - 1].distortion + (trial[j].distortion - trial[j - 1].distortion) * f};
+        }
+      return trial.back();
+    };
     for (int i = 0; i < kGridSize; ++i) {
       const int q = i * kQualityStride;
-      const double f = std::clamp(double(q - kTrialLow) / (kTrialHigh - kTrialLow), 0.0, 1.0);
       // The trial codings' ratios correct the estimate with the seams' subbands as the model will
       // code them (about the tile's own interior adjustments: curve_adjustments() below).
       StepAdjustments adjust;
       const RatePoint e = model.estimate(q, lambda_at(reference.lambda, q), &adjust, TileRateModel::CurveEstimate::like_interior);
       rec.adjust.push_back(std::move(adjust));
-      rec.bits[static_cast<size_t>(i)] = static_cast<float>(e.bits * (low.bits + (high.bits - low.bits) * f));
-      rec.dist[static_cast<size_t>(i)] = static_cast<float>(e.distortion * (low.distortion + (high.distortion - low.distortion) * f));
+      const Ratio ratio = corrected(q);
+      rec.bits[static_cast<size_t>(i)] = static_cast<float>(e.bits * ratio.bits);
+      rec.dist[static_cast<size_t>(i)] = static_cast<float>(e.distortion * ratio.distortion);
     }
     rec.present = true;
     std::lock_guard lock(record_mutex);

@@ -2,7 +2,7 @@
 //
 //   pass 1  (pool) every patch remeshed, analysed into wavelet coefficients (spilled to a temporary
 //           LZ4 blob file, one patch in memory per worker), and its rate-distortion table measured on
-//           the model-wide quality grid; two real trial codings per tile correct the table's rate
+//           the model-wide quality grid; three real trial codings per tile correct the table's rate
 //           and its distortion (measured on what the decoder will show)
 //   choice  one quality for the whole model (every tile's steps scale together, so seams quantize
 //           alike on both sides): the coarsest that meets --psnr, or the finest that fits --rate
