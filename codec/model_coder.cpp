@@ -195,9 +195,9 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
         [&] { rate_model.emplace(tile, reference.params); }, [&] { encoder.emplace(tile, options.refit); });
     const TileRateModel& model = *rate_model;
     // Real codings correct the estimated rate and distortion (ratios, interpolated in the quality): the
-    // distortion the decoder will show is measured (TileEncoder::encode), which the closed-loop refit
-    // makes 2-3x less than the open-loop estimate at 70-75 dB (BENCHMARKS.md, "A --psnr that lands on
-    // its target").
+    // distortion the decoder will show is measured (TileEncoder::encode); the closed-loop refit and the
+    // averaging of uncorrelated quantization noise inside the triangles make it 2-3x less than the
+    // open-loop estimate at 70-75 dB (BENCHMARKS.md, "A --psnr that lands on its target").
     struct Ratio {
       double bits = 1, distortion = 1;
     };
