@@ -556,24 +556,14 @@ CodedBase encode_base(const BaseTopology& input, const std::vector<LatticeCoordi
                       std::vector<uint8_t>& out, std::vector<uint32_t>& old_of_new) {
   if (tangent_steps < 1 || tangent_steps > kMaxTangentSteps) throw std::invalid_argument("base mesh encoder: tangential step out of range");
   if (position.size() != input.vertices) throw std::invalid_argument("base mesh encoder: one position per vertex needed");
-  // Both estimates (range_coder.h); the shorter stream (the mixed one on a tie) is kept. The traversal
-  // and the closed-loop positions do not depend on the estimate, only the bytes do.
+  // The traversal and the closed-loop positions do not depend on the estimate, only the bytes do: both
+  // runs give the same `coded` and `old_of_new`.
   CodedBase coded;
-  std::vector<uint8_t> best;
-  for (const Estimate estimate : {Estimate::mixed, Estimate::slow}) {
-    std::vector<uint8_t> bytes;
-    std::vector<uint32_t> order;
-    CodedBase c;
+  append_shorter_stream(out, [&](Estimate estimate, std::vector<uint8_t>& bytes) {
     Traversal<true> t(input, position, tangent_steps, estimate, bytes);
     std::string why;
-    if (!t.run(c, &order, &why)) throw std::logic_error("base mesh encoder: " + why);
-    if (estimate == Estimate::mixed || bytes.size() < best.size()) {
-      best = std::move(bytes);
-      old_of_new = std::move(order);
-      coded = std::move(c);
-    }
-  }
-  out.insert(out.end(), best.begin(), best.end());
+    if (!t.run(coded, &old_of_new, &why)) throw std::logic_error("base mesh encoder: " + why);
+  });
   return coded;
 }
 

@@ -120,12 +120,7 @@ void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const Coeff
 
 void encode_chunk(std::span<const QuantizedDetail> q, std::span<const CoefficientContext> ctx, ComponentMask mask,
                   std::vector<uint8_t>& out) {
-  // Both estimates; the shorter stream (the mixed one on a tie) is kept.
-  std::vector<uint8_t> mixed, slow;
-  encode_chunk_with(q, ctx, mask, Estimate::mixed, mixed);
-  encode_chunk_with(q, ctx, mask, Estimate::slow, slow);
-  const std::vector<uint8_t>& best = slow.size() < mixed.size() ? slow : mixed;
-  out.insert(out.end(), best.begin(), best.end());
+  append_shorter_stream(out, [&](Estimate estimate, std::vector<uint8_t>& bytes) { encode_chunk_with(q, ctx, mask, estimate, bytes); });
 }
 
 size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const CoefficientContext> ctx, ComponentMask mask,

@@ -22,9 +22,9 @@
 namespace ooc::codec {
 
 // Which probability a stream codes its bits with: the mean of each context's two estimates (BitModel),
-// or the slow estimate alone. The encoder chooses per stream (codec/coefficient_coder.cpp and
-// codec/base_coder.cpp code a stream both ways and keep the shorter) and RangeEncoder writes the choice
-// as the stream's first bit, a direct one (0: mixed), which RangeDecoder reads.
+// or the slow estimate alone. The encoder chooses per stream (append_shorter_stream(), which the base
+// and coefficient coders call) and RangeEncoder writes the choice as the stream's first bit, a direct
+// one (0: mixed), which RangeDecoder reads.
 enum class Estimate : uint8_t { mixed = 0, slow = 1 };
 
 // An adaptive probability that the next bit is 0, in units of 1/32768, from two estimates: a slow one
@@ -102,5 +102,16 @@ class RangeDecoder {
   bool overrun_ = false;
   Estimate estimate_ = Estimate::mixed;
 };
+
+// Codes one stream with each estimate, `code(estimate, bytes)` appending it to `bytes`, and appends the
+// shorter to `out` (the mixed one on a tie).
+template <class Code>
+void append_shorter_stream(std::vector<uint8_t>& out, Code&& code) {
+  std::vector<uint8_t> mixed, slow;
+  code(Estimate::mixed, mixed);
+  code(Estimate::slow, slow);
+  const std::vector<uint8_t>& best = slow.size() < mixed.size() ? slow : mixed;
+  out.insert(out.end(), best.begin(), best.end());
+}
 
 }  // namespace ooc::codec

@@ -35,17 +35,6 @@ uchar next_byte(Decoder* d) {
   return 0;
 }
 
-void decoder_init(Decoder* d, __global const uchar* in, uint size) {
-  d->in = in;
-  d->size = size;
-  d->pos = 0;
-  d->range = 0xffffffffu;
-  d->code = 0;
-  d->overrun = 0;
-  d->mixed = 1;
-  for (int i = 0; i < 4; ++i) d->code = (d->code << 8) | next_byte(d);
-}
-
 void model_update(BitModel* m, int bit) {
   const int slow_shift = m->seen < 4 ? 2 : m->seen < 16 ? 4 : m->seen < 64 ? 5 : m->seen < 256 ? 6 : 7;
   const int fast_shift = m->seen < 4 ? 2 : 3;
@@ -89,6 +78,17 @@ uint decode_direct_bit(Decoder* d) {
     d->code = (d->code << 8) | next_byte(d);
   }
   return bit;
+}
+
+void decoder_init(Decoder* d, __global const uchar* in, uint size) {
+  d->in = in;
+  d->size = size;
+  d->pos = 0;
+  d->range = 0xffffffffu;
+  d->code = 0;
+  d->overrun = 0;
+  for (int i = 0; i < 4; ++i) d->code = (d->code << 8) | next_byte(d);
+  d->mixed = decode_direct_bit(d) == 0;  // the stream's estimate, as RangeDecoder's constructor reads it
 }
 
 // --- coefficient chunks (codec/coefficient_coder.cpp)
@@ -149,7 +149,6 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
   const int lattice_chunk = (mask >> 6) & 1u;
   Decoder d;
   decoder_init(&d, bytes + chunk[0], chunk[1]);
-  d.mixed = decode_direct_bit(&d) == 0;
   int prev[3] = {0, 0, 0};
   int prev_sign[3] = {0, 0, 0};
   for (uint i = 0; i < count; ++i) {
