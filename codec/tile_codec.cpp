@@ -598,16 +598,22 @@ TileEncoder::TileEncoder(const TileCoefficients& tile, Refit refit) : tile_(tile
   open_loop_.base = tile.base;
   for (const auto& level : tile.details) open_loop_.details.push_back(to_double(level));
   target_ = wavelet_.inverse(open_loop_, levels);
-  // The axes of the measured distortion: the finest triangles' normals, scaled so that the squares
-  // of the errors along them sum to the integral (a linear e over a triangle of area A integrates e^2
-  // to A / 6 (e0^2 + e1^2 + e2^2 + e0 e1 + e1 e2 + e2 e0)).
-  const auto& faces = mesh_.faces[static_cast<size_t>(levels)];
-  error_axis_.resize(faces.size());
-  for (size_t i = 0; i < faces.size(); ++i) {
-    const Triangle& t = faces[i];
-    const Vec3d n = cross(target_[t[1]] - target_[t[0]], target_[t[2]] - target_[t[0]]);  // twice the area
-    error_axis_[i] = normalized(n) * std::sqrt(length(n) / 12.0);
-  }
+}
+
+const std::vector<Vec3d>& TileEncoder::error_axes() const {
+  std::call_once(error_axes_once_, [&] {
+    // The finest triangles' normals, scaled so that the squares of the errors along them sum to the
+    // integral (a linear e over a triangle of area A integrates e^2 to A / 6 (e0^2 + e1^2 + e2^2 +
+    // e0 e1 + e1 e2 + e2 e0)).
+    const auto& faces = mesh_.faces[static_cast<size_t>(tile_.details.size())];
+    error_axis_.resize(faces.size());
+    for (size_t i = 0; i < faces.size(); ++i) {
+      const Triangle& t = faces[i];
+      const Vec3d n = cross(target_[t[1]] - target_[t[0]], target_[t[2]] - target_[t[0]]);  // twice the area
+      error_axis_[i] = normalized(n) * std::sqrt(length(n) / 12.0);
+    }
+  });
+  return error_axis_;
 }
 
 EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, const StepAdjustments& adjust, bool with_errors, Refit refit) {
@@ -692,10 +698,11 @@ EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustment
   if (distortion) {
     double sum = 0;
     const auto& faces = mesh.faces[static_cast<size_t>(levels)];
+    const std::vector<Vec3d>& axes = error_axes();
     for (size_t i = 0; i < faces.size(); ++i) {
       const Triangle& t = faces[i];
       double e[3];
-      for (int c = 0; c < 3; ++c) e[c] = dot(finest[t[c]] - target_[t[c]], error_axis_[i]);
+      for (int c = 0; c < 3; ++c) e[c] = dot(finest[t[c]] - target_[t[c]], axes[i]);
       sum += e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[0] * e[1] + e[1] * e[2] + e[2] * e[0];
     }
     *distortion = sum;

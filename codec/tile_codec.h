@@ -25,6 +25,7 @@
 
 #include <array>
 #include <cstdint>
+#include <mutex>
 #include <span>
 #include <string>
 #include <vector>
@@ -158,7 +159,11 @@ class TileEncoder {
   ButterflyWavelet wavelet_;
   WaveletCoefficients open_loop_;  // the tile's coefficients in double
   std::vector<Vec3d> target_;      // the surface they describe: the finest level's vertices
-  std::vector<Vec3d> error_axis_;  // per finest triangle, its unit normal times sqrt(its area / 6)
+  // Per finest triangle, its unit normal times sqrt(its area / 6): built on the first coding that
+  // measures its distortion (the trial codings; the final coding of pass 2 does not ask).
+  const std::vector<Vec3d>& error_axes() const;
+  mutable std::once_flag error_axes_once_;
+  mutable std::vector<Vec3d> error_axis_;
 };
 // The same with the allocation at slope `lambda` for `params` taken as quality 0 (tests).
 EncodedTile encode_tile(const TileCoefficients& tile, const CodingParams& params, double lambda);
