@@ -12,9 +12,9 @@ namespace ooc::codec {
 
 namespace {
 
-// Alternate projections between the line and the surface: at most this many, and done when the
-// surface point is this close to the line (in finest edges). Where the line crosses the surface at a
-// small angle to its normal (nearly everywhere) one or two steps do (armadillo: 1.4 on average).
+// Alternate projections between the line and the surface: at most this many, and done when the line
+// crosses the foot's triangle or the surface point is this close to the line (in finest edges). Where
+// the line crosses the surface at a small angle to its normal (nearly everywhere) one or two steps do.
 constexpr int kLineSteps = 8;
 constexpr double kConverged = 1e-4;
 // The meeting point counts when it is this close to the line (in finest edges).
@@ -59,6 +59,12 @@ NormalOffsetStats place_on_normals(const PatchSurface& surface, const std::vecto
         FootPoint at = start;
         double off_line = INFINITY;
         for (int step = 0;; ++step) {
+          // Where the line crosses the foot's triangle it meets the surface: no further step.
+          if (Vec3d crossing; surface.line_crossing(at.triangle, origin, n, crossing)) {
+            at.point = crossing;
+            off_line = 0;
+            break;
+          }
           const Vec3d on_line = origin + n * dot(at.point - origin, n);
           off_line = length(at.point - on_line);
           if (off_line < kConverged * finest_edge || step == kLineSteps) break;

@@ -9,7 +9,8 @@
 // A vertex is placed where the line meets the surface near the point its old normal offset would
 // give it on the new line ("carried": the vertex as if it moved with its parents): from that point's
 // foot, alternate projections onto the line and onto the surface converge to a meeting point when
-// the line crosses the surface nearby. Where they do not (the line runs along a fold or misses a thin
+// the line crosses the surface nearby, and they stop as soon as the line crosses the triangle of the
+// current foot (PatchSurface::line_crossing: the meeting point exactly). Where they do not (the line runs along a fold or misses a thin
 // part), the vertex takes the carried point's foot. Curve vertices (the seam rule places them) and
 // the base do not move; every vertex stays on the surface. Where the lines meet the surface on one
 // crease line for all three corners of a finest triangle (the valley of a triangle wave), the triangle

@@ -178,6 +178,26 @@ void PatchSurface::jitter(uint32_t t, const Vec3d& p, Closest& c) const {
   c.distance2 = squared_length(p - c.point);
 }
 
+bool PatchSurface::line_crossing(uint32_t t, const Vec3d& origin, const Vec3d& direction, Vec3d& point) const {
+  const Prepared& pt = prepared_[t];
+  if (pt.degenerate()) return false;
+  const Vec3d a(pt.a), n(pt.unit_normal);
+  const double along = dot(direction, n);
+  // Parallel within rounding: no single crossing.
+  if (!(std::abs(along) > 1e-12 * length(direction))) return false;
+  const Vec3d q = origin + direction * (dot(a - origin, n) / along);
+  // Barycentric coordinates (u, w) of q on a + u ab + w ac, from the Gram matrix the walk uses.
+  const Vec3d ab(pt.ab), ac(pt.ac), aq = q - a;
+  const double ab2 = pt.ab2, ac2 = pt.ac2, ab_ac = pt.ab_ac;
+  const double det = ab2 * ac2 - ab_ac * ab_ac;
+  if (!(det > 0)) return false;
+  const double d1 = dot(ab, aq), d2 = dot(ac, aq);
+  const double u = (ac2 * d1 - ab_ac * d2) / det, w = (ab2 * d2 - ab_ac * d1) / det;
+  if (!(u >= 0 && w >= 0 && u + w <= 1)) return false;
+  point = q;
+  return true;
+}
+
 const TriangleBvh& PatchSurface::tree() const {
   std::call_once(tree_once_, [&] {
     TriangleMesh mesh;

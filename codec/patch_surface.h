@@ -63,6 +63,10 @@ class PatchSurface {
   // The same from the nearer of two starts (both measured first): for a point between two points
   // whose feet are known, the walk then rarely leaves them.
   FootPoint project(const Vec3d& p, uint32_t start, uint32_t other_start) const;
+  // Where the line through `origin` along `direction` crosses triangle t: true, with the point, when it
+  // crosses its plane inside the triangle (borders included); false for a line parallel to its plane or
+  // a degenerate triangle. A point found is on the surface (to the rounding of project()'s face region).
+  bool line_crossing(uint32_t t, const Vec3d& origin, const Vec3d& direction, Vec3d& point) const;
   // The exact closest point over the whole patch: a tree over its triangles, built on the first call
   // (thread-safe) and shared by everything that measures against the patch's input.
   const TriangleBvh& tree() const;

@@ -74,6 +74,48 @@ TEST(PatchSurface, DegenerateTrianglesAreMeasuredExactly) {
   }
 }
 
+// A line crosses a triangle where it meets its plane inside it: the point lies on the line and on the
+// triangle's plane, and its projection onto the surface is itself; a line that meets the plane outside
+// the triangle, runs parallel to it, or meets a zero-area triangle gives no crossing.
+TEST(PatchSurface, ALineCrossesATriangleWhereItMeetsItsPlaneInsideIt) {
+  TriangleMesh m;
+  m.positions = {{0, 0, 0}, {2, 0, 0}, {0, 2, 1}, {3, 0, 0}, {4, 0, 0}};
+  m.triangles = {{0, 1, 2}, {1, 3, 4}};  // a tilted triangle; a zero-area one
+  const codec::PatchSurface surface(m.positions, m.triangles);
+  const Vec3d a(m.positions[0]), b(m.positions[1]), c(m.positions[2]);
+  const Vec3d normal = normalized(cross(b - a, c - a));
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> unit(0, 1), spread(-1, 1);
+  int inside = 0, outside = 0;
+  for (int trial = 0; trial < 1000; ++trial) {
+    double u = unit(rng), w = unit(rng);
+    const bool in = u + w < 0.98 && u > 0.01 && w > 0.01;
+    const bool out = u + w > 1.02;
+    if (!in && !out) continue;
+    const Vec3d target = a + (b - a) * u + (c - a) * w;
+    const Vec3d direction = normalized(Vec3d{spread(rng), spread(rng), spread(rng)} + normal * 1.5);
+    const Vec3d origin = target - direction * (2 * unit(rng) - 1);
+    Vec3d point;
+    const bool crossed = surface.line_crossing(0, origin, direction, point);
+    ASSERT_EQ(crossed, in) << "trial " << trial << " u " << u << " w " << w;
+    if (!crossed) {
+      ++outside;
+      continue;
+    }
+    ++inside;
+    EXPECT_LE(length(point - target), 1e-6) << "trial " << trial;
+    EXPECT_LE(length(cross(point - origin, direction)), 1e-6) << "on the line, trial " << trial;
+    EXPECT_LE(std::abs(dot(point - a, normal)), 1e-6) << "on the plane, trial " << trial;
+    EXPECT_LE(std::sqrt(surface.project(point, 0).distance2), 1e-6) << "on the surface, trial " << trial;
+  }
+  EXPECT_GT(inside, 100);
+  EXPECT_GT(outside, 100);
+  Vec3d point;
+  const Vec3d along = normalized(b - a);
+  EXPECT_FALSE(surface.line_crossing(0, a + normal * 0.1, along, point)) << "parallel to the plane";
+  EXPECT_FALSE(surface.line_crossing(1, Vec3d{3.5, -1, 0}, Vec3d{0, 1, 0}, point)) << "zero-area triangle";
+}
+
 // OOC_REMESH_JITTER (a measuring aid) moves the walk's points by about 1e-10 of an edge, the same way
 // for the same query, and not at all when unset.
 TEST(PatchSurface, TheJitterMovesFootPointsByAboutATenBillionthOfAnEdge) {
