@@ -14,6 +14,7 @@
 #include <mutex>
 #include <optional>
 
+#include "ooc/bytes.h"
 #include "ooc/error.h"
 #include "ooc/io.h"
 #include "ooc/spill.h"
@@ -25,6 +26,8 @@ namespace {
 constexpr int kGridSize = kMaxQuality / kQualityStride + 1;
 constexpr double kPageChecksumShare = 1.0 + 4.0 / kPageBytes;  // the tile data's bytes with their pages' checksums
 constexpr int kReferenceLatticeExponent = -24;
+// --rate: the most real codings of the whole model that search for a finer quality than the estimate's.
+constexpr int kRateCodings = 6;
 // The qualities of the real trial codings that correct each tile's estimated rate and distortion (the
 // useful range, 60 to 85 dB, lies between the first and the last; between them the corrections are
 // interpolated linearly, beyond them held).
@@ -84,18 +87,20 @@ void slots_of(const partition::Partition& part, uint32_t patch, const PatchRemes
   }
 }
 
+// The estimated PSNR against the semi-regular surface at grid index i, from the tiles' corrected distortions.
+double estimated_psnr(const std::vector<TileRecord>& tiles, double area, double diagonal, int i) {
+  double dist = 0;
+  for (const TileRecord& t : tiles) dist += t.dist[static_cast<size_t>(i)];
+  const double mse = dist / std::max(area, 1e-300);
+  return mse > 0 ? 10.0 * std::log10(diagonal * diagonal / mse) : 999.0;
+}
+
 int choose_quality(const std::vector<TileRecord>& tiles, const ModelCodeOptions& options, double area, double diagonal,
                    uint64_t input_vertices, double overhead_bits, double& bits_out, double& psnr_out) {
-  std::array<double, kGridSize> bits{}, dist{};
+  std::array<double, kGridSize> bits{};
   for (const TileRecord& t : tiles)
-    for (int i = 0; i < kGridSize; ++i) {
-      bits[static_cast<size_t>(i)] += t.bits[static_cast<size_t>(i)];
-      dist[static_cast<size_t>(i)] += t.dist[static_cast<size_t>(i)];
-    }
-  auto psnr = [&](int i) {
-    const double mse = dist[static_cast<size_t>(i)] / std::max(area, 1e-300);
-    return mse > 0 ? 10.0 * std::log10(diagonal * diagonal / mse) : 999.0;
-  };
+    for (int i = 0; i < kGridSize; ++i) bits[static_cast<size_t>(i)] += t.bits[static_cast<size_t>(i)];
+  auto psnr = [&](int i) { return estimated_psnr(tiles, area, diagonal, i); };
   int chosen = 0;
   if (options.quality >= 0) {
     chosen = std::min(options.quality, kMaxQuality) / kQualityStride;
@@ -136,6 +141,89 @@ StepAdjustments curve_adjustments(const std::vector<TileRecord>& tiles, size_t g
       out[k][c] = median == INT32_MAX ? kDropped : static_cast<int8_t>(median);
     }
   return out;
+}
+
+// A tile's coding, spilled between --rate's search and pass 2 (a temporary file of this build).
+std::vector<uint8_t> serialize_coded(const EncodedTile& t) {
+  std::vector<uint8_t> out;
+  ByteWriter w(out);
+  w.varint(t.bytes.size());
+  w.bytes(t.bytes);
+  w.varint(t.level_end.size());
+  for (uint32_t e : t.level_end) w.put(e);
+  w.varint(t.level_error.size());
+  for (float e : t.level_error) w.put(e);
+  w.put(t.base_vertices);
+  w.put(t.base_triangles);
+  return out;
+}
+
+bool deserialize_coded(std::span<const uint8_t> in, EncodedTile& t) {
+  ByteReader r(in);
+  uint64_t n = 0;
+  if (!r.varint(n) || n > r.remaining()) return false;
+  t.bytes.assign(r.rest().begin(), r.rest().begin() + static_cast<std::ptrdiff_t>(n));
+  r.skip(n);
+  if (!r.varint(n) || n > r.remaining() / 4) return false;
+  t.level_end.resize(n);
+  for (uint32_t& e : t.level_end) r.get(e);
+  if (!r.varint(n) || n > r.remaining() / 4) return false;
+  t.level_error.resize(n);
+  for (float& e : t.level_error) r.get(e);
+  r.get(t.base_vertices);
+  r.get(t.base_triangles);
+  return r.ok() && r.remaining() == 0;
+}
+
+// A tile's index entry from its coding. Its box holds every level's surface: the finest, grown by the
+// largest level error.
+TileEntry entry_for(const EncodedTile& coded, const TileRecord& record) {
+  TileEntry e;
+  e.level_end = coded.level_end;
+  e.level_error = coded.level_error;
+  for (size_t k = 0; k < e.level_end.size(); ++k) e.level_triangles.push_back(uint64_t{coded.base_triangles} << (2 * k));
+  e.neighbours = record.neighbours;
+  e.box = record.box;
+  double grow = 0;
+  for (float x : e.level_error) grow = std::max(grow, double(x));
+  e.box.lo = e.box.lo - Vec3d(grow, grow, grow);
+  e.box.hi = e.box.hi + Vec3d(grow, grow, grow);
+  return e;
+}
+
+// The container's index for tiles with these entries: the partition's tree with boxes that hold their
+// tiles' boxes, simplified.
+ContainerIndex model_index(const partition::Partition& part, const CodingParams& params, const Box3& box, std::vector<TileEntry> entries) {
+  ContainerIndex index;
+  index.input_vertices = part.stats().input_vertices;
+  index.input_triangles = part.stats().input_triangles;
+  index.codec_params = serialize_params(params);
+  if (params.quantizer != Quantizer::scalar) index.flags |= kFlagCodecExtension;
+  index.lattice_origin = params.origin;
+  index.lattice_step = params.lattice_step;
+  const auto& tree = part.tree();
+  index.tree.resize(tree.size());
+  // Children before parents: an explicit post-order walk from the root.
+  std::vector<std::pair<uint32_t, bool>> stack;
+  if (!tree.empty()) stack.push_back({0, false});
+  while (!stack.empty()) {
+    auto [node, expanded] = stack.back();
+    stack.pop_back();
+    if (!expanded) {
+      stack.push_back({node, true});
+      for (uint32_t c : tree[node].children) stack.push_back({c, false});
+      continue;
+    }
+    TreeEntry& e = index.tree[node];
+    e.children = tree[node].children;
+    e.tiles = tree[node].patches;
+    for (uint32_t c : e.children) e.box.add(index.tree[c].box);
+    for (uint32_t t : e.tiles) e.box.add(entries[t].box);
+  }
+  index.box = index.tree.empty() ? box : index.tree[0].box;
+  index.tree = simplified_tree(index.tree);
+  index.tiles = std::move(entries);
+  return index;
 }
 
 }  // namespace
@@ -252,11 +340,76 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
   summary.refit = options.refit;
   summary.quality = choose_quality(tiles, options, area, box.diagonal(), part.stats().input_vertices, overhead_bits,
                                    summary.estimated_bits, summary.estimated_psnr);
-  CodingParams params = at_quality(reference.params, summary.quality);
-  params.curve_adjust = curve_adjustments(tiles, static_cast<size_t>(summary.quality / kQualityStride), options.remesh.levels);
+  auto params_at = [&](int grid) {
+    CodingParams p = at_quality(reference.params, grid * kQualityStride);
+    p.curve_adjust = curve_adjustments(tiles, static_cast<size_t>(grid), options.remesh.levels);
+    return p;
+  };
+  auto read_tile = [&](uint32_t id) {
+    std::vector<uint8_t> bytes;
+    spill.read(tiles[id].spill, bytes);
+    TileCoefficients tile;
+    if (!TileCoefficients::deserialize(bytes, tile))
+      fail(ErrorKind::corrupt, work.path() + ": spilled coefficients of tile " + std::to_string(id) + " are corrupt");
+    return tile;
+  };
+  const auto t2 = std::chrono::steady_clock::now();  // pass 2, with --rate's search
+  // --rate's codings at the chosen quality, which pass 2 then writes instead of coding them again.
+  struct RateCoding {
+    int grid = -1;
+    std::unique_ptr<BlobFile> blob;
+    std::vector<BlobFile::Handle> tiles;
+    uint64_t file_bytes = 0;
+  } rate_coding;
+  if (options.bits_per_vertex > 0) {
+    // --rate: the estimate's quality is where a search by real codings starts. Each step codes every
+    // tile as pass 2 would (its level errors too: they grow the boxes, whose codes' sizes depend on
+    // them), spills the codings and counts the whole file as the writer will lay it out, so that the
+    // file lands at the finest quality whose file fits the budget rather than an estimate's error below
+    // it (BENCHMARKS.md, "--rate from real codings"); pass 2 writes the chosen step's codings.
+    const double budget = options.bits_per_vertex * double(part.stats().input_vertices) / 8.0;
+    // Codes every tile at a grid quality into `into`, with the bytes of the file they make.
+    auto code_all = [&](int grid, RateCoding& into) {
+      const CodingParams p = params_at(grid);
+      into.grid = grid;
+      into.blob = std::make_unique<BlobFile>(work.file("rate-" + std::to_string(grid) + ".lz4"));
+      into.tiles.assign(n, {});
+      std::vector<TileEntry> sized(n);
+      tbb::parallel_for(uint32_t{0}, n, [&](uint32_t id) {
+        throw_if_interrupted();
+        const EncodedTile coded = encode_tile(read_tile(id), p, tiles[id].adjust[static_cast<size_t>(grid)], true, options.refit);
+        const std::vector<uint8_t> bytes = serialize_coded(coded);
+        into.tiles[id] = into.blob->append(bytes.data(), bytes.size());
+        sized[id] = entry_for(coded, tiles[id]);
+      });
+      uint64_t data = 0;
+      for (const TileEntry& e : sized) data += e.bytes();
+      ContainerIndex index = model_index(part, p, box, std::move(sized));
+      index.page_checksum.assign((data + kPageBytes - 1) / kPageBytes, 0);
+      into.file_bytes = kHeaderBytes + data + serialize_index(index).size();
+      ++summary.rate_codings;
+    };
+    code_all(summary.quality / kQualityStride, rate_coding);
+    if (double(rate_coding.file_bytes) > budget) {
+      // Coarser until it fits (or the grid ends).
+      while (double(rate_coding.file_bytes) > budget && rate_coding.grid + 1 < kGridSize) code_all(rate_coding.grid + 1, rate_coding);
+    } else {
+      // Finer while it fits; the estimate is rarely more than a step or two off.
+      while (rate_coding.grid > 0 && summary.rate_codings < kRateCodings) {
+        RateCoding finer;
+        code_all(rate_coding.grid - 1, finer);
+        if (double(finer.file_bytes) > budget) break;
+        rate_coding = std::move(finer);
+      }
+    }
+    const int grid = rate_coding.grid;
+    summary.estimated_bits = 8.0 * double(rate_coding.file_bytes);
+    summary.quality = grid * kQualityStride;
+    summary.estimated_psnr = estimated_psnr(tiles, area, box.diagonal(), grid);
+  }
+  CodingParams params = params_at(summary.quality / kQualityStride);
 
   // Pass 2: code every tile at that quality, in order (the file is the same for any thread count).
-  const auto t2 = std::chrono::steady_clock::now();
   ContainerWriter writer(output);
   summary.level_bytes.assign(static_cast<size_t>(options.remesh.levels) + 1, 0);
   if (options.progress) options.progress->stage("code 2/2", n, "tiles");
@@ -264,7 +417,7 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
     uint32_t id = 0;
     EncodedTile tile;
   };
-  std::vector<Box3> tile_box(n);
+  std::vector<TileEntry> entries(n);
   uint32_t next = 0;
   const size_t tokens = 2 * static_cast<size_t>(tbb::this_task_arena::max_concurrency());
   tbb::parallel_pipeline(
@@ -280,27 +433,21 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
           tbb::make_filter<uint32_t, Coded>(tbb::filter_mode::parallel,
                                             [&](uint32_t id) {
                                               throw_if_interrupted();
-                                              std::vector<uint8_t> bytes;
-                                              spill.read(tiles[id].spill, bytes);
-                                              TileCoefficients tile;
-                                              if (!TileCoefficients::deserialize(bytes, tile))
-                                                fail(ErrorKind::corrupt, work.path() + ": spilled coefficients of tile " + std::to_string(id) + " are corrupt");
+                                              if (rate_coding.blob) {
+                                                std::vector<uint8_t> bytes;
+                                                rate_coding.blob->read(rate_coding.tiles[id], bytes);
+                                                Coded c{id, {}};
+                                                if (!deserialize_coded(bytes, c.tile))
+                                                  fail(ErrorKind::corrupt, work.path() + ": the spilled coding of tile " + std::to_string(id) + " is corrupt");
+                                                return c;
+                                              }
+                                              const TileCoefficients tile = read_tile(id);
                                               const StepAdjustments& adjust = tiles[id].adjust[static_cast<size_t>(summary.quality / kQualityStride)];
                                               return Coded{id, encode_tile(tile, params, adjust, true, options.refit)};
                                             }) &
           tbb::make_filter<Coded, void>(tbb::filter_mode::serial_in_order, [&](Coded c) {
-            TileEntry e;
-            e.level_end = c.tile.level_end;
-            e.level_error = c.tile.level_error;
-            for (size_t k = 0; k < e.level_end.size(); ++k) e.level_triangles.push_back(uint64_t{c.tile.base_triangles} << (2 * k));
-            e.neighbours = tiles[c.id].neighbours;
-            // The box holds every level's surface: the finest, grown by the largest level error.
-            e.box = tiles[c.id].box;
-            double grow = 0;
-            for (float x : e.level_error) grow = std::max(grow, double(x));
-            e.box.lo = e.box.lo - Vec3d(grow, grow, grow);
-            e.box.hi = e.box.hi + Vec3d(grow, grow, grow);
-            tile_box[c.id] = e.box;
+            TileEntry e = entry_for(c.tile, tiles[c.id]);
+            entries[c.id] = e;
             uint32_t begin = 0;
             for (size_t k = 0; k < e.level_end.size(); ++k) {
               summary.level_bytes[k] += e.level_end[k] - begin;
@@ -311,36 +458,8 @@ ModelCodeSummary code_model(const partition::Partition& part, const ModelCodeOpt
           }));
   if (options.progress) options.progress->end_stage();
 
-  // The index: the partition's tree with boxes that hold their tiles' boxes.
-  ContainerIndex index;
-  index.input_vertices = part.stats().input_vertices;
-  index.input_triangles = part.stats().input_triangles;
-  index.codec_params = serialize_params(params);
-  if (params.quantizer != Quantizer::scalar) index.flags |= kFlagCodecExtension;
-  index.lattice_origin = params.origin;
-  index.lattice_step = params.lattice_step;
-  const auto& tree = part.tree();
-  index.tree.resize(tree.size());
-
-  // Children before parents: an explicit post-order walk from the root.
-  std::vector<std::pair<uint32_t, bool>> stack;
-  if (!tree.empty()) stack.push_back({0, false});
-  while (!stack.empty()) {
-    auto [node, expanded] = stack.back();
-    stack.pop_back();
-    if (!expanded) {
-      stack.push_back({node, true});
-      for (uint32_t c : tree[node].children) stack.push_back({c, false});
-      continue;
-    }
-    TreeEntry& e = index.tree[node];
-    e.children = tree[node].children;
-    e.tiles = tree[node].patches;
-    for (uint32_t c : e.children) e.box.add(index.tree[c].box);
-    for (uint32_t t : e.tiles) e.box.add(tile_box[t]);
-  }
-  index.box = index.tree.empty() ? box : index.tree[0].box;
-  index.tree = simplified_tree(index.tree);
+  // The index (the writer puts the entries it was given in place of these).
+  ContainerIndex index = model_index(part, params, box, std::move(entries));
   writer.finish(std::move(index));
   summary.seconds_pass2 = seconds_since(t2);
   summary.tiles = n;

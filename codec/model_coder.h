@@ -54,6 +54,7 @@ struct ModelCodeSummary {
   Quantizer quantizer = Quantizer::scalar;
   Refit refit = Refit::closed_loop;
   double estimated_bits = 0, estimated_psnr = 0;  // of the chosen quality, corrected by the trial codings
+  int rate_codings = 0;  // --rate: the real codings of the whole model that chose the quality (their bits are exact)
   uint64_t file_bytes = 0;
   uint64_t tiles = 0;
   std::vector<uint64_t> level_bytes;  // summed over tiles: the bytes of each level

@@ -34,7 +34,6 @@ constexpr uint16_t kMajor = 9;
 constexpr uint16_t kMinor = 0;
 constexpr uint32_t kByteOrderMark = 0x01020304;  // 04 03 02 01 in a little-endian file
 constexpr uint32_t kKnownFlags = kFlagCodecExtension;
-constexpr uint32_t kHeaderBytes = 168;
 constexpr uint32_t kMaxHeaderBytes = 4096;
 constexpr uint32_t kMaxLevels = 16;
 constexpr uint64_t kMaxTileTriangles = uint64_t{1} << 60;  // per tile and level (the index codes 4x differences)

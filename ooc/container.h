@@ -50,6 +50,8 @@ inline constexpr uint32_t kNoTile = UINT32_MAX;
 // file (the page checksums cost 4 bytes per page, 0.8% of the data); 256 saved 6% more for three times
 // the checksums (BENCHMARKS.md).
 inline constexpr uint32_t kPageBytes = 512;
+// The header's bytes in this version (FORMAT.md): where the tile data starts.
+inline constexpr uint32_t kHeaderBytes = 168;
 
 struct TileEntry {
   std::vector<uint32_t> level_end;       // [k]: bytes of the tile's stream that decode levels 0..k

@@ -146,10 +146,12 @@ void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_v
     std::printf("  level %zu: %llu vertices, %s (%.3f bits per input vertex up to this level)\n", k, static_cast<unsigned long long>(v),
                 ooc::format_bytes(cs.level_bytes[k]).c_str(), 8.0 * double(total) / std::max<double>(1.0, double(input_vertices)));
   }
-  std::printf("container: %s, %llu tiles, %s = %.3f bits per input vertex (estimated %.3f)\n", output.c_str(),
+  const double estimated_bpv = cs.estimated_bits / std::max<double>(1.0, double(input_vertices));
+  std::printf("container: %s, %llu tiles, %s = %.3f bits per input vertex (%s %.3f)\n", output.c_str(),
               static_cast<unsigned long long>(cs.tiles), ooc::format_bytes(cs.file_bytes).c_str(),
               8.0 * double(cs.file_bytes) / std::max<double>(1.0, double(input_vertices)),
-              cs.estimated_bits / std::max<double>(1.0, double(input_vertices)));
+              cs.rate_codings > 0 ? ("quality chosen by " + std::to_string(cs.rate_codings) + " codings of the model, counted").c_str() : "estimated",
+              estimated_bpv);
   const double seconds = partition_seconds + cs.seconds_pass1 + cs.seconds_pass2;
   std::printf("time: %.2f s (partition %.2f, remesh and analysis %.2f, coding %.2f), %.0f input faces/s; spill %s\n", seconds,
               partition_seconds, cs.seconds_pass1, cs.seconds_pass2, double(input_triangles) / std::max(seconds, 1e-9),

@@ -184,7 +184,9 @@ TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {
   }
 }
 
-TEST(ModelCoder, RateTargetIsMetWithinAFewPercent) {
+// --rate takes the finest quality whose whole file fits the budget: the file fits, the codings that
+// chose it counted its bytes exactly, and one quality step finer (about 9% more rate) would not fit.
+TEST(ModelCoder, RateTargetTakesTheFinestQualityThatFits) {
   OOC_SHARED_MESH(path, "bunny.ply");
   ScratchDir dir;
   for (double bpv : {2.0, 6.0}) {
@@ -192,9 +194,16 @@ TEST(ModelCoder, RateTargetIsMetWithinAFewPercent) {
       o.quality = -1;
       o.bits_per_vertex = bpv;
     });
-    const double actual = 8.0 * double(c.summary.file_bytes) / double(c.part->stats().input_vertices);
-    EXPECT_NEAR(actual, bpv, 0.1 * bpv) << "estimated " << c.summary.estimated_bits / double(c.part->stats().input_vertices);
+    const double budget = bpv * double(c.part->stats().input_vertices) / 8.0;
+    EXPECT_LE(double(c.summary.file_bytes), budget) << bpv;
+    EXPECT_GE(double(c.summary.file_bytes), 0.85 * budget) << bpv;
+    EXPECT_GE(c.summary.rate_codings, 2) << "the search also tries a step finer";
+    EXPECT_EQ(c.summary.estimated_bits, 8.0 * double(c.summary.file_bytes)) << "counted exactly";
+    ASSERT_GT(c.summary.quality, 0);
+    const Coded finer = code(path, dir, "f.ooc", 20000, 4, [&](codec::ModelCodeOptions& o) { o.quality = c.summary.quality - 1; });
+    EXPECT_GT(double(finer.summary.file_bytes), budget) << bpv << ": quality " << c.summary.quality - 1 << " fits too";
     std::remove(c.path.c_str());
+    std::remove(finer.path.c_str());
   }
 }
 
