@@ -150,7 +150,8 @@ void print_code_summary(const ooc::codec::ModelCodeSummary& cs, uint64_t input_v
   std::printf("container: %s, %llu tiles, %s = %.3f bits per input vertex (%s %.3f)\n", output.c_str(),
               static_cast<unsigned long long>(cs.tiles), ooc::format_bytes(cs.file_bytes).c_str(),
               8.0 * double(cs.file_bytes) / std::max<double>(1.0, double(input_vertices)),
-              cs.rate_codings > 0 ? ("quality chosen by " + std::to_string(cs.rate_codings) + " codings of the model, counted").c_str() : "estimated",
+              cs.rate_codings > 0 ? ("quality chosen by " + std::to_string(cs.rate_codings) + (cs.rate_codings == 1 ? " coding" : " codings") + " of the model, counted").c_str()
+                              : "estimated",
               estimated_bpv);
   const double seconds = partition_seconds + cs.seconds_pass1 + cs.seconds_pass2;
   std::printf("time: %.2f s (partition %.2f, remesh and analysis %.2f, coding %.2f), %.0f input faces/s; spill %s\n", seconds,
@@ -243,6 +244,10 @@ int main(int argc, char** argv) {
       co.progress = &progress;
       const ooc::codec::ModelCodeSummary cs = ooc::codec::code_model(*part, co, output);
       if (!quiet) print_code_summary(cs, part->stats().input_vertices, part->stats().input_triangles, seconds, output);
+      const double coded_bpv = 8.0 * double(cs.file_bytes) / std::max<double>(1.0, double(part->stats().input_vertices));
+      if (rate > 0 && coded_bpv > rate)
+        std::fprintf(stderr, "ooc-build: note: --rate %g is below what the coarsest quality takes (%.3f bits per input vertex): %s is coded at it\n",
+                     rate, coded_bpv, output.c_str());
       return 0;
     }
     // Stage 2 alone: every patch remeshed semi-regularly, in the pool, one patch per worker in memory.

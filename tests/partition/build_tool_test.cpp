@@ -1,6 +1,7 @@
 // ooc-build --stop-after partition as a program: memory bound, summary, dumps, errors, interruption.
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 
 #include "ooc/memory.h"
@@ -154,6 +155,24 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
     EXPECT_NE(r.output.find("error"), std::string::npos) << r.output;
   }
   EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"bad.ply", "ok.ply"}));
+}
+
+// A --rate below what the coarsest quality takes still gives a file, coded at the coarsest, and says so;
+// one it fits says nothing of the kind and lands under it.
+TEST(BuildTool, RateBelowTheCoarsestQualityIsNamed) {
+  ScratchDir dir;
+  SynthOptions so;
+  so.faces = 20000;
+  write_synthetic_ply(dir.file("m.ply"), so, false);
+  const auto low = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + dir.file("low.ooc") + " --rate 0.01");
+  ASSERT_EQ(low.exit_code, 0) << low.output;
+  EXPECT_NE(low.output.find("--rate 0.01 is below what the coarsest quality takes"), std::string::npos) << low.output;
+  EXPECT_TRUE(std::filesystem::exists(dir.file("low.ooc")));
+  const auto fits = run_command(build_cmd() + " " + dir.file("m.ply") + " -o " + dir.file("fits.ooc") + " --rate 2");
+  ASSERT_EQ(fits.exit_code, 0) << fits.output;
+  EXPECT_EQ(fits.output.find("below what the coarsest"), std::string::npos) << fits.output;
+  EXPECT_NE(fits.output.find("codings of the model, counted"), std::string::npos) << fits.output;
+  EXPECT_LE(std::filesystem::file_size(dir.file("fits.ooc")) * 8.0, 2.0 * 10002) << "the sphere's 10,002 vertices";
 }
 
 // --levels auto names its choice; a small model keeps four levels (Remesh.AutomaticLevels* has the rule).
