@@ -162,7 +162,8 @@ bool deserialize_coded(std::span<const uint8_t> in, EncodedTile& t) {
   ByteReader r(in);
   uint64_t n = 0;
   if (!r.varint(n) || n > r.remaining()) return false;
-  t.bytes.assign(r.rest().begin(), r.rest().begin() + static_cast<std::ptrdiff_t>(n));
+  const std::span<const uint8_t> stream = r.rest().first(n);
+  t.bytes.assign(stream.begin(), stream.end());
   r.skip(n);
   if (!r.varint(n) || n > r.remaining() / 4) return false;
   t.level_end.resize(n);
