@@ -19,21 +19,47 @@ namespace {
 constexpr int kUnary = kMagnitudeUnaryBins;
 constexpr int kEscapeBins = 12;
 constexpr int kMagnitudeBins = kUnary + kEscapeBins;
-constexpr int kNeighbours = 3;  // neighbourhood classes
+constexpr int kNeighbours = 3;  // neighbourhood classes (the previous coefficient and the parents)
+// The same level's earlier neighbours, by the sum s of their magnitudes: for zero flags s = 0, s <= 2,
+// s > 2; for magnitudes also s <= 6 apart from s > 6 (BENCHMARKS.md, "The same level's neighbours").
+constexpr int kZeroLevelClasses = 3;
+constexpr int kMagnitudeLevelClasses = 4;
 
-// The contexts of one chunk: [curve][component][neighbourhood] for zero flags and magnitude bins.
+// The contexts of one chunk: [curve][component][neighbourhood][level class] for zero flags and
+// magnitude bins.
 struct Models {
-  BitModel zero[2][3][kNeighbours];
-  BitModel magnitude[2][3][2][kMagnitudeBins];  // [..][first bin context: neighbourhood small/large][bin]
+  BitModel zero[2][3][kNeighbours][kZeroLevelClasses];
+  BitModel magnitude[2][3][2][kMagnitudeLevelClasses][kMagnitudeBins];  // [..][neighbourhood small/large][..][bin]
   // Lattice vertices: the coset flag by the normal component's neighbourhood, the odd coset's magnitudes.
   BitModel coset[kNeighbours];
   BitModel half_magnitude[3][2][kMagnitudeBins];
-  // Signs: [curve][component][3 x parents' sign sum class + previous sign class] (classes: -, 0, +).
+  // Signs: [curve][component][3 x parents' sign sum class + earlier neighbours' sign sum class]
+  // (classes: -, 0, +).
   BitModel sign[2][3][9];
 };
 
 int sign_class(int s) { return s < 0 ? 0 : (s == 0 ? 1 : 2); }
-int sign_context(int8_t parent_sign, int prev_sign) { return 3 * sign_class(parent_sign) + sign_class(prev_sign); }
+
+// Component c of the vertex's earlier neighbours on its level (their coded values, as the chunk
+// holds them): the classes of their magnitudes' sum and the sum of their signs.
+struct LevelContext {
+  int zero_class = 0, magnitude_class = 0;
+  int sign_sum = 0;
+};
+// Vertex i's: only vertices before it count (for the decoder, the values it has decoded).
+LevelContext level_context(std::span<const QuantizedDetail> values, size_t i, const EarlierNeighbours& earlier, size_t c) {
+  int64_t sum = 0;
+  LevelContext l;
+  for (uint16_t j : earlier) {
+    if (j >= i) continue;
+    const int32_t v = values[j][c];
+    sum += std::abs(int64_t{v});
+    l.sign_sum += sign_of(v);
+  }
+  l.zero_class = sum == 0 ? 0 : (sum <= 2 ? 1 : 2);
+  l.magnitude_class = sum > 6 ? 3 : l.zero_class;
+  return l;
+}
 
 int neighbourhood(int prev_abs, uint8_t parent) {
   return std::min(kNeighbours - 1, (prev_abs > 0 ? 1 : 0) + (parent > 0 ? 1 : 0) + (parent > 1 ? 1 : 0));
@@ -82,8 +108,12 @@ void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const Coeff
                        std::vector<uint8_t>& out) {
   RangeEncoder enc(out, estimate);
   auto models = std::make_unique<Models>();
+  // The values as the decoder will hold them (a component not coded decodes to 0).
+  std::vector<QuantizedDetail> as_decoded(q.begin(), q.end());
+  for (size_t i = 0; i < q.size(); ++i)
+    for (int c = 0; c < 3; ++c)
+      if (!mask.coded(ctx[i].curve, c)) as_decoded[i][static_cast<size_t>(c)] = 0;
   int prev[3] = {0, 0, 0};
-  int prev_sign[3] = {0, 0, 0};
   for (size_t i = 0; i < q.size(); ++i) {
     const int cv = ctx[i].curve ? 1 : 0;
     const bool lattice = mask.lattice_vertex(ctx[i].curve);
@@ -100,17 +130,16 @@ void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const Coeff
         enc.encode_direct(raw < 0 ? 1u : 0u, 1);
         encode_magnitude(enc, models->half_magnitude[c][n > 0 ? 1 : 0], (static_cast<uint32_t>(std::abs(raw)) - 1) / 2);
         prev[c] = (std::abs(raw) + 1) / 2;
-        prev_sign[c] = sign_of(raw);
         continue;
       }
       const int32_t v = lattice ? raw / 2 : raw;
-      enc.encode(models->zero[cv][c][n], v == 0);
+      const LevelContext l = level_context(as_decoded, i, ctx[i].earlier, static_cast<size_t>(c));
+      enc.encode(models->zero[cv][c][n][l.zero_class], v == 0);
       if (v != 0) {
-        enc.encode(models->sign[cv][c][sign_context(ctx[i].parent_sign[static_cast<size_t>(c)], prev_sign[c])], v < 0 ? 1 : 0);
-        encode_magnitude(enc, models->magnitude[cv][c][n > 0 ? 1 : 0], static_cast<uint32_t>(std::abs(v)) - 1);
+        enc.encode(models->sign[cv][c][3 * sign_class(ctx[i].parent_sign[static_cast<size_t>(c)]) + sign_class(l.sign_sum)], v < 0 ? 1 : 0);
+        encode_magnitude(enc, models->magnitude[cv][c][n > 0 ? 1 : 0][l.magnitude_class], static_cast<uint32_t>(std::abs(v)) - 1);
       }
       prev[c] = std::abs(v);
-      prev_sign[c] = sign_of(v);
     }
   }
   enc.finish();
@@ -128,7 +157,6 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
   RangeDecoder dec(in);
   auto models = std::make_unique<Models>();
   int prev[3] = {0, 0, 0};
-  int prev_sign[3] = {0, 0, 0};
   for (size_t i = 0; i < out.size(); ++i) {
     const int cv = ctx[i].curve ? 1 : 0;
     const bool lattice = mask.lattice_vertex(ctx[i].curve);
@@ -145,17 +173,16 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
         const uint32_t mag = std::min<uint32_t>(decode_magnitude(dec, models->half_magnitude[c][n > 0 ? 1 : 0]), 0x1fffffff);
         v = static_cast<int32_t>(2 * mag + 1);
         prev[c] = (v + 1) / 2;
-        prev_sign[c] = negative ? -1 : 1;
         out[i][static_cast<size_t>(c)] = negative ? -v : v;
         continue;
       }
-      if (!dec.decode(models->zero[cv][c][n])) {
-        const bool negative = dec.decode(models->sign[cv][c][sign_context(ctx[i].parent_sign[static_cast<size_t>(c)], prev_sign[c])]) != 0;
-        v = static_cast<int32_t>(decode_magnitude(dec, models->magnitude[cv][c][n > 0 ? 1 : 0]) + 1);
+      const LevelContext l = level_context(out, i, ctx[i].earlier, static_cast<size_t>(c));
+      if (!dec.decode(models->zero[cv][c][n][l.zero_class])) {
+        const bool negative = dec.decode(models->sign[cv][c][3 * sign_class(ctx[i].parent_sign[static_cast<size_t>(c)]) + sign_class(l.sign_sum)]) != 0;
+        v = static_cast<int32_t>(decode_magnitude(dec, models->magnitude[cv][c][n > 0 ? 1 : 0][l.magnitude_class]) + 1);
         if (negative) v = -v;
       }
       prev[c] = std::abs(v);
-      prev_sign[c] = sign_of(v);
       out[i][static_cast<size_t>(c)] = lattice ? 2 * std::clamp(v, -0x1fffffff, 0x1fffffff) : v;
     }
     if (!complete && dec.overrun()) {

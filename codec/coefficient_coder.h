@@ -1,10 +1,12 @@
 // Entropy coding of quantized wavelet coefficients (three integer components per vertex) with the
 // adaptive binary range coder: per coefficient a zero flag, a sign, and the magnitude as a short unary
 // prefix of context-coded bins with an Exp-Golomb escape whose exponent is context-coded too. Contexts: the subband (component, curve or
-// not) and the neighbourhood (the previous coefficient of the chunk and the parents' coefficients,
-// which the decoder has from the coarser level); the sign's, by the signs of the parents' and of the
-// previous coefficient's same component (a surface that bends one way keeps its details' signs);
-// levels are kept apart because every chunk starts with fresh contexts.
+// not) and two neighbourhoods: the coarser one (the previous coefficient of the chunk and the parents'
+// coefficients, which the decoder has from the coarser level) and the same level's (the vertex's
+// neighbours on its level that the chunk codes before it: where the remesh misses the input, details
+// cluster on the surface, and a surface that bends one way keeps its normal details' signs). The
+// sign's context: the signs of the parents' and of those neighbours' same component.
+// Levels are kept apart because every chunk starts with fresh contexts.
 //
 // Contracts: a chunk is coded independently (fresh contexts, its own range coder, with the estimate
 // that codes it shorter: range_coder.h), so the chunks of a level decode in parallel. decode_chunk() never reads outside its input and always terminates; a
@@ -24,10 +26,18 @@ using QuantizedDetail = std::array<int32_t, 3>;
 // model, tile_codec.cpp, counts the same bins).
 constexpr int kMagnitudeUnaryBins = 4;
 
+// A vertex's neighbours on its own level that come before it in its chunk, as indices into the chunk
+// (ascending; kNoNeighbour fills): at most 4 (a split edge's vertex has 4 neighbours among its level's
+// new vertices, 2 on a boundary).
+constexpr uint16_t kNoNeighbour = 0xffff;
+using EarlierNeighbours = std::array<uint16_t, 4>;
+constexpr EarlierNeighbours kNoNeighbours{kNoNeighbour, kNoNeighbour, kNoNeighbour, kNoNeighbour};
+
 struct CoefficientContext {
   uint8_t parent_class = 0;             // 0: parents insignificant, 1: small, 2: large
   bool curve = false;
   std::array<int8_t, 3> parent_sign{};  // per component, the sum of the two parents' signs (-2 .. 2)
+  EarlierNeighbours earlier = kNoNeighbours;
 };
 
 // Which components a chunk codes, for interior and for curve vertices (bit c: component c); the others

@@ -441,6 +441,28 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
 
 // --- coding
 
+std::vector<EarlierNeighbours> earlier_neighbours(const SemiRegularMesh& mesh, int k) {
+  const uint32_t lo = mesh.level_end[static_cast<size_t>(k - 1)], hi = mesh.level_end[static_cast<size_t>(k)];
+  std::vector<EarlierNeighbours> out(hi - lo, kNoNeighbours);
+  // Keeps the 4 smallest (there are more only around a non-manifold edge), whatever the faces' order.
+  auto add = [&](uint32_t v, uint32_t u) {
+    const uint32_t chunk = (v - lo) / kChunkVertices;
+    if (u >= v || (u - lo) / kChunkVertices != chunk) return;
+    const auto j = static_cast<uint16_t>((u - lo) % kChunkVertices);
+    EarlierNeighbours& e = out[v - lo];
+    if (std::find(e.begin(), e.end(), j) != e.end() || j >= e.back()) return;
+    e.back() = j;
+    std::sort(e.begin(), e.end());
+  };
+  for (const Triangle& t : mesh.faces[static_cast<size_t>(k)]) {
+    if (t[0] < lo || t[1] < lo || t[2] < lo) continue;  // a corner triangle: its new pair is the middle one's too
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        if (i != j) add(t[static_cast<size_t>(i)], t[static_cast<size_t>(j)]);
+  }
+  return out;
+}
+
 namespace {
 
 // The curve subbands' adjustment of level k, component c (the model's, shared by every tile).
@@ -487,13 +509,16 @@ WaveletCoefficients dequantized(const SemiRegularMesh& mesh, const std::vector<V
   return c;
 }
 
-std::vector<CoefficientContext> contexts(const SemiRegularMesh& mesh, const std::vector<QuantizedDetail>& q, uint32_t begin, uint32_t end) {
+// The contexts of chunk [begin, end) of level k; `earlier`: earlier_neighbours(mesh, k).
+std::vector<CoefficientContext> contexts(const SemiRegularMesh& mesh, const std::vector<QuantizedDetail>& q, int k, const std::vector<EarlierNeighbours>& earlier,
+                                         uint32_t begin, uint32_t end) {
   std::vector<CoefficientContext> ctx(end - begin);
-  const uint32_t n0 = mesh.level_end[0];
+  const uint32_t n0 = mesh.level_end[0], level_begin = mesh.level_end[static_cast<size_t>(k - 1)];
   for (uint32_t v = begin; v < end; ++v) {
     const uint32_t a = mesh.parents[v][0], b = mesh.parents[v][1];
     const QuantizedDetail zero{0, 0, 0};
     ctx[v - begin] = coefficient_context(a >= n0 ? q[a] : zero, b >= n0 ? q[b] : zero, mesh.curve[v] >= 0);
+    ctx[v - begin].earlier = earlier[v - level_begin];
   }
   return ctx;
 }
@@ -598,6 +623,7 @@ TileEncoder::TileEncoder(const TileCoefficients& tile, Refit refit) : tile_(tile
   open_loop_.base = tile.base;
   for (const auto& level : tile.details) open_loop_.details.push_back(to_double(level));
   target_ = wavelet_.inverse(open_loop_, levels);
+  for (int k = 1; k <= levels; ++k) earlier_.push_back(earlier_neighbours(mesh_, k));
 }
 
 const std::vector<Vec3d>& TileEncoder::error_axes() const {
@@ -663,7 +689,7 @@ EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustment
     const uint32_t begin = mesh.level_end[static_cast<size_t>(k - 1)], end = mesh.level_end[static_cast<size_t>(k)];
     for (uint32_t c0 = begin; c0 < end; c0 += kChunkVertices) {
       const uint32_t c1 = std::min(end, c0 + kChunkVertices);
-      const auto ctx = contexts(mesh, q, c0, c1);
+      const auto ctx = contexts(mesh, q, k, earlier_[static_cast<size_t>(k - 1)], c0, c1);
       std::vector<uint8_t> bytes;
       encode_chunk(std::span<const QuantizedDetail>(q.data() + c0, c1 - c0), ctx, mask_of(adjust[static_cast<size_t>(k - 1)], params, k),
                    bytes);
@@ -809,12 +835,15 @@ bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int
   out.mesh = std::move(layout.mesh);
   SemiRegularMesh& mesh = out.mesh;
   std::vector<QuantizedDetail> q(mesh.parents.size(), QuantizedDetail{0, 0, 0});
-  for (const auto& level : layout.chunks)
-    for (const TileLayout::Chunk& chunk : level) {
-      const auto ctx = contexts(mesh, q, chunk.first_vertex, chunk.first_vertex + chunk.vertices);
+  for (size_t kk = 0; kk < layout.chunks.size(); ++kk) {
+    const int k = static_cast<int>(kk) + 1;
+    const std::vector<EarlierNeighbours> earlier = layout.chunks[kk].empty() ? std::vector<EarlierNeighbours>{} : earlier_neighbours(mesh, k);
+    for (const TileLayout::Chunk& chunk : layout.chunks[kk]) {
+      const auto ctx = contexts(mesh, q, k, earlier, chunk.first_vertex, chunk.first_vertex + chunk.vertices);
       decode_chunk(bytes.subspan(chunk.byte_offset, chunk.bytes), chunk.complete, ctx, chunk.mask,
                    std::span<QuantizedDetail>(q.data() + chunk.first_vertex, chunk.vertices));
     }
+  }
   out.coefficients = dequantized(mesh, layout.base_positions, q, layout.steps, layout.shown_level, params.quantizer);
   // The mesh is parse_tile()'s, made by subdivide(): its stencils need no layout check.
   const ButterflyWavelet wavelet(mesh, ButterflyWavelet::kUpdateWeight, ButterflyWavelet::Stencils::closed_form_of_subdivide);

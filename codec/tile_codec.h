@@ -86,6 +86,12 @@ struct RatePoint {
 
 using StepAdjustments = std::vector<std::array<int8_t, 3>>;  // [k - 1][component] of the interior subbands
 
+// Per vertex of level k >= 1 (in order from level_end[k - 1]): its neighbours among the level's new
+// vertices (those sharing a level-k triangle whose three corners are new: a split triangle's middle one)
+// that its chunk codes before it, as indices into the chunk (coefficient_coder.h's contexts). `mesh`
+// has faces up to level k (subdivide()'s numbering, which encoder and decoders share).
+std::vector<EarlierNeighbours> earlier_neighbours(const SemiRegularMesh& mesh, int k);
+
 // The rate-distortion model of a tile: every subband's operational curve on the step grid (computed
 // once), from which the allocation at any quality and slope is a table lookup.
 class TileRateModel {
@@ -159,6 +165,7 @@ class TileEncoder {
   ButterflyWavelet wavelet_;
   WaveletCoefficients open_loop_;  // the tile's coefficients in double
   std::vector<Vec3d> target_;      // the surface they describe: the finest level's vertices
+  std::vector<std::vector<EarlierNeighbours>> earlier_;  // [k - 1]: earlier_neighbours(mesh_, k)
   // Per finest triangle, its unit normal times sqrt(its area / 6): built on the first coding that
   // measures its distortion (the trial codings; the final coding of pass 2 does not ask).
   const std::vector<Vec3d>& error_axes() const;

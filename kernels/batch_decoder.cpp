@@ -111,6 +111,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   p.base_vertex.resize(base_begin[n]);
   p.base_xyz.resize(3 * size_t{base_begin[n]});
   p.context_parents.resize(2 * vertices);
+  p.context_earlier.resize(4 * vertices);
   p.curve.resize(vertices);
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
     const codec::TileLayout& l = parsed[i].layout;
@@ -129,6 +130,12 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
         const uint32_t parent = l.mesh.parents[v][static_cast<size_t>(j)];
         p.context_parents[2 * (begin + v) + static_cast<uint32_t>(j)] = parent >= n0 ? static_cast<int32_t>(begin + parent) : -1;
       }
+    }
+    uint16_t* earlier = p.context_earlier.data() + 4 * size_t{begin};
+    std::fill(earlier, earlier + 4 * size_t{n0}, codec::kNoNeighbour);
+    for (int k = 1; k <= l.shown_level; ++k) {
+      const std::vector<codec::EarlierNeighbours> level = codec::earlier_neighbours(l.mesh, k);
+      std::memcpy(earlier + 4 * size_t{l.mesh.level_end[static_cast<size_t>(k - 1)]}, level.data(), level.size() * sizeof(codec::EarlierNeighbours));
     }
   });
 
@@ -436,6 +443,7 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
         const uint32_t v = first + i;
         const int32_t a = plan.context_parents[2 * v], b = plan.context_parents[2 * v + 1];
         ctx[i] = codec::coefficient_context(a >= 0 ? q[static_cast<uint32_t>(a)] : zero, b >= 0 ? q[static_cast<uint32_t>(b)] : zero, plan.curve[v] != 0);
+        std::memcpy(ctx[i].earlier.data(), plan.context_earlier.data() + 4 * size_t{v}, sizeof(codec::EarlierNeighbours));
       }
       codec::ComponentMask m;
       m.interior = static_cast<uint8_t>(mask & 7);
@@ -666,7 +674,8 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
     }
   };
   const DeviceBuffer bytes = DeviceBuffer::of(ctx, plan.bytes), chunks = DeviceBuffer::of(ctx, plan.chunks),
-                     parents = DeviceBuffer::of(ctx, plan.context_parents), curve = DeviceBuffer::of(ctx, plan.curve),
+                     parents = DeviceBuffer::of(ctx, plan.context_parents), earlier = DeviceBuffer::of(ctx, plan.context_earlier),
+                     curve = DeviceBuffer::of(ctx, plan.curve),
                      odd = DeviceBuffer::of(ctx, plan.odd), step_sets = DeviceBuffer::of(ctx, plan.step_sets),
                      term_vertex = DeviceBuffer::of(ctx, plan.term_vertex), weights = DeviceBuffer::of(ctx, plan.weights),
                      groups = DeviceBuffer::of(ctx, plan.update_groups), update_odd = DeviceBuffer::of(ctx, plan.update_odd),
@@ -697,7 +706,7 @@ std::vector<TileGeometry> OpenClBatchDecoder::decode(const BatchPlan& plan) cons
   for (int k = 1; k <= plan.levels; ++k) {
     const size_t kk = static_cast<size_t>(k - 1);
     const uint32_t chunk0 = plan.chunk_begin[kk], chunk_count = plan.chunk_begin[kk + 1] - chunk0;
-    set_args(kernels_->decode_chunks, 0, bytes, chunks, chunk0, chunk_count, parents, curve, q);
+    set_args(kernels_->decode_chunks, 0, bytes, chunks, chunk0, chunk_count, parents, earlier, curve, q);
     run(kernels_->decode_chunks, chunk_count);
     const uint32_t odd0 = plan.odd_begin[kk], odd_count = plan.odd_begin[kk + 1] - odd0;
     set_args(kernels_->world_details, 0, odd, step_sets, odd0, odd_count, x, q, world, detailed, lattice);

@@ -97,6 +97,8 @@ void decoder_init(Decoder* d, __global const uchar* in, uint size) {
 #define ESCAPE_BINS 12
 #define MAGNITUDE_BINS (UNARY + ESCAPE_BINS)
 #define NEIGHBOURS 3
+#define ZERO_LEVEL_CLASSES 3
+#define MAGNITUDE_LEVEL_CLASSES 4
 
 int sign_class(int s) { return s < 0 ? 0 : (s == 0 ? 1 : 2); }
 int sign_of(int v) { return (v > 0) - (v < 0); }
@@ -106,6 +108,25 @@ int parent_class_of(__global const int* q, int a, int b) {
   if (a >= 0) s += (long)abs(q[3 * a]) + abs(q[3 * a + 1]) + abs(q[3 * a + 2]);
   if (b >= 0) s += (long)abs(q[3 * b]) + abs(q[3 * b + 1]) + abs(q[3 * b + 2]);
   return s == 0 ? 0 : (s <= 2 ? 1 : 2);
+}
+
+// Component c of vertex i's earlier neighbours on its level (codec/coefficient_coder.cpp's
+// level_context): the class of their magnitudes' sum for zero flags (0, <= 2, more) and for magnitudes
+// (also <= 6 apart), and the sum of their signs.
+void level_context(__global const int* q, uint first, uint i, __global const ushort* earlier, int c, int* zero_class, int* magnitude_class,
+                   int* sign_sum) {
+  long sum = 0;
+  int signs = 0;
+  for (int n = 0; n < 4; ++n) {
+    const uint j = earlier[n];
+    if (j >= i) continue;
+    const int v = q[3 * (first + j) + c];
+    sum += abs(v);
+    signs += sign_of(v);
+  }
+  *zero_class = sum == 0 ? 0 : (sum <= 2 ? 1 : 2);
+  *magnitude_class = sum > 6 ? 3 : *zero_class;
+  *sign_sum = signs;
 }
 
 uint decode_magnitude(Decoder* d, BitModel* bins) {
@@ -124,24 +145,26 @@ uint decode_magnitude(Decoder* d, BitModel* bins) {
 // One work-item per chunk: chunk = (byte begin, byte count, first vertex, count | mask << 16 | complete << 24);
 // mask: interior components in bits 0-2, curve components in bits 3-5, the lattice quantizer in bit 6.
 __kernel void decode_chunks(__global const uchar* bytes, __global const uint* chunks, const uint chunk0, const uint chunk_count,
-                            __global const int* context_parents, __global const uchar* curve, __global int* q) {
+                            __global const int* context_parents, __global const ushort* context_earlier, __global const uchar* curve,
+                            __global int* q) {
   const uint id = get_global_id(0);
   if (id >= chunk_count) return;
   __global const uint* chunk = chunks + 4 * (chunk0 + id);
   const uint first = chunk[2], count = chunk[3] & 0xffffu, mask = (chunk[3] >> 16) & 0xffu;
   const int complete = (chunk[3] >> 24) & 1u;
-  BitModel zero[2][3][NEIGHBOURS];
-  BitModel magnitude[2][3][2][MAGNITUDE_BINS];
+  BitModel zero[2][3][NEIGHBOURS][ZERO_LEVEL_CLASSES];
+  BitModel magnitude[2][3][2][MAGNITUDE_LEVEL_CLASSES][MAGNITUDE_BINS];
   BitModel coset[NEIGHBOURS];
   BitModel half_magnitude[3][2][MAGNITUDE_BINS];
   BitModel sign[2][3][9];
   for (int i = 0; i < 2; ++i)
     for (int c = 0; c < 3; ++c) {
-      for (int n = 0; n < NEIGHBOURS; ++n) model_init(&zero[i][c][n]);
+      for (int n = 0; n < NEIGHBOURS; ++n)
+        for (int l = 0; l < ZERO_LEVEL_CLASSES; ++l) model_init(&zero[i][c][n][l]);
       for (int n = 0; n < 9; ++n) model_init(&sign[i][c][n]);
       for (int n = 0; n < 2; ++n)
         for (int b = 0; b < MAGNITUDE_BINS; ++b) {
-          model_init(&magnitude[i][c][n][b]);
+          for (int l = 0; l < MAGNITUDE_LEVEL_CLASSES; ++l) model_init(&magnitude[i][c][n][l][b]);
           if (i == 0) model_init(&half_magnitude[c][n][b]);
         }
     }
@@ -150,7 +173,6 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
   Decoder d;
   decoder_init(&d, bytes + chunk[0], chunk[1]);
   int prev[3] = {0, 0, 0};
-  int prev_sign[3] = {0, 0, 0};
   for (uint i = 0; i < count; ++i) {
     const uint v = first + i;
     const int cv = curve[v] ? 1 : 0;
@@ -176,19 +198,19 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
         const uint mag = min(decode_magnitude(&d, half_magnitude[c][n > 0 ? 1 : 0]), 0x1fffffffu);
         const int value = (int)(2 * mag + 1);
         prev[c] = (value + 1) / 2;
-        prev_sign[c] = negative ? -1 : 1;
         q[3 * v + c] = negative ? -value : value;
         continue;
       }
+      int zero_class, magnitude_class, sign_sum;
+      level_context(q, first, i, context_earlier + 4 * v, c, &zero_class, &magnitude_class, &sign_sum);
       int value = 0;
-      if (!decode_bit(&d, &zero[cv][c][n])) {
+      if (!decode_bit(&d, &zero[cv][c][n][zero_class])) {
         const int parent_sign = (pa >= 0 ? sign_of(q[3 * pa + c]) : 0) + (pb >= 0 ? sign_of(q[3 * pb + c]) : 0);
-        const int negative = decode_bit(&d, &sign[cv][c][3 * sign_class(parent_sign) + sign_class(prev_sign[c])]) != 0;
-        value = (int)(decode_magnitude(&d, magnitude[cv][c][n > 0 ? 1 : 0]) + 1);
+        const int negative = decode_bit(&d, &sign[cv][c][3 * sign_class(parent_sign) + sign_class(sign_sum)]) != 0;
+        value = (int)(decode_magnitude(&d, magnitude[cv][c][n > 0 ? 1 : 0][magnitude_class]) + 1);
         if (negative) value = -value;
       }
       prev[c] = abs(value);
-      prev_sign[c] = sign_of(value);
       q[3 * v + c] = lattice ? 2 * clamp(value, -0x1fffffff, 0x1fffffff) : value;
     }
     if (!complete && d.overrun) {

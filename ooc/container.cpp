@@ -21,7 +21,8 @@ namespace ooc {
 namespace {
 
 constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
-// 9.0: every context's probability the mean of a slow and a fast estimate, magnitudes with 4 unary
+// 10.0: the details' contexts take the same level's earlier neighbours in the chunk (zero flags,
+// magnitudes, signs); 9.0: every context's probability the mean of a slow and a fast estimate, magnitudes with 4 unary
 // bins and a context-coded Exp-Golomb exponent; 8.0: the update step's weight 0.375;
 // 7.0: the details' signs coded with contexts (the parents' and the previous detail's signs);
 // 6.0: the base mesh's positions after its connectivity, interior ones in a local frame, and the
@@ -30,7 +31,7 @@ constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
 // 4.0: the compact index (boxes relative to their node, 16-bit level errors, triangle counts and ids
 // as differences); 3.0: the butterfly's wing vertices (2.x tiles were coded with a predictor that took
 // the edge's own triangles for its wings); 2.1 had defined kFlagCodecExtension, which 3.0 keeps.
-constexpr uint16_t kMajor = 9;
+constexpr uint16_t kMajor = 10;
 constexpr uint16_t kMinor = 0;
 constexpr uint32_t kByteOrderMark = 0x01020304;  // 04 03 02 01 in a little-endian file
 constexpr uint32_t kKnownFlags = kFlagCodecExtension;

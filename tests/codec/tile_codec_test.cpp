@@ -242,6 +242,47 @@ TEST(Subdivision, ReproducesTheRemeshersNumbering) {
   }
 }
 
+// Each vertex a level adds has 4 neighbours among the level's new vertices (the middle triangles of
+// the two split triangles it lies in) on a closed surface; earlier_neighbours() gives those that come
+// before it in its chunk, as chunk indices. Seven levels of an octahedron: level 7 adds 49152 vertices,
+// three chunks.
+TEST(Subdivision, EarlierNeighboursAreTheLevelsNeighboursBeforeInTheChunk) {
+  codec::BaseTopology b;
+  b.vertices = 6;
+  b.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  b.corner.assign(6, 0);
+  const int levels = 7;
+  const codec::SemiRegularMesh mesh = codec::subdivide(b, levels);
+  ASSERT_GT(mesh.level_end[7] - mesh.level_end[6], 2 * codec::kChunkVertices);
+  for (int k = 1; k <= levels; ++k) {
+    const uint32_t lo = mesh.level_end[static_cast<size_t>(k - 1)], hi = mesh.level_end[static_cast<size_t>(k)];
+    std::vector<std::set<uint32_t>> all(hi - lo);
+    for (const Triangle& t : mesh.faces[static_cast<size_t>(k)])
+      if (t[0] >= lo && t[1] >= lo && t[2] >= lo)
+        for (uint32_t x : t)
+          for (uint32_t y : t)
+            if (x != y) all[x - lo].insert(y);
+    const std::vector<codec::EarlierNeighbours> earlier = codec::earlier_neighbours(mesh, k);
+    ASSERT_EQ(earlier.size(), hi - lo);
+    size_t listed = 0;
+    for (uint32_t v = lo; v < hi; ++v) {
+      ASSERT_EQ(all[v - lo].size(), 4u) << k << " " << v;
+      const uint32_t chunk_begin = lo + (v - lo) / codec::kChunkVertices * codec::kChunkVertices;
+      std::vector<uint16_t> expected;
+      for (uint32_t u : all[v - lo])
+        if (u < v && u >= chunk_begin) expected.push_back(static_cast<uint16_t>(u - chunk_begin));
+      std::vector<uint16_t> got;
+      for (uint16_t j : earlier[v - lo])
+        if (j != codec::kNoNeighbour) got.push_back(j);
+      EXPECT_EQ(got, expected) << k << " " << v;
+      listed += got.size();
+    }
+    // Every neighbour pair is listed once (at its later vertex), but for the pairs a chunk border cuts.
+    if (hi - lo <= codec::kChunkVertices) EXPECT_EQ(listed, 2 * size_t{hi - lo}) << k;
+    else EXPECT_LT(listed, 2 * size_t{hi - lo}) << k;
+  }
+}
+
 // Codes `q` as one chunk and decodes it whole, then from its first 1/10, 1/2 and all but its last byte:
 // whole, every coded component comes back and the others are 0; from a prefix, the vertices reported
 // exact come back so, the rest are 0, and a longer prefix is never worse. `exact`: the count per prefix.
@@ -288,6 +329,42 @@ TEST(CoefficientCoder, RoundTripsChunksAndDecodesPrefixes) {
     ASSERT_NO_FATAL_FAILURE(check_chunk_round_trip(q, ctx, mask, exact));
     EXPECT_GT(exact[2], q.size() / 2);
   }
+}
+
+// The same level's earlier neighbours are contexts: details that cluster on a grid (blobs of one sign,
+// the rest zero; each vertex's earlier neighbours the two above it, not the previous vertex, whose
+// magnitude is a context already) code shorter with them than without, and a decoder given other
+// neighbours does not reproduce them.
+TEST(CoefficientCoder, SameLevelNeighboursShortenClusteredDetails) {
+  constexpr int kWidth = 128;
+  std::vector<codec::QuantizedDetail> q(kWidth * 120);
+  std::vector<codec::CoefficientContext> with(q.size()), without(q.size());
+  std::mt19937 rng(3);
+  for (size_t i = 0; i < q.size(); ++i) {
+    const double x = static_cast<double>(i % kWidth), y = static_cast<double>(i / kWidth);
+    const double field = std::sin(x / 9.0) * std::sin(y / 7.0);
+    const int magnitude = std::fabs(field) > 0.6 ? 1 + static_cast<int>(rng() % 3) : (rng() % 50 == 0 ? 1 : 0);
+    q[i] = {field < 0 ? -magnitude : magnitude, 0, 0};
+    if (i >= kWidth) with[i].earlier = {static_cast<uint16_t>(i - kWidth), static_cast<uint16_t>(i - kWidth + 1), codec::kNoNeighbour, codec::kNoNeighbour};
+  }
+  const codec::ComponentMask mask{1, 1};
+  std::vector<uint8_t> coded_with, coded_without;
+  codec::encode_chunk(q, with, mask, coded_with);
+  codec::encode_chunk(q, without, mask, coded_without);
+  EXPECT_LT(static_cast<double>(coded_with.size()), 0.85 * static_cast<double>(coded_without.size())) << coded_with.size() << " " << coded_without.size();
+  std::vector<codec::QuantizedDetail> out(q.size());
+  ASSERT_EQ(codec::decode_chunk(coded_with, true, with, mask, out), q.size());
+  EXPECT_EQ(out, q);
+  ASSERT_EQ(codec::decode_chunk(coded_without, true, without, mask, out), q.size());
+  EXPECT_EQ(out, q);
+  codec::decode_chunk(coded_with, true, without, mask, out);
+  EXPECT_NE(out, q);
+  // Neighbours at or after the vertex (which a decoder has not decoded yet) are not read.
+  std::vector<codec::CoefficientContext> later = with;
+  for (size_t i = 0; i + 1 < q.size(); ++i) later[i].earlier[2] = static_cast<uint16_t>(i + 1);
+  std::vector<uint8_t> coded_later;
+  codec::encode_chunk(q, later, mask, coded_later);
+  EXPECT_EQ(coded_later, coded_with);
 }
 
 // Every chunk is coded with the estimate that codes it shorter (range_coder.h), which its first bit
@@ -380,10 +457,10 @@ TEST(CoefficientCoder, RoundTripsLatticeChunksAndDecodesPrefixes) {
   }
 }
 
-constexpr size_t kGoldenTileBytes = 326;
-constexpr uint64_t kGoldenTileChecksum = 12341880171059890088ull;
-constexpr size_t kGoldenLatticeTileBytes = 353;
-constexpr uint64_t kGoldenLatticeTileChecksum = 4224382645056293138ull;
+constexpr size_t kGoldenTileBytes = 347;
+constexpr uint64_t kGoldenTileChecksum = 15023720565652235873ull;
+constexpr size_t kGoldenLatticeTileBytes = 375;
+constexpr uint64_t kGoldenLatticeTileChecksum = 1173527502670560674ull;
 
 // The model's parameters round-trip through the index's blob, the lattice coming from the header;
 // steps off the lattice step's eighth-octave grid are refused, and so are truncated or extended blobs.
@@ -454,7 +531,8 @@ TEST(TileCodec, NonManifoldBasesDecodeEveryLevel) {
   // here first; update the value only with a container version change (docs/FORMAT.md), or for an
   // encoder-only change that every decoder reads unchanged (2026-12-18: the scalar rounding 0.375 ->
   // 0.5; 2026-12-25, container 9.0: dual-rate probabilities chosen per stream, adaptive magnitude
-  // escapes: 436 -> 326 bytes).
+  // escapes: 436 -> 326 bytes; container 10.0: the same level's neighbours as contexts, 326 -> 347
+  // bytes on this small tile of periodic details, where more contexts learn for longer).
   EXPECT_EQ(coded.bytes.size(), kGoldenTileBytes);
   EXPECT_EQ(checksum64(coded.bytes), kGoldenTileChecksum) << std::hex << checksum64(coded.bytes);
   // The same tile with the lattice quantizer (its interior vertices are lattice points).
