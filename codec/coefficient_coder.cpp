@@ -1,8 +1,10 @@
 #include "codec/coefficient_coder.h"
 
 #include <algorithm>
+#include <array>
 #include <cstdlib>
 #include <memory>
+#include <stdexcept>
 
 #include "codec/range_coder.h"
 
@@ -40,24 +42,41 @@ struct Models {
 
 int sign_class(int s) { return s < 0 ? 0 : (s == 0 ? 1 : 2); }
 
-// Component c of the vertex's earlier neighbours on its level (their coded values, as the chunk
-// holds them): the classes of their magnitudes' sum and the sum of their signs.
+// The vertex's earlier neighbours on its level (their coded values, as the chunk holds them), per
+// component: the classes of their magnitudes' sum and the sum of their signs. Taken once per vertex:
+// every earlier vertex is complete when the vertex starts.
 struct LevelContext {
-  int zero_class = 0, magnitude_class = 0;
-  int sign_sum = 0;
+  std::array<uint8_t, 3> zero_class{}, magnitude_class{};
+  std::array<int8_t, 3> sign_sum{};
 };
-// Vertex i's: only vertices before it count (for the decoder, the values it has decoded).
-LevelContext level_context(std::span<const QuantizedDetail> values, size_t i, const EarlierNeighbours& earlier, size_t c) {
-  int64_t sum = 0;
+// Vertex i's: only vertices before it count (for the decoder, the values it has decoded). Without
+// branches on the neighbours (their number varies from vertex to vertex): a slot that does not count
+// reads vertex 0 and adds nothing.
+LevelContext level_context(std::span<const QuantizedDetail> values, size_t i, const EarlierNeighbours& earlier) {
   LevelContext l;
-  for (uint16_t j : earlier) {
-    if (j >= i) continue;
-    const int32_t v = values[j][c];
-    sum += std::abs(int64_t{v});
-    l.sign_sum += sign_of(v);
+  if (earlier[0] >= i) return l;  // none (ascending, kNoNeighbour last)
+  std::array<QuantizedDetail, 4> near{};
+  int32_t any = 0;
+  for (size_t n = 0; n < 4; ++n) {
+    const bool counts = earlier[n] < i;
+    const QuantizedDetail& v = values[counts ? earlier[n] : 0];
+    for (size_t c = 0; c < 3; ++c) {
+      near[n][c] = counts ? v[c] : 0;
+      any |= near[n][c];
+    }
   }
-  l.zero_class = sum == 0 ? 0 : (sum <= 2 ? 1 : 2);
-  l.magnitude_class = sum > 6 ? 3 : l.zero_class;
+  if (any == 0) return l;  // the common case at the fine levels
+  std::array<int32_t, 3> sum{}, signs{};
+  for (const QuantizedDetail& v : near)
+    for (size_t c = 0; c < 3; ++c) {
+      sum[c] += std::min(std::abs(v[c]), 7);  // the classes end at 6; no overflow
+      signs[c] += sign_of(v[c]);
+    }
+  for (size_t c = 0; c < 3; ++c) {
+    l.zero_class[c] = static_cast<uint8_t>(sum[c] == 0 ? 0 : (sum[c] <= 2 ? 1 : 2));
+    l.magnitude_class[c] = static_cast<uint8_t>(sum[c] > 6 ? 3 : l.zero_class[c]);
+    l.sign_sum[c] = static_cast<int8_t>(signs[c]);
+  }
   return l;
 }
 
@@ -104,8 +123,8 @@ uint32_t decode_magnitude(RangeDecoder& dec, BitModel* bins) {
   return std::min<uint32_t>(mag, 0x3fffffff);
 }
 
-void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const CoefficientContext> ctx, ComponentMask mask, Estimate estimate,
-                       std::vector<uint8_t>& out) {
+void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const CoefficientContext> ctx, std::span<const EarlierNeighbours> earlier,
+                       ComponentMask mask, Estimate estimate, std::vector<uint8_t>& out) {
   RangeEncoder enc(out, estimate);
   auto models = std::make_unique<Models>();
   // The values as the decoder will hold them (a component not coded decodes to 0).
@@ -117,6 +136,7 @@ void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const Coeff
   for (size_t i = 0; i < q.size(); ++i) {
     const int cv = ctx[i].curve ? 1 : 0;
     const bool lattice = mask.lattice_vertex(ctx[i].curve);
+    const LevelContext l = earlier.empty() ? LevelContext{} : level_context(as_decoded, i, earlier[i]);
     bool odd_coset = false;
     if (lattice) {
       odd_coset = (q[i][0] & 1) != 0;
@@ -133,11 +153,11 @@ void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const Coeff
         continue;
       }
       const int32_t v = lattice ? raw / 2 : raw;
-      const LevelContext l = level_context(as_decoded, i, ctx[i].earlier, static_cast<size_t>(c));
-      enc.encode(models->zero[cv][c][n][l.zero_class], v == 0);
+      const auto cc = static_cast<size_t>(c);
+      enc.encode(models->zero[cv][c][n][l.zero_class[cc]], v == 0);
       if (v != 0) {
-        enc.encode(models->sign[cv][c][3 * sign_class(ctx[i].parent_sign[static_cast<size_t>(c)]) + sign_class(l.sign_sum)], v < 0 ? 1 : 0);
-        encode_magnitude(enc, models->magnitude[cv][c][n > 0 ? 1 : 0][l.magnitude_class], static_cast<uint32_t>(std::abs(v)) - 1);
+        enc.encode(models->sign[cv][c][3 * sign_class(ctx[i].parent_sign[cc]) + sign_class(l.sign_sum[cc])], v < 0 ? 1 : 0);
+        encode_magnitude(enc, models->magnitude[cv][c][n > 0 ? 1 : 0][l.magnitude_class[cc]], static_cast<uint32_t>(std::abs(v)) - 1);
       }
       prev[c] = std::abs(v);
     }
@@ -148,12 +168,14 @@ void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const Coeff
 }  // namespace
 
 void encode_chunk(std::span<const QuantizedDetail> q, std::span<const CoefficientContext> ctx, ComponentMask mask,
-                  std::vector<uint8_t>& out) {
-  append_shorter_stream(out, [&](Estimate estimate, std::vector<uint8_t>& bytes) { encode_chunk_with(q, ctx, mask, estimate, bytes); });
+                  std::vector<uint8_t>& out, std::span<const EarlierNeighbours> earlier) {
+  if (!earlier.empty() && earlier.size() != q.size()) throw std::invalid_argument("encode_chunk: earlier neighbours not one per vertex");
+  append_shorter_stream(out, [&](Estimate estimate, std::vector<uint8_t>& bytes) { encode_chunk_with(q, ctx, earlier, mask, estimate, bytes); });
 }
 
 size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const CoefficientContext> ctx, ComponentMask mask,
-                    std::span<QuantizedDetail> out) {
+                    std::span<QuantizedDetail> out, std::span<const EarlierNeighbours> earlier) {
+  if (!earlier.empty() && earlier.size() != out.size()) throw std::invalid_argument("decode_chunk: earlier neighbours not one per vertex");
   RangeDecoder dec(in);
   auto models = std::make_unique<Models>();
   int prev[3] = {0, 0, 0};
@@ -161,6 +183,7 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
     const int cv = ctx[i].curve ? 1 : 0;
     const bool lattice = mask.lattice_vertex(ctx[i].curve);
     const bool odd_coset = lattice && dec.decode(models->coset[neighbourhood(prev[0], ctx[i].parent_class)]);
+    const LevelContext l = earlier.empty() ? LevelContext{} : level_context(out, i, earlier[i]);
     for (int c = 0; c < 3; ++c) {
       if (!mask.coded(ctx[i].curve, c)) {
         out[i][static_cast<size_t>(c)] = 0;
@@ -176,10 +199,10 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
         out[i][static_cast<size_t>(c)] = negative ? -v : v;
         continue;
       }
-      const LevelContext l = level_context(out, i, ctx[i].earlier, static_cast<size_t>(c));
-      if (!dec.decode(models->zero[cv][c][n][l.zero_class])) {
-        const bool negative = dec.decode(models->sign[cv][c][3 * sign_class(ctx[i].parent_sign[static_cast<size_t>(c)]) + sign_class(l.sign_sum)]) != 0;
-        v = static_cast<int32_t>(decode_magnitude(dec, models->magnitude[cv][c][n > 0 ? 1 : 0][l.magnitude_class]) + 1);
+      const auto cc = static_cast<size_t>(c);
+      if (!dec.decode(models->zero[cv][c][n][l.zero_class[cc]])) {
+        const bool negative = dec.decode(models->sign[cv][c][3 * sign_class(ctx[i].parent_sign[cc]) + sign_class(l.sign_sum[cc])]) != 0;
+        v = static_cast<int32_t>(decode_magnitude(dec, models->magnitude[cv][c][n > 0 ? 1 : 0][l.magnitude_class[cc]]) + 1);
         if (negative) v = -v;
       }
       prev[c] = std::abs(v);

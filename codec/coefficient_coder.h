@@ -37,7 +37,6 @@ struct CoefficientContext {
   uint8_t parent_class = 0;             // 0: parents insignificant, 1: small, 2: large
   bool curve = false;
   std::array<int8_t, 3> parent_sign{};  // per component, the sum of the two parents' signs (-2 .. 2)
-  EarlierNeighbours earlier = kNoNeighbours;
 };
 
 // Which components a chunk codes, for interior and for curve vertices (bit c: component c); the others
@@ -52,14 +51,15 @@ struct ComponentMask {
   bool coded(bool on_curve, int c) const { return ((on_curve ? curve : interior) >> c) & 1; }
 };
 
-// Appends the coded chunk to `out`.
+// Appends the coded chunk to `out`. `earlier`: per vertex its earlier neighbours (empty: none for any).
 void encode_chunk(std::span<const QuantizedDetail> q, std::span<const CoefficientContext> ctx, ComponentMask mask,
-                  std::vector<uint8_t>& out);
-// Decodes out.size() vertices' coefficients from `in`. When `complete` is false, `in` is a prefix of the
-// chunk: the vertices decoded before the decoder needed a byte beyond it are kept and the rest set
-// to zero. Returns the number of vertices decoded exactly (out.size() for a complete chunk).
+                  std::vector<uint8_t>& out, std::span<const EarlierNeighbours> earlier = {});
+// Decodes out.size() vertices' coefficients from `in`, with the encoder's contexts. When `complete` is
+// false, `in` is a prefix of the chunk: the vertices decoded before the decoder needed a byte beyond it
+// are kept and the rest set to zero. Returns the number of vertices decoded exactly (out.size() for a
+// complete chunk).
 size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const CoefficientContext> ctx, ComponentMask mask,
-                    std::span<QuantizedDetail> out);
+                    std::span<QuantizedDetail> out, std::span<const EarlierNeighbours> earlier = {});
 
 // The parent class from the two parents' coefficients (sum of absolute components).
 uint8_t parent_class(const QuantizedDetail& a, const QuantizedDetail& b);

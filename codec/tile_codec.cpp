@@ -441,25 +441,39 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
 
 // --- coding
 
-std::vector<EarlierNeighbours> earlier_neighbours(const SemiRegularMesh& mesh, int k) {
+void earlier_neighbours(const SemiRegularMesh& mesh, int k, std::span<EarlierNeighbours> out) {
   const uint32_t lo = mesh.level_end[static_cast<size_t>(k - 1)], hi = mesh.level_end[static_cast<size_t>(k)];
-  std::vector<EarlierNeighbours> out(hi - lo, kNoNeighbours);
-  // Keeps the 4 smallest (there are more only around a non-manifold edge), whatever the faces' order.
-  auto add = [&](uint32_t v, uint32_t u) {
-    const uint32_t chunk = (v - lo) / kChunkVertices;
-    if (u >= v || (u - lo) / kChunkVertices != chunk) return;
-    const auto j = static_cast<uint16_t>((u - lo) % kChunkVertices);
-    EarlierNeighbours& e = out[v - lo];
-    if (std::find(e.begin(), e.end(), j) != e.end() || j >= e.back()) return;
-    e.back() = j;
-    std::sort(e.begin(), e.end());
+  if (out.size() != hi - lo) throw std::invalid_argument("earlier_neighbours: the output has not the level's size");
+  std::fill(out.begin(), out.end(), kNoNeighbours);
+  // Into the later vertex's list, kept ascending; of more than 4 (only around a non-manifold edge) the
+  // 4 smallest, whatever the faces' order.
+  auto add = [&](uint32_t later, uint32_t earlier) {
+    if ((later - lo) / kChunkVertices != (earlier - lo) / kChunkVertices) return;
+    const auto j = static_cast<uint16_t>((earlier - lo) % kChunkVertices);
+    EarlierNeighbours& e = out[later - lo];
+    if (e[3] <= j) return;
+    for (size_t p = 0; p < 4; ++p) {
+      if (e[p] == j) return;
+      if (e[p] > j) {
+        for (size_t q = 3; q > p; --q) e[q] = e[q - 1];
+        e[p] = j;
+        return;
+      }
+    }
   };
   for (const Triangle& t : mesh.faces[static_cast<size_t>(k)]) {
     if (t[0] < lo || t[1] < lo || t[2] < lo) continue;  // a corner triangle: its new pair is the middle one's too
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j)
-        if (i != j) add(t[static_cast<size_t>(i)], t[static_cast<size_t>(j)]);
+    const uint32_t a = std::min({t[0], t[1], t[2]}), c = std::max({t[0], t[1], t[2]});
+    const uint32_t b = t[0] ^ t[1] ^ t[2] ^ a ^ c;
+    add(b, a);
+    add(c, a);
+    add(c, b);
   }
+}
+
+std::vector<EarlierNeighbours> earlier_neighbours(const SemiRegularMesh& mesh, int k) {
+  std::vector<EarlierNeighbours> out(mesh.level_end[static_cast<size_t>(k)] - mesh.level_end[static_cast<size_t>(k - 1)]);
+  earlier_neighbours(mesh, k, out);
   return out;
 }
 
@@ -509,16 +523,13 @@ WaveletCoefficients dequantized(const SemiRegularMesh& mesh, const std::vector<V
   return c;
 }
 
-// The contexts of chunk [begin, end) of level k; `earlier`: earlier_neighbours(mesh, k).
-std::vector<CoefficientContext> contexts(const SemiRegularMesh& mesh, const std::vector<QuantizedDetail>& q, int k, const std::vector<EarlierNeighbours>& earlier,
-                                         uint32_t begin, uint32_t end) {
+std::vector<CoefficientContext> contexts(const SemiRegularMesh& mesh, const std::vector<QuantizedDetail>& q, uint32_t begin, uint32_t end) {
   std::vector<CoefficientContext> ctx(end - begin);
-  const uint32_t n0 = mesh.level_end[0], level_begin = mesh.level_end[static_cast<size_t>(k - 1)];
+  const uint32_t n0 = mesh.level_end[0];
   for (uint32_t v = begin; v < end; ++v) {
     const uint32_t a = mesh.parents[v][0], b = mesh.parents[v][1];
     const QuantizedDetail zero{0, 0, 0};
     ctx[v - begin] = coefficient_context(a >= n0 ? q[a] : zero, b >= n0 ? q[b] : zero, mesh.curve[v] >= 0);
-    ctx[v - begin].earlier = earlier[v - level_begin];
   }
   return ctx;
 }
@@ -689,10 +700,10 @@ EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustment
     const uint32_t begin = mesh.level_end[static_cast<size_t>(k - 1)], end = mesh.level_end[static_cast<size_t>(k)];
     for (uint32_t c0 = begin; c0 < end; c0 += kChunkVertices) {
       const uint32_t c1 = std::min(end, c0 + kChunkVertices);
-      const auto ctx = contexts(mesh, q, k, earlier_[static_cast<size_t>(k - 1)], c0, c1);
+      const auto ctx = contexts(mesh, q, c0, c1);
       std::vector<uint8_t> bytes;
       encode_chunk(std::span<const QuantizedDetail>(q.data() + c0, c1 - c0), ctx, mask_of(adjust[static_cast<size_t>(k - 1)], params, k),
-                   bytes);
+                   bytes, std::span<const EarlierNeighbours>(earlier_[static_cast<size_t>(k - 1)]).subspan(c0 - begin, c1 - c0));
       chunk_sizes[static_cast<size_t>(k - 1)].push_back(static_cast<uint32_t>(bytes.size()));
       chunks.push_back(std::move(bytes));
     }
@@ -839,9 +850,10 @@ bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int
     const int k = static_cast<int>(kk) + 1;
     const std::vector<EarlierNeighbours> earlier = layout.chunks[kk].empty() ? std::vector<EarlierNeighbours>{} : earlier_neighbours(mesh, k);
     for (const TileLayout::Chunk& chunk : layout.chunks[kk]) {
-      const auto ctx = contexts(mesh, q, k, earlier, chunk.first_vertex, chunk.first_vertex + chunk.vertices);
+      const auto ctx = contexts(mesh, q, chunk.first_vertex, chunk.first_vertex + chunk.vertices);
       decode_chunk(bytes.subspan(chunk.byte_offset, chunk.bytes), chunk.complete, ctx, chunk.mask,
-                   std::span<QuantizedDetail>(q.data() + chunk.first_vertex, chunk.vertices));
+                   std::span<QuantizedDetail>(q.data() + chunk.first_vertex, chunk.vertices),
+                   std::span<const EarlierNeighbours>(earlier).subspan(chunk.first_vertex - mesh.level_end[kk], chunk.vertices));
     }
   }
   out.coefficients = dequantized(mesh, layout.base_positions, q, layout.steps, layout.shown_level, params.quantizer);

@@ -90,6 +90,7 @@ using StepAdjustments = std::vector<std::array<int8_t, 3>>;  // [k - 1][componen
 // vertices (those sharing a level-k triangle whose three corners are new: a split triangle's middle one)
 // that its chunk codes before it, as indices into the chunk (coefficient_coder.h's contexts). `mesh`
 // has faces up to level k (subdivide()'s numbering, which encoder and decoders share).
+void earlier_neighbours(const SemiRegularMesh& mesh, int k, std::span<EarlierNeighbours> out);  // out: the level's size
 std::vector<EarlierNeighbours> earlier_neighbours(const SemiRegularMesh& mesh, int k);
 
 // The rate-distortion model of a tile: every subband's operational curve on the step grid (computed

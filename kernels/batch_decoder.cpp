@@ -111,7 +111,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
   p.base_vertex.resize(base_begin[n]);
   p.base_xyz.resize(3 * size_t{base_begin[n]});
   p.context_parents.resize(2 * vertices);
-  p.context_earlier.resize(4 * vertices);
+  p.context_earlier.resize(vertices);
   p.curve.resize(vertices);
   tbb::parallel_for(size_t{0}, n, [&](size_t i) {
     const codec::TileLayout& l = parsed[i].layout;
@@ -131,11 +131,11 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
         p.context_parents[2 * (begin + v) + static_cast<uint32_t>(j)] = parent >= n0 ? static_cast<int32_t>(begin + parent) : -1;
       }
     }
-    uint16_t* earlier = p.context_earlier.data() + 4 * size_t{begin};
-    std::fill(earlier, earlier + 4 * size_t{n0}, codec::kNoNeighbour);
+    codec::EarlierNeighbours* earlier = p.context_earlier.data() + begin;
+    std::fill(earlier, earlier + n0, codec::kNoNeighbours);
     for (int k = 1; k <= l.shown_level; ++k) {
-      const std::vector<codec::EarlierNeighbours> level = codec::earlier_neighbours(l.mesh, k);
-      std::memcpy(earlier + 4 * size_t{l.mesh.level_end[static_cast<size_t>(k - 1)]}, level.data(), level.size() * sizeof(codec::EarlierNeighbours));
+      const uint32_t first = l.mesh.level_end[static_cast<size_t>(k - 1)];
+      codec::earlier_neighbours(l.mesh, k, std::span<codec::EarlierNeighbours>(earlier + first, l.mesh.level_end[static_cast<size_t>(k)] - first));
     }
   });
 
@@ -443,14 +443,14 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
         const uint32_t v = first + i;
         const int32_t a = plan.context_parents[2 * v], b = plan.context_parents[2 * v + 1];
         ctx[i] = codec::coefficient_context(a >= 0 ? q[static_cast<uint32_t>(a)] : zero, b >= 0 ? q[static_cast<uint32_t>(b)] : zero, plan.curve[v] != 0);
-        std::memcpy(ctx[i].earlier.data(), plan.context_earlier.data() + 4 * size_t{v}, sizeof(codec::EarlierNeighbours));
       }
       codec::ComponentMask m;
       m.interior = static_cast<uint8_t>(mask & 7);
       m.curve = static_cast<uint8_t>((mask >> 3) & 7);
       m.lattice = ((mask >> 6) & 1) != 0;
       codec::decode_chunk(std::span<const uint8_t>(plan.bytes.data() + chunk[0], chunk[1]), complete, ctx, m,
-                          std::span<codec::QuantizedDetail>(q.data() + first, count));
+                          std::span<codec::QuantizedDetail>(q.data() + first, count),
+                          std::span<const codec::EarlierNeighbours>(plan.context_earlier.data() + first, count));
     });
     const uint32_t odd0 = plan.odd_begin[kk], odd1 = plan.odd_begin[kk + 1];
     for_range(odd0, odd1, [&](uint32_t i) {

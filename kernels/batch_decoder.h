@@ -86,9 +86,9 @@ struct BatchPlan {
   std::vector<uint32_t> base_vertex;     // the base vertices (global ids)
   std::vector<double> base_xyz;         // 3 per base vertex: its position
   Table<int32_t> context_parents;   // 2 per vertex: the parents whose coefficients are contexts (-1: a base vertex)
-  // 4 per vertex: its earlier neighbours on its level, as indices into its chunk (codec::earlier_neighbours;
-  // codec::kNoNeighbour fills, and for base vertices).
-  Table<uint16_t> context_earlier;
+  // Per vertex: its earlier neighbours on its level, as indices into its chunk (codec::earlier_neighbours;
+  // none for base vertices).
+  Table<codec::EarlierNeighbours> context_earlier;
   Table<uint8_t> curve;             // per vertex: on a boundary curve
   // Per chunk: byte begin, byte count, first vertex, vertices | mask << 16 | complete << 24 (mask:
   // interior components in bits 0-2, curve components in bits 3-5, the lattice quantizer in bit 6).

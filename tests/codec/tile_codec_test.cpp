@@ -338,33 +338,36 @@ TEST(CoefficientCoder, RoundTripsChunksAndDecodesPrefixes) {
 TEST(CoefficientCoder, SameLevelNeighboursShortenClusteredDetails) {
   constexpr int kWidth = 128;
   std::vector<codec::QuantizedDetail> q(kWidth * 120);
-  std::vector<codec::CoefficientContext> with(q.size()), without(q.size());
+  const std::vector<codec::CoefficientContext> ctx(q.size());
+  std::vector<codec::EarlierNeighbours> earlier(q.size(), codec::kNoNeighbours);
   std::mt19937 rng(3);
   for (size_t i = 0; i < q.size(); ++i) {
     const double x = static_cast<double>(i % kWidth), y = static_cast<double>(i / kWidth);
     const double field = std::sin(x / 9.0) * std::sin(y / 7.0);
     const int magnitude = std::fabs(field) > 0.6 ? 1 + static_cast<int>(rng() % 3) : (rng() % 50 == 0 ? 1 : 0);
     q[i] = {field < 0 ? -magnitude : magnitude, 0, 0};
-    if (i >= kWidth) with[i].earlier = {static_cast<uint16_t>(i - kWidth), static_cast<uint16_t>(i - kWidth + 1), codec::kNoNeighbour, codec::kNoNeighbour};
+    if (i >= kWidth) earlier[i] = {static_cast<uint16_t>(i - kWidth), static_cast<uint16_t>(i - kWidth + 1), codec::kNoNeighbour, codec::kNoNeighbour};
   }
   const codec::ComponentMask mask{1, 1};
   std::vector<uint8_t> coded_with, coded_without;
-  codec::encode_chunk(q, with, mask, coded_with);
-  codec::encode_chunk(q, without, mask, coded_without);
+  codec::encode_chunk(q, ctx, mask, coded_with, earlier);
+  codec::encode_chunk(q, ctx, mask, coded_without);
   EXPECT_LT(static_cast<double>(coded_with.size()), 0.85 * static_cast<double>(coded_without.size())) << coded_with.size() << " " << coded_without.size();
   std::vector<codec::QuantizedDetail> out(q.size());
-  ASSERT_EQ(codec::decode_chunk(coded_with, true, with, mask, out), q.size());
+  ASSERT_EQ(codec::decode_chunk(coded_with, true, ctx, mask, out, earlier), q.size());
   EXPECT_EQ(out, q);
-  ASSERT_EQ(codec::decode_chunk(coded_without, true, without, mask, out), q.size());
+  ASSERT_EQ(codec::decode_chunk(coded_without, true, ctx, mask, out), q.size());
   EXPECT_EQ(out, q);
-  codec::decode_chunk(coded_with, true, without, mask, out);
+  codec::decode_chunk(coded_with, true, ctx, mask, out);
   EXPECT_NE(out, q);
   // Neighbours at or after the vertex (which a decoder has not decoded yet) are not read.
-  std::vector<codec::CoefficientContext> later = with;
-  for (size_t i = 0; i + 1 < q.size(); ++i) later[i].earlier[2] = static_cast<uint16_t>(i + 1);
+  std::vector<codec::EarlierNeighbours> later = earlier;
+  for (size_t i = kWidth; i + 1 < q.size(); ++i) later[i][2] = static_cast<uint16_t>(i + 1);
   std::vector<uint8_t> coded_later;
-  codec::encode_chunk(q, later, mask, coded_later);
+  codec::encode_chunk(q, ctx, mask, coded_later, later);
   EXPECT_EQ(coded_later, coded_with);
+  // A table that is not one per vertex is refused.
+  EXPECT_THROW(codec::encode_chunk(q, ctx, mask, coded_later, std::span<const codec::EarlierNeighbours>(earlier).first(10)), std::invalid_argument);
 }
 
 // Every chunk is coded with the estimate that codes it shorter (range_coder.h), which its first bit
