@@ -133,10 +133,12 @@ void encode_chunk_with(std::span<const QuantizedDetail> q, std::span<const Coeff
     for (int c = 0; c < 3; ++c)
       if (!mask.coded(ctx[i].curve, c)) as_decoded[i][static_cast<size_t>(c)] = 0;
   int prev[3] = {0, 0, 0};
+  size_t zero_since = 0;  // the vertices from here to the current one are all zero
   for (size_t i = 0; i < q.size(); ++i) {
     const int cv = ctx[i].curve ? 1 : 0;
     const bool lattice = mask.lattice_vertex(ctx[i].curve);
-    const LevelContext l = earlier.empty() ? LevelContext{} : level_context(as_decoded, i, earlier[i]);
+    const LevelContext l = earlier.empty() || earlier[i][0] >= zero_since ? LevelContext{} : level_context(as_decoded, i, earlier[i]);
+    if ((as_decoded[i][0] | as_decoded[i][1] | as_decoded[i][2]) != 0) zero_since = i + 1;
     bool odd_coset = false;
     if (lattice) {
       odd_coset = (q[i][0] & 1) != 0;
@@ -176,14 +178,21 @@ void encode_chunk(std::span<const QuantizedDetail> q, std::span<const Coefficien
 size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const CoefficientContext> ctx, ComponentMask mask,
                     std::span<QuantizedDetail> out, std::span<const EarlierNeighbours> earlier) {
   if (!earlier.empty() && earlier.size() != out.size()) throw std::invalid_argument("decode_chunk: earlier neighbours not one per vertex");
+  if (mask.codes_nothing()) {  // a dropped level: no symbol, whatever the bytes
+    std::fill(out.begin(), out.end(), QuantizedDetail{0, 0, 0});
+    return out.size();
+  }
   RangeDecoder dec(in);
   auto models = std::make_unique<Models>();
   int prev[3] = {0, 0, 0};
+  // The vertices from here to the current one decoded to zero: a vertex whose earlier neighbours all
+  // lie there (common at the fine levels) needs no look at them.
+  size_t zero_since = 0;
   for (size_t i = 0; i < out.size(); ++i) {
     const int cv = ctx[i].curve ? 1 : 0;
     const bool lattice = mask.lattice_vertex(ctx[i].curve);
     const bool odd_coset = lattice && dec.decode(models->coset[neighbourhood(prev[0], ctx[i].parent_class)]);
-    const LevelContext l = earlier.empty() ? LevelContext{} : level_context(out, i, earlier[i]);
+    const LevelContext l = earlier.empty() || earlier[i][0] >= zero_since ? LevelContext{} : level_context(out, i, earlier[i]);
     for (int c = 0; c < 3; ++c) {
       if (!mask.coded(ctx[i].curve, c)) {
         out[i][static_cast<size_t>(c)] = 0;
@@ -208,6 +217,7 @@ size_t decode_chunk(std::span<const uint8_t> in, bool complete, std::span<const 
       prev[c] = std::abs(v);
       out[i][static_cast<size_t>(c)] = lattice ? 2 * std::clamp(v, -0x1fffffff, 0x1fffffff) : v;
     }
+    if ((out[i][0] | out[i][1] | out[i][2]) != 0) zero_since = i + 1;
     if (!complete && dec.overrun()) {
       // This vertex's decisions may have used bytes that are not there.
       for (size_t j = i; j < out.size(); ++j) out[j] = {0, 0, 0};

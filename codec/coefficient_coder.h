@@ -49,6 +49,7 @@ struct ComponentMask {
   bool lattice = false;
   bool lattice_vertex(bool on_curve) const { return lattice && !on_curve && interior == 7; }
   bool coded(bool on_curve, int c) const { return ((on_curve ? curve : interior) >> c) & 1; }
+  bool codes_nothing() const { return interior == 0 && curve == 0; }  // a chunk of a dropped level
 };
 
 // Appends the coded chunk to `out`. `earlier`: per vertex its earlier neighbours (empty: none for any).

@@ -444,7 +444,6 @@ RatePoint TileRateModel::estimate(int quality, double lambda, StepAdjustments* a
 void earlier_neighbours(const SemiRegularMesh& mesh, int k, std::span<EarlierNeighbours> out) {
   const uint32_t lo = mesh.level_end[static_cast<size_t>(k - 1)], hi = mesh.level_end[static_cast<size_t>(k)];
   if (out.size() != hi - lo) throw std::invalid_argument("earlier_neighbours: the output has not the level's size");
-  std::fill(out.begin(), out.end(), kNoNeighbours);
   // Into the later vertex's list, kept ascending; of more than 4 (only around a non-manifold edge) the
   // 4 smallest, whatever the faces' order.
   auto add = [&](uint32_t later, uint32_t earlier) {
@@ -461,14 +460,33 @@ void earlier_neighbours(const SemiRegularMesh& mesh, int k, std::span<EarlierNei
       }
     }
   };
-  for (const Triangle& t : mesh.faces[static_cast<size_t>(k)]) {
-    if (t[0] < lo || t[1] < lo || t[2] < lo) continue;  // a corner triangle: its new pair is the middle one's too
+  auto add_middle = [&](const Triangle& t) {
     const uint32_t a = std::min({t[0], t[1], t[2]}), c = std::max({t[0], t[1], t[2]});
     const uint32_t b = t[0] ^ t[1] ^ t[2] ^ a ^ c;
     add(b, a);
     add(c, a);
     add(c, b);
+  };
+  // subdivide()'s layout: triangle t's children are 4t .. 4t + 3, the middle one last; a quarter of
+  // the level's triangles to read. Any other layout: every triangle whose corners are all new.
+  // Its vertices are numbered on first use in triangle order, so a vertex's entry is cleared when the
+  // walk first meets it (no pass over the whole table first).
+  const std::vector<Triangle>& fine = mesh.faces[static_cast<size_t>(k)];
+  const size_t coarse = mesh.faces[static_cast<size_t>(k - 1)].size();
+  bool layout = fine.size() == 4 * coarse;
+  uint32_t next = lo;  // the next vertex to be met first
+  for (size_t t = 0; layout && t < coarse; ++t) {
+    const Triangle& m = fine[4 * t + 3];
+    for (const uint32_t v : m) {
+      if (v == next) out[next++ - lo] = kNoNeighbours;
+      else if (v > next || v < lo) layout = false;
+    }
+    if (layout) add_middle(m);
   }
+  if (layout && next == hi) return;
+  std::fill(out.begin(), out.end(), kNoNeighbours);
+  for (const Triangle& t : fine)
+    if (t[0] >= lo && t[1] >= lo && t[2] >= lo) add_middle(t);  // a corner triangle's new pair is the middle one's too
 }
 
 std::vector<EarlierNeighbours> earlier_neighbours(const SemiRegularMesh& mesh, int k) {
@@ -848,12 +866,14 @@ bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int
   std::vector<QuantizedDetail> q(mesh.parents.size(), QuantizedDetail{0, 0, 0});
   for (size_t kk = 0; kk < layout.chunks.size(); ++kk) {
     const int k = static_cast<int>(kk) + 1;
-    const std::vector<EarlierNeighbours> earlier = layout.chunks[kk].empty() ? std::vector<EarlierNeighbours>{} : earlier_neighbours(mesh, k);
+    const bool codes = std::any_of(layout.chunks[kk].begin(), layout.chunks[kk].end(), [](const TileLayout::Chunk& c) { return !c.mask.codes_nothing(); });
+    const std::vector<EarlierNeighbours> earlier = codes ? earlier_neighbours(mesh, k) : std::vector<EarlierNeighbours>{};
     for (const TileLayout::Chunk& chunk : layout.chunks[kk]) {
       const auto ctx = contexts(mesh, q, chunk.first_vertex, chunk.first_vertex + chunk.vertices);
       decode_chunk(bytes.subspan(chunk.byte_offset, chunk.bytes), chunk.complete, ctx, chunk.mask,
                    std::span<QuantizedDetail>(q.data() + chunk.first_vertex, chunk.vertices),
-                   std::span<const EarlierNeighbours>(earlier).subspan(chunk.first_vertex - mesh.level_end[kk], chunk.vertices));
+                   codes ? std::span<const EarlierNeighbours>(earlier).subspan(chunk.first_vertex - mesh.level_end[kk], chunk.vertices)
+                         : std::span<const EarlierNeighbours>());
     }
   }
   out.coefficients = dequantized(mesh, layout.base_positions, q, layout.steps, layout.shown_level, params.quantizer);

@@ -134,6 +134,10 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     codec::EarlierNeighbours* earlier = p.context_earlier.data() + begin;
     std::fill(earlier, earlier + n0, codec::kNoNeighbours);
     for (int k = 1; k <= l.shown_level; ++k) {
+      // A level that codes nothing (every subband dropped, as the fine levels of smooth surfaces at
+      // modest rates) needs no contexts; its entries are never read.
+      const auto& level_chunks = l.chunks[static_cast<size_t>(k - 1)];
+      if (std::all_of(level_chunks.begin(), level_chunks.end(), [](const codec::TileLayout::Chunk& c) { return c.mask.codes_nothing(); })) continue;
       const uint32_t first = l.mesh.level_end[static_cast<size_t>(k - 1)];
       codec::earlier_neighbours(l.mesh, k, std::span<codec::EarlierNeighbours>(earlier + first, l.mesh.level_end[static_cast<size_t>(k)] - first));
     }
@@ -437,6 +441,14 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
       const uint32_t* chunk = plan.chunks.data() + 4 * size_t{c};
       const uint32_t first = chunk[2], count = chunk[3] & 0xffff, mask = (chunk[3] >> 16) & 0xff;
       const bool complete = (chunk[3] >> 24) & 1;
+      codec::ComponentMask m;
+      m.interior = static_cast<uint8_t>(mask & 7);
+      m.curve = static_cast<uint8_t>((mask >> 3) & 7);
+      m.lattice = ((mask >> 6) & 1) != 0;
+      if (m.codes_nothing()) {  // a dropped level: no contexts to build
+        std::fill(q.begin() + first, q.begin() + first + count, codec::QuantizedDetail{0, 0, 0});
+        return;
+      }
       std::vector<codec::CoefficientContext> ctx(count);
       const codec::QuantizedDetail zero{0, 0, 0};
       for (uint32_t i = 0; i < count; ++i) {
@@ -444,10 +456,6 @@ std::vector<TileGeometry> decode_batch_cpu(const BatchPlan& plan) {
         const int32_t a = plan.context_parents[2 * v], b = plan.context_parents[2 * v + 1];
         ctx[i] = codec::coefficient_context(a >= 0 ? q[static_cast<uint32_t>(a)] : zero, b >= 0 ? q[static_cast<uint32_t>(b)] : zero, plan.curve[v] != 0);
       }
-      codec::ComponentMask m;
-      m.interior = static_cast<uint8_t>(mask & 7);
-      m.curve = static_cast<uint8_t>((mask >> 3) & 7);
-      m.lattice = ((mask >> 6) & 1) != 0;
       codec::decode_chunk(std::span<const uint8_t>(plan.bytes.data() + chunk[0], chunk[1]), complete, ctx, m,
                           std::span<codec::QuantizedDetail>(q.data() + first, count),
                           std::span<const codec::EarlierNeighbours>(plan.context_earlier.data() + first, count));

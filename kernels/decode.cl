@@ -173,6 +173,7 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
   Decoder d;
   decoder_init(&d, bytes + chunk[0], chunk[1]);
   int prev[3] = {0, 0, 0};
+  uint zero_since = 0;  // the vertices from here to the current one are all zero (coefficient_coder.cpp)
   for (uint i = 0; i < count; ++i) {
     const uint v = first + i;
     const int cv = curve[v] ? 1 : 0;
@@ -201,8 +202,8 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
         q[3 * v + c] = negative ? -value : value;
         continue;
       }
-      int zero_class, magnitude_class, sign_sum;
-      level_context(q, first, i, context_earlier + 4 * v, c, &zero_class, &magnitude_class, &sign_sum);
+      int zero_class = 0, magnitude_class = 0, sign_sum = 0;
+      if (context_earlier[4 * v] < zero_since) level_context(q, first, i, context_earlier + 4 * v, c, &zero_class, &magnitude_class, &sign_sum);
       int value = 0;
       if (!decode_bit(&d, &zero[cv][c][n][zero_class])) {
         const int parent_sign = (pa >= 0 ? sign_of(q[3 * pa + c]) : 0) + (pb >= 0 ? sign_of(q[3 * pb + c]) : 0);
@@ -213,6 +214,7 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
       prev[c] = abs(value);
       q[3 * v + c] = lattice ? 2 * clamp(value, -0x1fffffff, 0x1fffffff) : value;
     }
+    if ((q[3 * v] | q[3 * v + 1] | q[3 * v + 2]) != 0) zero_since = i + 1;
     if (!complete && d.overrun) {
       for (uint j = i; j < count; ++j) q[3 * (first + j)] = q[3 * (first + j) + 1] = q[3 * (first + j) + 2] = 0;
       return;

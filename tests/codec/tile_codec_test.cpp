@@ -1,6 +1,7 @@
 // Tile coding: the base coder, the subdivision in the decoder's numbering, the coefficient coder, and
 // whole tiles: round trips, prefixes at every level, cut streams, seams that decode bit-identically on
 // both sides, corrupt input.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
@@ -280,6 +281,10 @@ TEST(Subdivision, EarlierNeighboursAreTheLevelsNeighboursBeforeInTheChunk) {
     // Every neighbour pair is listed once (at its later vertex), but for the pairs a chunk border cuts.
     if (hi - lo <= codec::kChunkVertices) EXPECT_EQ(listed, 2 * size_t{hi - lo}) << k;
     else EXPECT_LT(listed, 2 * size_t{hi - lo}) << k;
+    // The same from the triangles in another order (the walk that does not rely on subdivide()'s layout).
+    codec::SemiRegularMesh shuffled = mesh;
+    std::shuffle(shuffled.faces[static_cast<size_t>(k)].begin(), shuffled.faces[static_cast<size_t>(k)].end(), std::mt19937(static_cast<unsigned>(k)));
+    EXPECT_EQ(codec::earlier_neighbours(shuffled, k), earlier) << k;
   }
 }
 
