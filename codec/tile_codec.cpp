@@ -780,6 +780,11 @@ EncodedTile TileEncoder::encode(const CodingParams& params, const StepAdjustment
   return out;
 }
 
+bool TileLayout::codes(int k) const {
+  const auto& level = chunks.at(static_cast<size_t>(k - 1));
+  return std::any_of(level.begin(), level.end(), [](const Chunk& c) { return !c.mask.codes_nothing(); });
+}
+
 bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, TileLayout& out, std::string* why,
                 Positions positions) {
   auto fail = [&](const std::string& reason) {
@@ -866,7 +871,7 @@ bool decode_tile(std::span<const uint8_t> bytes, const CodingParams& params, int
   std::vector<QuantizedDetail> q(mesh.parents.size(), QuantizedDetail{0, 0, 0});
   for (size_t kk = 0; kk < layout.chunks.size(); ++kk) {
     const int k = static_cast<int>(kk) + 1;
-    const bool codes = std::any_of(layout.chunks[kk].begin(), layout.chunks[kk].end(), [](const TileLayout::Chunk& c) { return !c.mask.codes_nothing(); });
+    const bool codes = layout.codes(k);
     const std::vector<EarlierNeighbours> earlier = codes ? earlier_neighbours(mesh, k) : std::vector<EarlierNeighbours>{};
     for (const TileLayout::Chunk& chunk : layout.chunks[kk]) {
       const auto ctx = contexts(mesh, q, chunk.first_vertex, chunk.first_vertex + chunk.vertices);

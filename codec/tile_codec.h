@@ -198,6 +198,8 @@ struct TileLayout {
   };
   std::vector<std::vector<Chunk>> chunks;  // [k - 1], k = 1..shown_level
   int complete_levels = 0, shown_level = 0;
+  // Whether level k's chunks code any symbol (a level whose subbands are all dropped needs no contexts).
+  bool codes(int k) const;
 };
 bool parse_tile(std::span<const uint8_t> bytes, const CodingParams& params, int max_level, TileLayout& out, std::string* why,
                 Positions positions = Positions::zero);

@@ -136,8 +136,7 @@ BatchPlan BatchPlan::build(const std::vector<TileRequest>& tiles, const codec::C
     for (int k = 1; k <= l.shown_level; ++k) {
       // A level that codes nothing (every subband dropped, as the fine levels of smooth surfaces at
       // modest rates) needs no contexts; its entries are never read.
-      const auto& level_chunks = l.chunks[static_cast<size_t>(k - 1)];
-      if (std::all_of(level_chunks.begin(), level_chunks.end(), [](const codec::TileLayout::Chunk& c) { return c.mask.codes_nothing(); })) continue;
+      if (!l.codes(k)) continue;
       const uint32_t first = l.mesh.level_end[static_cast<size_t>(k - 1)];
       codec::earlier_neighbours(l.mesh, k, std::span<codec::EarlierNeighbours>(earlier + first, l.mesh.level_end[static_cast<size_t>(k)] - first));
     }

@@ -110,23 +110,26 @@ int parent_class_of(__global const int* q, int a, int b) {
   return s == 0 ? 0 : (s <= 2 ? 1 : 2);
 }
 
-// Component c of vertex i's earlier neighbours on its level (codec/coefficient_coder.cpp's
+// Vertex i's earlier neighbours on its level, per component (codec/coefficient_coder.cpp's
 // level_context): the class of their magnitudes' sum for zero flags (0, <= 2, more) and for magnitudes
-// (also <= 6 apart), and the sum of their signs.
-void level_context(__global const int* q, uint first, uint i, __global const ushort* earlier, int c, int* zero_class, int* magnitude_class,
+// (also <= 6 apart), and the sum of their signs. Once per vertex: every earlier vertex is complete.
+void level_context(__global const int* q, uint first, uint i, __global const ushort* earlier, int* zero_class, int* magnitude_class,
                    int* sign_sum) {
-  long sum = 0;
-  int signs = 0;
+  long sum[3] = {0, 0, 0};
+  for (int c = 0; c < 3; ++c) sign_sum[c] = 0;
   for (int n = 0; n < 4; ++n) {
     const uint j = earlier[n];
     if (j >= i) continue;
-    const int v = q[3 * (first + j) + c];
-    sum += abs(v);
-    signs += sign_of(v);
+    for (int c = 0; c < 3; ++c) {
+      const int v = q[3 * (first + j) + c];
+      sum[c] += abs(v);
+      sign_sum[c] += sign_of(v);
+    }
   }
-  *zero_class = sum == 0 ? 0 : (sum <= 2 ? 1 : 2);
-  *magnitude_class = sum > 6 ? 3 : *zero_class;
-  *sign_sum = signs;
+  for (int c = 0; c < 3; ++c) {
+    zero_class[c] = sum[c] == 0 ? 0 : (sum[c] <= 2 ? 1 : 2);
+    magnitude_class[c] = sum[c] > 6 ? 3 : zero_class[c];
+  }
 }
 
 uint decode_magnitude(Decoder* d, BitModel* bins) {
@@ -152,6 +155,10 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
   __global const uint* chunk = chunks + 4 * (chunk0 + id);
   const uint first = chunk[2], count = chunk[3] & 0xffffu, mask = (chunk[3] >> 16) & 0xffu;
   const int complete = (chunk[3] >> 24) & 1u;
+  if ((mask & 0x3fu) == 0) {  // a dropped level codes no symbol (decode_chunk's shortcut)
+    for (uint j = 0; j < count; ++j) q[3 * (first + j)] = q[3 * (first + j) + 1] = q[3 * (first + j) + 2] = 0;
+    return;
+  }
   BitModel zero[2][3][NEIGHBOURS][ZERO_LEVEL_CLASSES];
   BitModel magnitude[2][3][2][MAGNITUDE_LEVEL_CLASSES][MAGNITUDE_BINS];
   BitModel coset[NEIGHBOURS];
@@ -187,6 +194,8 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
       if (n > NEIGHBOURS - 1) n = NEIGHBOURS - 1;
       odd_coset = decode_bit(&d, &coset[n]);
     }
+    int zero_class[3] = {0, 0, 0}, magnitude_class[3] = {0, 0, 0}, sign_sum[3] = {0, 0, 0};
+    if (context_earlier[4 * v] < zero_since) level_context(q, first, i, context_earlier + 4 * v, zero_class, magnitude_class, sign_sum);
     for (int c = 0; c < 3; ++c) {
       if (!((coded >> c) & 1u)) {
         q[3 * v + c] = 0;
@@ -202,13 +211,11 @@ __kernel void decode_chunks(__global const uchar* bytes, __global const uint* ch
         q[3 * v + c] = negative ? -value : value;
         continue;
       }
-      int zero_class = 0, magnitude_class = 0, sign_sum = 0;
-      if (context_earlier[4 * v] < zero_since) level_context(q, first, i, context_earlier + 4 * v, c, &zero_class, &magnitude_class, &sign_sum);
       int value = 0;
-      if (!decode_bit(&d, &zero[cv][c][n][zero_class])) {
+      if (!decode_bit(&d, &zero[cv][c][n][zero_class[c]])) {
         const int parent_sign = (pa >= 0 ? sign_of(q[3 * pa + c]) : 0) + (pb >= 0 ? sign_of(q[3 * pb + c]) : 0);
-        const int negative = decode_bit(&d, &sign[cv][c][3 * sign_class(parent_sign) + sign_class(sign_sum)]) != 0;
-        value = (int)(decode_magnitude(&d, magnitude[cv][c][n > 0 ? 1 : 0][magnitude_class]) + 1);
+        const int negative = decode_bit(&d, &sign[cv][c][3 * sign_class(parent_sign) + sign_class(sign_sum[c])]) != 0;
+        value = (int)(decode_magnitude(&d, magnitude[cv][c][n > 0 ? 1 : 0][magnitude_class[c]]) + 1);
         if (negative) value = -value;
       }
       prev[c] = abs(value);
