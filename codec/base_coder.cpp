@@ -6,6 +6,7 @@
 #include <map>
 #include <memory>
 #include <numeric>
+#include <queue>
 #include <stdexcept>
 #include <unordered_map>
 
@@ -22,14 +23,15 @@ namespace {
 struct Models {
   BitModel component;
   BitModel free_new[3];
-  BitModel more[2];
+  BitModel more[4];
   BitModel orientation;
   BitModel fresh[10];
-  BitModel candidate[8];
+  BitModel candidate[4][4][2];
   BitModel corner;
   BitModel residual_prefix[3][41];
   BitModel frame_prefix[3][41];
   BitModel slot_prefix[33];
+  BitModel escape_prefix[33];
 };
 
 int bits_for(uint64_t n) { return n <= 1 ? 0 : static_cast<int>(std::bit_width(n - 1)); }
@@ -113,6 +115,9 @@ class Neighbours {
 // defined); residuals fit the Exp-Golomb code's 40 prefix bits.
 constexpr double kLatticeLimit = 0x1p52, kResidualLimit = 0x1p38;
 constexpr int kEdgeTrianglesSeen = 4;  // per edge, for the parallelograms
+// The order of the positions: a vertex's support counts up to kSupportCap parallelograms over its
+// first kSupportTriangles triangles (BENCHMARKS.md, container 11.0: a cap of 3 or more codes the same).
+constexpr uint32_t kSupportTriangles = 16, kSupportCap = 3;
 constexpr size_t kCandidatesPerEnd = 16;
 
 // Encoder and decoder share the traversal; Encode selects who knows the symbols.
@@ -138,6 +143,7 @@ class Traversal {
     }
     // A hint only (the count comes from the file, which may lie): the lists grow as vertices come.
     nbrs_.reserve(std::min<size_t>(max_vertices_, size_t{1} << 16));
+    on_found_boundary_.reserve(nbrs_.capacity());
     size_t next_free = 0;
     while (true) {
       bool more = false;
@@ -224,6 +230,7 @@ class Traversal {
     if (nv_ >= max_vertices_) return false;
     v = nv_++;
     nbrs_.emplace_back();
+    on_found_boundary_.push_back(0);
     if constexpr (Encode) {
       new_of_old_[old] = v;
       old_of_new_.push_back(old);
@@ -231,10 +238,12 @@ class Traversal {
     return true;
   }
 
-  // The positions, in vertex order (see the header). A vertex is predicted from the vertices before
-  // it: the mean of the parallelograms a + b - c over its triangles (v, a, b) whose neighbour across
-  // (a, b) has its third vertex c decoded too; without one, the mean of its decoded neighbours; without
-  // those, the previous vertex.
+  // The positions (see the header), in the order of best support: next is always the vertex whose
+  // prediction has the most parallelograms (up to kSupportCap), then the lowest number (vertex 0
+  // first). A vertex is predicted from the vertices decoded before it: the mean of the
+  // parallelograms a + b - c over its triangles (v, a, b) whose neighbour across (a, b) has its third
+  // vertex c decoded too; without one, the mean of its decoded neighbours; without those, the vertex
+  // decoded last.
   bool positions() {
     int tangent = 0;
     if constexpr (Encode) tangent = tangent_steps_;
@@ -249,8 +258,52 @@ class Traversal {
     for (uint32_t t = 0; t < nt; ++t)
       for (int k = 0; k < 3; ++k) edge_triangles.push_back({edge_key(tris_[t][k], tris_[t][(k + 1) % 3]), t});
     std::sort(edge_triangles.begin(), edge_triangles.end());
+    // The first few triangles on an edge only, so that an edge of thousands (a hostile "book") costs
+    // no quadratic time; `visit(c)` for each third vertex c across (a, b) from triangle ti.
+    auto across = [&](uint32_t a, uint32_t b, uint32_t ti, auto&& visit) {
+      const uint64_t key = edge_key(a, b);
+      auto it = std::lower_bound(edge_triangles.begin(), edge_triangles.end(), std::make_pair(key, uint32_t{0}));
+      for (int seen = 0; it != edge_triangles.end() && it->first == key && seen < kEdgeTrianglesSeen; ++it, ++seen) {
+        if (it->second == ti) continue;
+        const Triangle& u = tris_[it->second];
+        visit(u[0] != a && u[0] != b ? u[0] : u[1] != a && u[1] != b ? u[1] : u[2]);
+      }
+    };
+    std::vector<uint8_t> decoded(n, 0);
+    // A vertex's support: the parallelograms its prediction would have now, up to kSupportCap (more
+    // did not help), over its first kSupportTriangles triangles (a fan of thousands costs no quadratic
+    // time).
+    auto support = [&](uint32_t v) {
+      uint32_t parallelograms = 0, seen = 0;
+      for (const uint32_t ti : around.around(v)) {
+        if (++seen > kSupportTriangles || parallelograms >= kSupportCap) break;
+        const Triangle& t = tris_[ti];
+        const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
+        const uint32_t a = t[(k + 1) % 3], b = t[(k + 2) % 3];
+        if (decoded[a] && decoded[b]) across(a, b, ti, [&](uint32_t c) { parallelograms += decoded[c]; });
+      }
+      return std::min(parallelograms, kSupportCap);
+    };
+    // Most support first, then the lowest number; stale entries (a support since raised, a vertex
+    // since decoded) are skipped when they come up.
+    std::vector<uint32_t> support_of(n, 0);
+    using Entry = std::pair<uint32_t, uint32_t>;
+    auto later = [](const Entry& x, const Entry& y) { return x.first != y.first ? x.first < y.first : x.second > y.second; };
+    std::priority_queue<Entry, std::vector<Entry>, decltype(later)> next(later);
+    for (uint32_t v = 0; v < n; ++v) next.push({0, v});
+    auto raise = [&](uint32_t w) {
+      if (decoded[w]) return;
+      const uint32_t s = support(w);
+      if (s == support_of[w]) return;
+      support_of[w] = s;
+      next.push({s, w});
+    };
     position_.assign(n, LatticeCoordinates{});
-    for (uint32_t v = 0; v < n; ++v) {
+    uint32_t last = 0;
+    for (uint32_t coded = 0; coded < n; ++coded) {
+      while (decoded[next.top().second] || next.top().first != support_of[next.top().second]) next.pop();
+      const uint32_t v = next.top().second;
+      next.pop();
       double sum[3] = {0, 0, 0}, neighbours[3] = {0, 0, 0};
       uint32_t parallelograms = 0, decoded_neighbours = 0;
       Frame f{};
@@ -260,24 +313,17 @@ class Traversal {
         const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
         const uint32_t a = t[(k + 1) % 3], b = t[(k + 2) % 3];
         for (uint32_t w : {a, b})
-          if (w < v) {
+          if (decoded[w]) {
             for (int c = 0; c < 3; ++c) neighbours[c] += position_[w][c];
             ++decoded_neighbours;
           }
-        if (a >= v || b >= v) continue;
-        // The first few triangles on the edge only, so that an edge of thousands (a hostile "book")
-        // costs no quadratic time.
-        const uint64_t key = edge_key(a, b);
-        auto it = std::lower_bound(edge_triangles.begin(), edge_triangles.end(), std::make_pair(key, uint32_t{0}));
-        for (int seen = 0; it != edge_triangles.end() && it->first == key && seen < kEdgeTrianglesSeen; ++it, ++seen) {
-          if (it->second == ti) continue;
-          const Triangle& u = tris_[it->second];
-          const uint32_t c = u[0] != a && u[0] != b ? u[0] : u[1] != a && u[1] != b ? u[1] : u[2];
-          if (c >= v) continue;
+        if (!decoded[a] || !decoded[b]) continue;
+        across(a, b, ti, [&](uint32_t c) {
+          if (!decoded[c]) return;
           for (int j = 0; j < 3; ++j) sum[j] += position_[a][j] + position_[b][j] - position_[c][j];
           ++parallelograms;
           if (!framed) framed = frame(position_[a], position_[b], position_[c], f);
-        }
+        });
       }
       LatticeCoordinates x{};
       if constexpr (Encode) x = (*in_position_)[old_of_new_[v]];
@@ -287,8 +333,8 @@ class Traversal {
         for (int c = 0; c < 3; ++c) q[c] = sum[c] / double(parallelograms);
       } else if (decoded_neighbours > 0) {
         for (int c = 0; c < 3; ++c) q[c] = neighbours[c] / double(decoded_neighbours);
-      } else if (v > 0) {
-        q = position_[v - 1];
+      } else if (coded > 0) {
+        q = position_[last];
       }
       if (framed && !on_boundary(v)) {
         // Interior: the residual in the frame, normal step 1, tangential step s_t.
@@ -316,6 +362,17 @@ class Traversal {
       }
       for (int c = 0; c < 3; ++c)
         if (!(std::fabs(y[c]) < kLatticeLimit)) return false;
+      decoded[v] = 1;
+      last = v;
+      // The supports that v changes: its neighbours', and those of the vertices across its opposite edges.
+      for (const uint32_t ti : around.around(v)) {
+        const Triangle& t = tris_[ti];
+        const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
+        const uint32_t a = t[(k + 1) % 3], b = t[(k + 2) % 3];
+        raise(a);
+        raise(b);
+        across(a, b, ti, raise);
+      }
     }
     return true;
   }
@@ -394,16 +451,36 @@ class Traversal {
   // The candidates for an existing third vertex across (a, b): front neighbours of a and b, the last
   // kCandidatesPerEnd of each end's open list (a vertex with thousands of open edges, a hostile
   // "book" of triangles on one edge, costs no quadratic time; a vertex further back is an escape).
-  const std::vector<uint32_t>& candidates(uint32_t a, uint32_t b) {
+  // Most likely first: those on both ends' fronts (the new triangle closes a three-edge hole), then
+  // those on the front of the end with more neighbours (ties: a; the fuller fan is the one that
+  // closes), then the others, each group by vertex number. `closes_hole` says whether the first
+  // candidate is on both fronts.
+  const std::vector<uint32_t>& candidates(uint32_t a, uint32_t b, bool& closes_hole) {
     std::vector<uint32_t>& out = candidates_;
     out.clear();
+    const uint32_t fuller = nbrs_[a].size() >= nbrs_[b].size() ? a : b;
     for (uint32_t end : {a, b}) {
       const std::vector<uint32_t>& open = nbrs_[end].open();
+      // The rank above the vertex number: 0 on both fronts, 1 on the fuller end's, 2 on the other's.
+      const uint64_t rank = end == fuller ? 1 : 2;
       for (size_t i = open.size() > kCandidatesPerEnd ? open.size() - kCandidatesPerEnd : 0; i < open.size(); ++i)
-        if (open[i] != a && open[i] != b) out.push_back(open[i]);
+        if (open[i] != a && open[i] != b) ranked_.push_back(rank << 32 | open[i]);
     }
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
+    // A vertex on both fronts appears twice (ranks 1 and 2): once, at rank 0.
+    std::sort(ranked_.begin(), ranked_.end(), [](uint64_t x, uint64_t y) { return uint32_t(x) != uint32_t(y) ? uint32_t(x) < uint32_t(y) : x < y; });
+    size_t kept = 0;
+    for (size_t i = 0; i < ranked_.size(); ++i) {
+      if (kept > 0 && uint32_t(ranked_[kept - 1]) == uint32_t(ranked_[i])) {
+        ranked_[kept - 1] = uint64_t{uint32_t(ranked_[i])};  // rank 0
+        continue;
+      }
+      ranked_[kept++] = ranked_[i];
+    }
+    ranked_.resize(kept);
+    std::sort(ranked_.begin(), ranked_.end());
+    for (uint64_t r : ranked_) out.push_back(uint32_t(r));
+    closes_hole = !ranked_.empty() && (ranked_.front() >> 32) == 0;
+    ranked_.clear();
     return out;
   }
 
@@ -420,8 +497,13 @@ class Traversal {
     for (size_t i = 0;; ++i) {
       int more = 0;
       if constexpr (Encode) more = i < across.size();
-      // Context: whether the edge has two triangles already (a manifold edge is then done).
-      if (!bit(m_->more[nbrs_[a].triangles(b) >= 2 ? 1 : 0], more)) break;
+      // Context: 3 when the edge has two triangles already (a manifold edge is then done), else how
+      // many of its ends lie on a boundary edge found so far (the boundary runs on from them).
+      const bool done = nbrs_[a].triangles(b) >= 2;
+      if (!bit(m_->more[done ? 3 : on_found_boundary_[a] + on_found_boundary_[b]], more)) {
+        if (!done) on_found_boundary_[a] = on_found_boundary_[b] = 1;
+        break;
+      }
       if (tris_.size() >= max_triangles_) return false;
       // Orientation: 0 when the new triangle runs b -> a (consistent with the decoded one).
       uint32_t old_w = 0;
@@ -435,7 +517,8 @@ class Traversal {
         }
       }
       same = bit(m_->orientation, same);
-      const std::vector<uint32_t>& cand = candidates(a, b);  // valid until the next call
+      bool closes_hole = false;
+      const std::vector<uint32_t>& cand = candidates(a, b, closes_hole);  // valid until the next call
       int fresh = 0;
       if constexpr (Encode) fresh = new_of_old_[old_w] == UINT32_MAX;
       // Context: the larger neighbour count so far of a and b (a vertex with many is closing its fan).
@@ -451,16 +534,19 @@ class Traversal {
           auto it = std::find(cand.begin(), cand.end(), new_of_old_[old_w]);
           idx = static_cast<uint64_t>(it - cand.begin());
         }
-        const int depth = bits_for(uint64_t{m} + 1);
-        uint64_t got = 0;
-        for (int d = depth - 1; d >= 0; --d) got = (got << 1) | static_cast<uint64_t>(bit(m_->candidate[std::min(d, 7)], static_cast<int>((idx >> d) & 1)));
-        if (got > m) return false;
+        // Truncated unary: the first candidate is nearly always the one (BENCHMARKS.md, container 11.0).
+        uint32_t got = 0;
+        if (m > 0) {
+          BitModel(&models)[4][2] = m_->candidate[std::min<uint32_t>(m, 4) - 1];
+          while (got < m && bit(models[std::min<uint32_t>(got, 3)][closes_hole ? 1 : 0], got < idx ? 1 : 0) == 1) ++got;
+        }
         if (got == m) {
-          uint64_t full = 0;
-          if constexpr (Encode) full = new_of_old_[old_w];
-          full = direct(bits_for(nv_), full);
-          if (full >= nv_) return false;
-          w = static_cast<uint32_t>(full);
+          // An escape: w by how many vertices came after it (it is nearly always a recent one, on the
+          // front where the region grew last).
+          uint64_t later = 0;
+          if constexpr (Encode) later = nv_ - 1 - new_of_old_[old_w];
+          if (!exp_golomb(m_->escape_prefix, 32, later) || later >= nv_) return false;
+          w = static_cast<uint32_t>(nv_ - 1 - later);
         } else {
           w = cand[got];
         }
@@ -547,7 +633,9 @@ class Traversal {
   std::vector<Triangle> tris_;
   std::vector<LatticeCoordinates> position_;
   std::vector<Neighbours> nbrs_;  // per vertex, with the triangles per edge
+  std::vector<uint8_t> on_found_boundary_;  // per vertex: an edge of one triangle that grew no more
   std::vector<uint32_t> candidates_;  // scratch of candidates()
+  std::vector<uint64_t> ranked_;      // scratch of candidates(): rank << 32 | vertex
 };
 
 }  // namespace

@@ -31,7 +31,7 @@ constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
 // 4.0: the compact index (boxes relative to their node, 16-bit level errors, triangle counts and ids
 // as differences); 3.0: the butterfly's wing vertices (2.x tiles were coded with a predictor that took
 // the edge's own triangles for its wings); 2.1 had defined kFlagCodecExtension, which 3.0 keeps.
-constexpr uint16_t kMajor = 10;
+constexpr uint16_t kMajor = 11;
 constexpr uint16_t kMinor = 0;
 constexpr uint32_t kByteOrderMark = 0x01020304;  // 04 03 02 01 in a little-endian file
 constexpr uint32_t kKnownFlags = kFlagCodecExtension;

@@ -138,8 +138,9 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   EXPECT_GT(one.size(), 1000u);
   EXPECT_TRUE(one == two);
   // Golden: the whole container (remesher, coder, index). Update only with a format change or an
-  // intended change of the encoder's output (last: container 10.0, the same level's earlier neighbours
-  // as the details' contexts, 2026-12-25; before: normal offsets placed where the line crosses the
+  // intended change of the encoder's output (last: container 11.0, the base's ranked candidates, "more"
+  // contexts, recent escapes and positions in the order of best support, 2026-12-25; before: container
+  // 10.0, the same level's earlier neighbours as the details' contexts, 2026-12-25; before: normal offsets placed where the line crosses the
   // foot's triangle, 2026-12-25; before: container 9.0, dual-rate probabilities and adaptive
   // magnitude escapes, 2026-12-25; before: the allocation's own weights, coarse levels weighing less,
   // 2026-12-25; before: the BVH in Morton order, whose ties between equally
@@ -155,7 +156,7 @@ TEST(ModelCoder, FilesAreIdenticalForAnyThreadCount) {
   // and 512-byte pages, 2026-12-21; feature snapping, 2026-12-18; buckets of at most eight patches, so
   // this sphere is cut in two; container 3.0, the butterfly's wings).
   const auto* data = reinterpret_cast<const uint8_t*>(one.data());
-  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 1319222513872208549ull) << one.size();
+  EXPECT_EQ(checksum64(std::span<const uint8_t>(data, one.size())), 9690524816874842832ull) << one.size();
 }
 
 TEST(ModelCoder, FinerQualityCostsBytesAndBuysAccuracy) {

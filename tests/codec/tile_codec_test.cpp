@@ -158,12 +158,14 @@ TEST(BaseCoder, RoundTripsRemeshedBasesAndMessyTriangleSets) {
       EXPECT_FALSE(codec::decode_base(bytes, in.vertices + 1, static_cast<uint32_t>(in.triangles.size()), decoded, &why));
     }
   }
-  // Connectivity is cheap: a few bits per base vertex besides the positions.
+  // Connectivity is cheap: under 3 bits per base vertex besides the positions (all zero here). This
+  // base took 3.5 bits before the candidates were ranked, the "more" bits took the boundary found so
+  // far as context and escapes were coded by how recent they are (container 11.0: 2.5).
   std::vector<uint8_t> bytes;
   std::vector<uint32_t> order;
   const auto& b = inputs.front();
   codec::encode_base(b, std::vector<codec::LatticeCoordinates>(b.vertices, codec::LatticeCoordinates{}), 1, bytes, order);
-  EXPECT_LT(bytes.size() * 8.0 / b.vertices, 6.0) << "bits per base vertex for the connectivity";
+  EXPECT_LT(bytes.size() * 8.0 / b.vertices, 3.0) << "bits per base vertex for the connectivity";
   // Interior positions in the frame cost fewer bits with a coarser tangential step.
   std::vector<uint8_t> fine, coarse;
   codec::encode_base(b, positions.front(), 1, fine, order);
@@ -466,9 +468,9 @@ TEST(CoefficientCoder, RoundTripsLatticeChunksAndDecodesPrefixes) {
 }
 
 constexpr size_t kGoldenTileBytes = 347;
-constexpr uint64_t kGoldenTileChecksum = 15023720565652235873ull;
+constexpr uint64_t kGoldenTileChecksum = 10231931321313496428ull;
 constexpr size_t kGoldenLatticeTileBytes = 375;
-constexpr uint64_t kGoldenLatticeTileChecksum = 1173527502670560674ull;
+constexpr uint64_t kGoldenLatticeTileChecksum = 4982878351534467728ull;
 
 // The model's parameters round-trip through the index's blob, the lattice coming from the header;
 // steps off the lattice step's eighth-octave grid are refused, and so are truncated or extended blobs.
@@ -540,7 +542,9 @@ TEST(TileCodec, NonManifoldBasesDecodeEveryLevel) {
   // encoder-only change that every decoder reads unchanged (2026-12-18: the scalar rounding 0.375 ->
   // 0.5; 2026-12-25, container 9.0: dual-rate probabilities chosen per stream, adaptive magnitude
   // escapes: 436 -> 326 bytes; container 10.0: the same level's neighbours as contexts, 326 -> 347
-  // bytes on this small tile of periodic details, where more contexts learn for longer).
+  // bytes on this small tile of periodic details, where more contexts learn for longer; container
+  // 11.0: the base's ranked candidates, "more" contexts, recent escapes and position order, 347 bytes
+  // again on this base of 16 vertices).
   EXPECT_EQ(coded.bytes.size(), kGoldenTileBytes);
   EXPECT_EQ(checksum64(coded.bytes), kGoldenTileChecksum) << std::hex << checksum64(coded.bytes);
   // The same tile with the lattice quantizer (its interior vertices are lattice points).

@@ -257,22 +257,24 @@ TEST(Container, OtherVersionsAndFlagsAreRefusedClearly) {
     }
     return std::string("opened");
   };
-  EXPECT_NE(patched(8, 11, 4).find("container version 11.0 (this build reads 10.x)"), std::string::npos);  // major 11, minor 0
-  // 9.x: details coded without the same level's neighbours as contexts; 8.x: single-rate probabilities
+  EXPECT_NE(patched(8, 12, 4).find("container version 12.0 (this build reads 11.x)"), std::string::npos);  // major 12, minor 0
+  // 10.x: the base's connectivity without ranked candidates, its positions in vertex order; 9.x:
+  // details coded without the same level's neighbours as contexts; 8.x: single-rate probabilities
   // and 14 unary magnitude bins; 7.x: the update step's weight 0.25;
   // 6.x: signs coded without contexts; 5.x: the base positions
   // before their connectivity, f64 steps; 4.x: the index with every tile entry inside; 3.x: the older
   // index layout; 2.x: an older wavelet predictor; refused with the way out.
-  EXPECT_NE(patched(8, 9, 4).find("container version 9.0 (this build reads 10.x; rebuild it from its mesh"), std::string::npos);
-  EXPECT_NE(patched(8, 8, 4).find("container version 8.0 (this build reads 10.x; rebuild it from its mesh"), std::string::npos);
-  EXPECT_NE(patched(8, 7, 4).find("container version 7.0 (this build reads 10.x; rebuild it from its mesh"), std::string::npos);
-  EXPECT_NE(patched(8, 6, 4).find("container version 6.0 (this build reads 10.x; rebuild it from its mesh"), std::string::npos);
-  EXPECT_NE(patched(8, 5, 4).find("container version 5.0 (this build reads 10.x; rebuild it from its mesh"), std::string::npos);
-  EXPECT_NE(patched(8, 4, 4).find("container version 4.0 (this build reads 10.x; rebuild it from its mesh"), std::string::npos);
-  EXPECT_NE(patched(8, 3, 4).find("container version 3.0 (this build reads 10.x; rebuild it from its mesh"), std::string::npos);
-  EXPECT_NE(patched(8, 2 | (1u << 16), 4).find("container version 2.1 (this build reads 10.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 10, 4).find("container version 10.0 (this build reads 11.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 9, 4).find("container version 9.0 (this build reads 11.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 8, 4).find("container version 8.0 (this build reads 11.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 7, 4).find("container version 7.0 (this build reads 11.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 6, 4).find("container version 6.0 (this build reads 11.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 5, 4).find("container version 5.0 (this build reads 11.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 4, 4).find("container version 4.0 (this build reads 11.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 3, 4).find("container version 3.0 (this build reads 11.x; rebuild it from its mesh"), std::string::npos);
+  EXPECT_NE(patched(8, 2 | (1u << 16), 4).find("container version 2.1 (this build reads 11.x; rebuild it from its mesh"), std::string::npos);
   EXPECT_NE(patched(8, 1, 4).find("container version 1.0"), std::string::npos);
-  EXPECT_EQ(patched(10, 7, 2), "opened");  // a later minor version of 10 reads
+  EXPECT_EQ(patched(11, 7, 2), "opened");  // a later minor version of 11 reads
   EXPECT_NE(patched(12, 4, 4).find("unknown header flags 4"), std::string::npos);
   EXPECT_EQ(patched(12, kFlagCodecExtension, 4), "opened");  // defined in 2.1, kept since
   EXPECT_NE(patched(16, 0x04030201, 4).find("bad byte-order mark"), std::string::npos);

@@ -86,7 +86,7 @@ TEST(BuildTool, InfoSummarizesAndVerifiesAContainer) {
   EXPECT_EQ(j["level_error"].back().get<double>(), 0.0);
   r = run_command(info + " --verify " + dir.file("m.ooc"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_NE(r.output.find("format: ooc container 10."), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("format: ooc container 11."), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("pages verified: " + std::to_string(j["pages"].get<uint64_t>()) + " of "), std::string::npos) << r.output;
   // One byte of the tile data (it starts after the 168-byte header) flipped.
   std::string bytes = read_text(dir.file("m.ooc"));
