@@ -270,9 +270,18 @@ class Traversal {
       }
     };
     std::vector<uint8_t> decoded(n, 0);
+    // Whether triangle ti is among the entries of edge (a, b) that across() looks at.
+    auto listed = [&](uint32_t a, uint32_t b, uint32_t ti) {
+      const uint64_t key = edge_key(a, b);
+      auto it = std::lower_bound(edge_triangles.begin(), edge_triangles.end(), std::make_pair(key, uint32_t{0}));
+      for (int seen = 0; it != edge_triangles.end() && it->first == key && seen < kEdgeTrianglesSeen; ++it, ++seen)
+        if (it->second == ti) return true;
+      return false;
+    };
     // A vertex's support: the parallelograms its prediction would have now, up to kSupportCap (more
     // did not help), over its first kSupportTriangles triangles (a fan of thousands costs no quadratic
-    // time).
+    // time), on an edge only when its own triangle is among the entries looked at: then the vertices
+    // across see it too, so that decoding one of them raises its support (below).
     auto support = [&](uint32_t v) {
       uint32_t parallelograms = 0, seen = 0;
       for (const uint32_t ti : around.around(v)) {
@@ -280,7 +289,7 @@ class Traversal {
         const Triangle& t = tris_[ti];
         const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
         const uint32_t a = t[(k + 1) % 3], b = t[(k + 2) % 3];
-        if (decoded[a] && decoded[b]) across(a, b, ti, [&](uint32_t c) { parallelograms += decoded[c]; });
+        if (decoded[a] && decoded[b] && listed(a, b, ti)) across(a, b, ti, [&](uint32_t c) { parallelograms += decoded[c]; });
       }
       return std::min(parallelograms, kSupportCap);
     };
@@ -364,7 +373,8 @@ class Traversal {
         if (!(std::fabs(y[c]) < kLatticeLimit)) return false;
       decoded[v] = 1;
       last = v;
-      // The supports that v changes: its neighbours', and those of the vertices across its opposite edges.
+      // The supports that v changes: its neighbours', and those of the vertices across its opposite
+      // edges (only those listed count v, and across() visits exactly them).
       for (const uint32_t ti : around.around(v)) {
         const Triangle& t = tris_[ti];
         const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
