@@ -258,26 +258,32 @@ class Traversal {
     for (uint32_t t = 0; t < nt; ++t)
       for (int k = 0; k < 3; ++k) edge_triangles.push_back({edge_key(tris_[t][k], tris_[t][(k + 1) % 3]), t});
     std::sort(edge_triangles.begin(), edge_triangles.end());
-    // The first few triangles on an edge only, so that an edge of thousands (a hostile "book") costs
-    // no quadratic time; `visit(c)` for each third vertex c across (a, b) from triangle ti.
-    auto across = [&](uint32_t a, uint32_t b, uint32_t ti, auto&& visit) {
-      const uint64_t key = edge_key(a, b);
-      auto it = std::lower_bound(edge_triangles.begin(), edge_triangles.end(), std::make_pair(key, uint32_t{0}));
-      for (int seen = 0; it != edge_triangles.end() && it->first == key && seen < kEdgeTrianglesSeen; ++it, ++seen) {
-        if (it->second == ti) continue;
-        const Triangle& u = tris_[it->second];
-        visit(u[0] != a && u[0] != b ? u[0] : u[1] != a && u[1] != b ? u[1] : u[2]);
+    // Per triangle ti and corner k, the third vertices of the triangles across the opposite edge (a, b),
+    // in (key, triangle) order, from the first kEdgeTrianglesSeen entries of the edge's list only (an
+    // edge of thousands, a hostile "book", costs no quadratic time), and whether ti is among them.
+    struct Across {
+      uint32_t c[kEdgeTrianglesSeen];
+      uint8_t count = 0;
+      bool listed = false;
+    };
+    std::vector<Across> across(size_t{3} * nt);
+    for (uint32_t ti = 0; ti < nt; ++ti)
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = tris_[ti][(k + 1) % 3], b = tris_[ti][(k + 2) % 3];
+        const uint64_t key = edge_key(a, b);
+        Across& e = across[size_t{3} * ti + k];
+        auto it = std::lower_bound(edge_triangles.begin(), edge_triangles.end(), std::make_pair(key, uint32_t{0}));
+        for (int seen = 0; it != edge_triangles.end() && it->first == key && seen < kEdgeTrianglesSeen; ++it, ++seen) {
+          if (it->second == ti) {
+            e.listed = true;
+            continue;
+          }
+          const Triangle& u = tris_[it->second];
+          e.c[e.count++] = u[0] != a && u[0] != b ? u[0] : u[1] != a && u[1] != b ? u[1] : u[2];
+        }
       }
-    };
+    auto corner_of = [&](uint32_t ti, uint32_t v) { return tris_[ti][0] == v ? 0 : tris_[ti][1] == v ? 1 : 2; };
     std::vector<uint8_t> decoded(n, 0);
-    // Whether triangle ti is among the entries of edge (a, b) that across() looks at.
-    auto listed = [&](uint32_t a, uint32_t b, uint32_t ti) {
-      const uint64_t key = edge_key(a, b);
-      auto it = std::lower_bound(edge_triangles.begin(), edge_triangles.end(), std::make_pair(key, uint32_t{0}));
-      for (int seen = 0; it != edge_triangles.end() && it->first == key && seen < kEdgeTrianglesSeen; ++it, ++seen)
-        if (it->second == ti) return true;
-      return false;
-    };
     // A vertex's support: the parallelograms its prediction would have now, up to kSupportCap (more
     // did not help), over its first kSupportTriangles triangles (a fan of thousands costs no quadratic
     // time), on an edge only when its own triangle is among the entries looked at: then the vertices
@@ -286,10 +292,10 @@ class Traversal {
       uint32_t parallelograms = 0, seen = 0;
       for (const uint32_t ti : around.around(v)) {
         if (++seen > kSupportTriangles || parallelograms >= kSupportCap) break;
-        const Triangle& t = tris_[ti];
-        const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
-        const uint32_t a = t[(k + 1) % 3], b = t[(k + 2) % 3];
-        if (decoded[a] && decoded[b] && listed(a, b, ti)) across(a, b, ti, [&](uint32_t c) { parallelograms += decoded[c]; });
+        const int k = corner_of(ti, v);
+        const Across& e = across[size_t{3} * ti + k];
+        if (!e.listed || !decoded[tris_[ti][(k + 1) % 3]] || !decoded[tris_[ti][(k + 2) % 3]]) continue;
+        for (int j = 0; j < e.count; ++j) parallelograms += decoded[e.c[j]];
       }
       return std::min(parallelograms, kSupportCap);
     };
@@ -318,21 +324,22 @@ class Traversal {
       Frame f{};
       bool framed = false;
       for (const uint32_t ti : around.around(v)) {
-        const Triangle& t = tris_[ti];
-        const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
-        const uint32_t a = t[(k + 1) % 3], b = t[(k + 2) % 3];
+        const int k = corner_of(ti, v);
+        const uint32_t a = tris_[ti][(k + 1) % 3], b = tris_[ti][(k + 2) % 3];
         for (uint32_t w : {a, b})
           if (decoded[w]) {
             for (int c = 0; c < 3; ++c) neighbours[c] += position_[w][c];
             ++decoded_neighbours;
           }
         if (!decoded[a] || !decoded[b]) continue;
-        across(a, b, ti, [&](uint32_t c) {
-          if (!decoded[c]) return;
+        const Across& e = across[size_t{3} * ti + k];
+        for (int i = 0; i < e.count; ++i) {
+          const uint32_t c = e.c[i];
+          if (!decoded[c]) continue;
           for (int j = 0; j < 3; ++j) sum[j] += position_[a][j] + position_[b][j] - position_[c][j];
           ++parallelograms;
           if (!framed) framed = frame(position_[a], position_[b], position_[c], f);
-        });
+        }
       }
       LatticeCoordinates x{};
       if constexpr (Encode) x = (*in_position_)[old_of_new_[v]];
@@ -374,14 +381,14 @@ class Traversal {
       decoded[v] = 1;
       last = v;
       // The supports that v changes: its neighbours', and those of the vertices across its opposite
-      // edges (only those listed count v, and across() visits exactly them).
+      // edges (a support counts v only where both triangles are among the entries, so that `across`
+      // holds every such vertex).
       for (const uint32_t ti : around.around(v)) {
-        const Triangle& t = tris_[ti];
-        const int k = t[0] == v ? 0 : t[1] == v ? 1 : 2;
-        const uint32_t a = t[(k + 1) % 3], b = t[(k + 2) % 3];
-        raise(a);
-        raise(b);
-        across(a, b, ti, raise);
+        const int k = corner_of(ti, v);
+        raise(tris_[ti][(k + 1) % 3]);
+        raise(tris_[ti][(k + 2) % 3]);
+        const Across& e = across[size_t{3} * ti + k];
+        for (int i = 0; i < e.count; ++i) raise(e.c[i]);
       }
     }
     return true;
