@@ -19,7 +19,9 @@ source "$(dirname "$0")/common.sh"
 results="$root/bench/results"
 rd="$work/rd"
 mkdir -p "$rd" "$results"
-qualities="${OOC_RD_QUALITIES:-36 42 48 54 60 66 72 78 84 90 96 102 108 114 120 132 144}"
+# Every 3 qualities where the 60-75 dB band lies on these meshes (a step of 6 spans about 3 dB there, which
+# interpolating in log rate over-estimates by up to 10% where the curve bends), every 6 around it.
+qualities="${OOC_RD_QUALITIES:-36 42 48 54 57 60 63 66 69 72 75 78 81 84 87 90 93 96 99 102 105 108 111 114 117 120 123 126 132 144}"
 qps="${OOC_RD_QP:-5 6 7 8 9 10 11 12 13 14 15 16}"
 time_quality="${OOC_RD_TIME_QUALITY:-84}"
 time_qp="${OOC_RD_TIME_QP:-11}"
@@ -179,14 +181,14 @@ for m in meshes:
         a, b = rate_at(fronts[m, "ooc"], p), rate_at(fronts[m, "draco"], p)
         q = a / b if a is not None and b is not None else None
         ratios[m, p] = q
-        cells.append(f"{fmt(a, '{:.2f}')} / {fmt(b, '{:.2f}')} = **{fmt(q, '{:.2f}')}**")
+        cells.append(f"{fmt(a, '{:.3f}')} / {fmt(b, '{:.3f}')} = **{fmt(q, '{:.3f}')}**")
         rows.append([m, "rate_at_psnr", p, fmt(a, "{:.4f}"), fmt(b, "{:.4f}"), fmt(q, "{:.4f}")])
     print(f"| {m} | " + " | ".join(cells) + " |")
 def geomean(p):
     vals = [ratios[m, p] for m in meshes if ratios[m, p]]
     if not vals:
         return "—"
-    return f"**{math.exp(sum(map(math.log, vals)) / len(vals)):.2f}** ({len(vals)} of {len(meshes)} meshes)"
+    return f"**{math.exp(sum(map(math.log, vals)) / len(vals)):.3f}** ({len(vals)} of {len(meshes)} meshes)"
 print("| geometric mean of the meshes reached | " + " | ".join(geomean(p) for p in PSNRS) + " |")
 
 ceil = {r["mesh"]: r for r in read(ceiling_csv)}
