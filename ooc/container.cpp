@@ -21,7 +21,8 @@ namespace ooc {
 namespace {
 
 constexpr char kMagic[8] = {'O', 'O', 'C', 'T', 'I', 'L', 'E', 'S'};
-// 10.0: the details' contexts take the same level's earlier neighbours in the chunk (zero flags,
+// 11.0: the base chunk's candidates ranked with a unary index, `more` contexts from the boundary found
+// so far, escapes by recency, positions in the order of most parallelograms; 10.0: the details' contexts take the same level's earlier neighbours in the chunk (zero flags,
 // magnitudes, signs); 9.0: every context's probability the mean of a slow and a fast estimate, magnitudes with 4 unary
 // bins and a context-coded Exp-Golomb exponent; 8.0: the update step's weight 0.375;
 // 7.0: the details' signs coded with contexts (the parents' and the previous detail's signs);
