@@ -1,5 +1,6 @@
 #include "kernels/batch_decoder.h"
 
+#include <malloc.h>
 #include <sys/resource.h>
 #include <tbb/parallel_for.h>
 
@@ -28,7 +29,8 @@ struct ParsedTile {
   std::vector<ButterflyWavelet::Level> tables;
 };
 
-// With OOC_PROFILE_PLAN set, prints the time of each stage of a step to stderr.
+// With OOC_PROFILE_PLAN set, prints the time of each stage of a step to stderr, with its page faults and
+// the heap in use after it.
 class StageClock {
  public:
   explicit StageClock(const char* what) : what_(what), on_(std::getenv("OOC_PROFILE_PLAN") != nullptr), t_(now()), faults_(on_ ? faults() : 0) {}
@@ -36,7 +38,8 @@ class StageClock {
     if (!on_) return;
     const double t = now();
     const long f = faults();
-    std::fprintf(stderr, "%s: %s %.3f s (%ld page faults)\n", what_, stage, t - t_, f - faults_);
+    const struct mallinfo2 heap = mallinfo2();  // the main arena's blocks in use (the plan's tables)
+    std::fprintf(stderr, "%s: %s %.4f s (%ld page faults, %.1f MB of heap in use)\n", what_, stage, t - t_, f - faults_, double(heap.uordblks) / 1e6);
     t_ = t;
     faults_ = f;
   }

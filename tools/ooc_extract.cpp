@@ -147,8 +147,8 @@ int main(int argc, char** argv) {
     std::printf("\nread: %s of %s\n", ooc::format_bytes(model.bytes_read).c_str(), ooc::format_bytes(container->file_bytes()).c_str());
     // The plan's time that decoding did not hide (waiting for the next batch's read and plan), then all
     // of it: the first plus the decode is the whole decode's time.
-    std::printf("time: device %.3f s, read %.3f s, plan (parse, base, topology) %.3f s not hidden (%.3f s in all), kernel build %.3f s, "
-                "decode %.3f s (%.2f M triangles/s), weld %.3f s\n",
+    std::printf("time: device %.3f s, read %.4f s, plan (parse, base, topology) %.4f s not hidden (%.4f s in all), kernel build %.3f s, "
+                "decode %.4f s (%.2f M triangles/s), weld %.4f s\n",
                 t_device - t0, seconds_read, seconds_waited, seconds_plan, t_build - t_device, seconds_decode,
                 1e-6 * double(triangles) / std::max(1e-9, seconds_decode), t_weld - t_welding);
     const double seconds = t_weld - t_device;

@@ -133,13 +133,31 @@ int parse_levels(const std::string& text, int most) {
   return text == "auto" ? -1 : std::stoi(text);
 }
 
+void skip_heap_head() {
+  static void* filler = nullptr;  // kept (reachable) for the life of the process
+  if (filler) return;
+  constexpr uintptr_t kHugePage = uintptr_t{2} << 20;
+  // A block this large comes from the top of the heap this early (nothing that large was freed yet), and
+  // freed it goes back there: where the next large block will start.
+  void* probe = std::malloc(size_t{256} << 10);
+  if (!probe) return;
+  const auto at = reinterpret_cast<uintptr_t>(probe);
+  std::free(probe);
+  const uintptr_t gap = (kHugePage - at % kHugePage) % kHugePage;
+  constexpr uintptr_t kChunkHeaders = 64;  // malloc's bookkeeping before and after a block
+  if (gap > 4096 + kChunkHeaders) filler = std::malloc(gap - kChunkHeaders);
+}
+
 void prefer_huge_pages(char** argv) {
   const char* choice = std::getenv("OOC_HUGE_PAGES");
   if (choice && std::string(choice) == "0") return;
   const char* tunables = std::getenv("GLIBC_TUNABLES");
   const std::string current = tunables ? tunables : "";
   const std::string wanted = viewer_malloc_tunables(tunables, malloc_arenas_for(file_name_of(own_executable())));
-  if (wanted == current) return;  // already chosen (or restarted)
+  if (wanted == current) {  // already chosen (or restarted)
+    skip_heap_head();
+    return;
+  }
   if (setenv("GLIBC_TUNABLES", wanted.c_str(), 1) != 0) return;
   execv("/proc/self/exe", argv);
   unsetenv("GLIBC_TUNABLES");  // the restart failed: go on as we are

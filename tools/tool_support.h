@@ -38,8 +38,16 @@ uint64_t parse_count(const std::string& text, const std::string& what);
 // process's first frame (decode tables, llvmpipe's buffers). Call it first in main(). Returns when no
 // restart is needed or possible. The installed programs start through tools/launcher.cpp, which sets
 // the tunables first, so that this restart (a second load of the large libraries, ~0.1 s) only
-// happens when libexec/ is run directly.
+// happens when libexec/ is run directly. With the tunables in place it also moves the heap's next
+// blocks to where its huge pages begin (skip_heap_head).
 void prefer_huge_pages(char** argv);
+
+// glibc's heap starts at a random address, and the stretch up to the first 2 MiB boundary cannot be a
+// huge page: the first megabyte or so a program allocates takes a 4 KiB fault per page (a public mesh's
+// decode plan: about 200, at 8-10 us each on this virtualised machine, ~2 ms of a 12 ms decode). One
+// block spanning the rest of that stretch, allocated once and never touched, moves what follows onto
+// huge pages. Called by prefer_huge_pages; a no-op the second time.
+void skip_heap_head();
 
 // --levels of ooc-build and ooc-remesh: "auto" (-1: ooc::codec::automatic_levels() decides once the
 // partition is known) or a count from 0 to `most`. Throws invalid_argument naming the option; the
