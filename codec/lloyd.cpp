@@ -152,6 +152,64 @@ void farthest_point_seeds(const PatchSurface& surface, Voronoi& voronoi, std::ve
   }
 }
 
+uint32_t seed_small_closed_components(const PatchSurface& surface, Voronoi& voronoi, std::vector<Seed>& seeds,
+                                      const std::vector<BoundaryBinding>& bindings, uint32_t minimum) {
+  const uint32_t n = surface.vertex_count();
+  // Components by flood fill over the vertex neighbours, numbered in the order of their first vertex.
+  std::vector<uint32_t> component(n, kNone);
+  std::vector<uint32_t> members;     // vertices grouped by component
+  std::vector<uint32_t> first{0};    // per component + 1: its run in `members`
+  std::vector<uint8_t> closed;       // per component
+  for (uint32_t start = 0; start < n; ++start) {
+    if (component[start] != kNone || surface.fan_begin(start) == surface.fan_end(start)) continue;
+    const auto c = static_cast<uint32_t>(closed.size());
+    bool boundary = false;
+    component[start] = c;
+    members.push_back(start);
+    for (size_t i = first.back(); i < members.size(); ++i) {
+      const uint32_t v = members[i];
+      boundary |= surface.on_boundary(v);
+      for (uint32_t e = surface.neighbour_begin(v); e < surface.neighbour_end(v); ++e) {
+        const uint32_t w = surface.neighbour(e);
+        if (component[w] == kNone) {
+          component[w] = c;
+          members.push_back(w);
+        }
+      }
+    }
+    first.push_back(static_cast<uint32_t>(members.size()));
+    closed.push_back(boundary ? 0 : 1);
+  }
+  std::vector<uint32_t> count(closed.size(), 0);
+  for (const Seed& s : seeds) {
+    const uint32_t v = surface.triangles()[s.triangle][0];
+    if (component[v] != kNone) ++count[component[v]];
+  }
+  uint32_t added = 0;
+  bool computed = false;
+  for (uint32_t c = 0; c < closed.size(); ++c) {
+    if (!closed[c] || count[c] >= minimum) continue;
+    if (!computed) {
+      voronoi.compute(seeds, bindings);
+      computed = true;
+    }
+    for (; count[c] < minimum; ++count[c]) {
+      uint32_t best = kNone;
+      double best_d = -1;
+      for (uint32_t i = first[c]; i < first[c + 1]; ++i)
+        if (voronoi.distance(members[i]) > best_d) {
+          best_d = voronoi.distance(members[i]);
+          best = members[i];
+        }
+      if (best == kNone || !(best_d > 0)) break;  // as many seeds as vertices already
+      seeds.push_back({surface.position(best), surface.some_triangle(best), false});
+      voronoi.add_seed(seeds.back(), static_cast<uint32_t>(seeds.size() - 1));
+      ++added;
+    }
+  }
+  return added;
+}
+
 std::pair<int, double> lloyd(const PatchSurface& surface, Voronoi& voronoi, std::vector<Seed>& seeds,
                              const std::vector<BoundaryBinding>& bindings, int iterations, double tolerance, bool final_regions) {
   const uint32_t n = surface.vertex_count();

@@ -94,6 +94,14 @@ class Voronoi {
 void farthest_point_seeds(const PatchSurface& surface, Voronoi& voronoi, std::vector<Seed>& seeds,
                           const std::vector<BoundaryBinding>& bindings, uint32_t count);
 
+// Tops up the seeds of every closed connected component of the surface (one with no boundary vertex)
+// that holds fewer than `minimum`, each new one at the vertex of that component farthest from the seeds
+// so far. A component far smaller than a base triangle (a loose bead or speck of a scan) gets a seed or
+// none from farthest-point sampling over the whole patch, and a closed base needs four vertices at least.
+// Returns how many were added; `voronoi` then holds the regions of all seeds.
+uint32_t seed_small_closed_components(const PatchSurface& surface, Voronoi& voronoi, std::vector<Seed>& seeds,
+                                      const std::vector<BoundaryBinding>& bindings, uint32_t minimum);
+
 // Lloyd iterations on the movable seeds: each moves to the mass centroid of its region, projected onto
 // the surface. Stops when the largest move is below `tolerance` or after `iterations`. Returns the
 // iterations run and the last largest move. With `final_regions`, `voronoi` then holds the regions of

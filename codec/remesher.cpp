@@ -37,6 +37,13 @@ uint64_t edge_key(uint32_t a, uint32_t b) { return (uint64_t{std::min(a, b)} << 
 
 // A boundary edge of the semi-regular mesh: its curve and the parameters of its two ends
 // (`lo` for the smaller vertex index).
+// The fewest seeds a closed component of a patch starts with (seed_small_closed_components): an
+// octahedron's six. With the one or none that farthest-point sampling gives a component far smaller than
+// a base triangle (beads of a scan), the repairs dropped its seeds as islands until it had none and the
+// patch fell back, its input decimated to flat tetrahedra (eight spheres of 128 faces: 34 dB at level 4,
+// and the repairs crashed once no seed was left); with four, a tetrahedron's, the repairs ran 4 rounds
+// (50 spheres) and gave 98% of triangles at 30 degrees or more; with six, none and 100% (BENCHMARKS.md).
+constexpr uint32_t kSeedsPerClosedComponent = 6;
 constexpr double kSecondWalk = 0.03;  // of the edge's length (split_edge)
 // Thin parts in the base (build_base, add_thin_part_seeds, RemeshOptions::thin_part_rounds): a vertex lies
 // around the rim from its region's seed when their normals' cosine is below kWrapCosine (78 degrees) and
@@ -214,6 +221,7 @@ class Remesher {
     auto interior = static_cast<uint32_t>(std::max(1.0, std::round(interior_area / cell)));
     if (sampled_.empty()) {
       farthest_point_seeds(surface_, voronoi_, seeds_, bindings_, interior);
+      seed_small_closed_components(surface_, voronoi_, seeds_, bindings_, kSeedsPerClosedComponent);
       sampled_ = seeds_;
     } else {
       seeds_ = sampled_;
@@ -414,7 +422,8 @@ class Remesher {
       for (uint32_t v = 0; v < surface_.vertex_count(); ++v)
         if (label[v] < seeds_.size()) by_mass[label[v]].first -= surface_.mass(v);
       std::sort(by_mass.begin(), by_mass.end());
-      for (size_t i = 0; i < std::max<size_t>(1, by_mass.size() / 10); ++i) regions.push_back(by_mass[i].second);
+      // (No seeds left at all, when every one was an island and went: nothing to add to.)
+      for (size_t i = 0; i < std::min(by_mass.size(), std::max<size_t>(1, by_mass.size() / 10)); ++i) regions.push_back(by_mass[i].second);
     }
     std::vector<uint32_t> farthest(seeds_.size(), UINT32_MAX);
     for (uint32_t v = 0; v < surface_.vertex_count(); ++v) {

@@ -756,6 +756,55 @@ TEST(Remesh, AFallbackNextToARawSeamDoesNotWeldIntoAPillow) {
   EXPECT_EQ(compute_mesh_statistics(codec::weld_level(t.model, 0)).non_manifold_edges, 0u);
 }
 
+// Beads: closed components far smaller than a base triangle (a sphere of 128 faces, a fifth of the base
+// edge across), many in one patch. Farthest-point sampling gives each one seed or none; before every
+// closed component started with six, the repairs dropped the lone seeds as islands, the patch fell back
+// to its input decimated to flat tetrahedra (34 dB at level 4), and once no seed was left they crashed.
+TEST(Remesh, EveryBeadOfAPatchGetsABaseOfItsOwn) {
+  ScratchDir dir;
+  TriangleMesh sphere;  // an octahedron split twice, on the unit sphere
+  sphere.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  sphere.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  for (int split = 0; split < 2; ++split) {
+    std::map<std::pair<uint32_t, uint32_t>, uint32_t> middle;
+    auto mid = [&](uint32_t a, uint32_t b) {
+      const auto [it, added] = middle.emplace(std::minmax(a, b), static_cast<uint32_t>(sphere.positions.size()));
+      if (added) sphere.positions.push_back(Vec3f(normalized(Vec3d(sphere.positions[a]) + Vec3d(sphere.positions[b]))));
+      return it->second;
+    };
+    std::vector<Triangle> finer;
+    for (const Triangle& t : sphere.triangles) {
+      const uint32_t ab = mid(t[0], t[1]), bc = mid(t[1], t[2]), ca = mid(t[2], t[0]);
+      finer.insert(finer.end(), {{t[0], ab, ca}, {ab, t[1], bc}, {ca, bc, t[2]}, {ab, bc, ca}});
+    }
+    sphere.triangles = std::move(finer);
+  }
+  TriangleMesh beads;
+  constexpr int kBeads = 8;
+  for (int i = 0; i < kBeads; ++i) {
+    const Vec3f centre{3.0f * float(i % 2), 3.0f * float((i / 2) % 2), 3.0f * float(i / 4)};
+    const float radius = 0.2f + 0.025f * float(i);
+    const auto first = static_cast<uint32_t>(beads.positions.size());
+    for (const Vec3f& p : sphere.positions) beads.positions.push_back(centre + p * radius);
+    for (const Triangle& t : sphere.triangles) beads.triangles.push_back({first + t[0], first + t[1], first + t[2]});
+  }
+  write_ply(dir.file("beads.ply"), beads);
+  const auto part = partition_of(dir.file("beads.ply"), dir, 65536);
+  ASSERT_EQ(part->patches().size(), 1u);
+  codec::ModelRemeshOptions o;
+  o.levels = 4;
+  const ModelRemesh model = codec::remesh_model(*part, o);
+  EXPECT_EQ(model.summary.fallbacks, 0u);
+  EXPECT_GT(model.summary.base_edge, 2 * 0.375);  // the beads are smaller than a base triangle
+  EXPECT_EQ(model.patches[0].result.mesh.level_end[0], uint32_t{6 * kBeads});
+  const MeshStatistics in = compute_mesh_statistics(dir.file("beads.ply"));
+  for (int k = 0; k <= o.levels; ++k) expect_welded_like_input(model, in, k);
+  // Every bead there, on its sphere: within 5% of the smallest bead's radius of the input (its facets' creases;
+  // the fallback's tetrahedra were 0.42 off).
+  const DistanceReport d = compare_meshes(beads, codec::weld_level(model, o.levels));
+  EXPECT_LT(d.hausdorff_sym, 0.05 * 0.2) << d.hausdorff_ab << " " << d.hausdorff_ba;
+}
+
 // A patch that still gets no base keeps its input triangles coarsened by edge collapses (its boundary
 // kept whole), not the input itself, which its levels would refine to 4^L times its triangles. Patches of
 // 256 faces (2-3 base vertices inside each) still leave one such patch in this terrain.
