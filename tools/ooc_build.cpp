@@ -232,6 +232,13 @@ int main(int argc, char** argv) {
 
     ooc::release_free_memory();
     if (stop_after.empty()) {
+      // A surface without area (every triangle's corners collinear) has nothing for the remesher to
+      // sample nor for the coder to scale its steps to.
+      double area = 0;
+      for (const auto& p : part->patches()) area += p.area;
+      if (!(area > 0))
+        ooc::fail(ooc::ErrorKind::unsupported, input + ": the surface has no area (all of its " + std::to_string(part->stats().input_triangles) +
+                                                   " triangles are degenerate): there is nothing to remesh and code");
       // Stages 2 and 3: remeshing and coding in the pool, then the container.
       ooc::codec::ModelCodeOptions co;
       co.remesh = remesh.options;

@@ -116,6 +116,13 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
   write_bytes(dir.file("bad.ply"), "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
                                    "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
                                    "0 0 0\n1 1 1\n3 0 1 7\n");
+  // Every triangle's corners on one line: no area to remesh or code (it stopped on a coding step out of
+  // range, which named neither the file nor the cause).
+  std::string line = "ply\nformat ascii 1.0\nelement vertex 40\nproperty float x\nproperty float y\nproperty float z\n"
+                     "element face 38\nproperty list uchar int vertex_indices\nend_header\n";
+  for (int i = 0; i < 40; ++i) line += std::to_string(i) + " 0 0\n";
+  for (int i = 0; i < 38; ++i) line += "3 " + std::to_string(i) + " " + std::to_string(i + 1) + " " + std::to_string(i + 2) + "\n";
+  write_bytes(dir.file("line.ply"), line);
   SynthOptions so;
   so.faces = 20000;
   write_synthetic_ply(dir.file("ok.ply"), so, false);
@@ -124,6 +131,7 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
     int code;
   };
   const std::vector<Case> cases = {
+      {dir.file("line.ply") + " -o " + dir.file("x.ooc"), "line.ply: the surface has no area (all of its 38 triangles are degenerate)", 1},
       {dir.file("bad.ply") + " --stop-after partition", "bad.ply: element 'face' record 0 (line 12): vertex index 7 out of range", 1},
       {dir.file("none.ply") + " --stop-after partition", "none.ply", 1},
       {dir.file("ok.ply"), "-o OUT.ooc is required", 2},
@@ -154,7 +162,7 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
     EXPECT_NE(r.output.find(c.expect), std::string::npos) << c.args << "\n" << r.output;
     EXPECT_NE(r.output.find("error"), std::string::npos) << r.output;
   }
-  EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"bad.ply", "ok.ply"}));
+  EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"bad.ply", "line.ply", "ok.ply"}));
 }
 
 // A --rate below what the coarsest quality takes still gives a file, coded at the coarsest, and says so;
