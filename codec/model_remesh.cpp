@@ -223,11 +223,11 @@ TriangleMesh weld_level(const ModelRemesh& model, int level) {
 
 namespace {
 
-// The base vertex count of the whole model: the explicit one, else vertex_ratio x input / 4^levels,
-// at least four per patch.
+// The base vertex count of the whole model: the explicit one, else vertex_ratio x input / 4^levels up to
+// kMostBaseVertexShare of the input's vertices, at least four per patch.
 double base_vertex_count(double input_vertices, double patches, double vertex_ratio, uint64_t base_vertices, int levels) {
   if (base_vertices > 0) return double(base_vertices);
-  return std::max(4.0 * patches, vertex_ratio * input_vertices / std::pow(4.0, levels));
+  return std::max(4.0 * patches, std::min(kMostBaseVertexShare * input_vertices, vertex_ratio * input_vertices / std::pow(4.0, levels)));
 }
 
 // Equilateral triangles with V vertices over the area A have edges sqrt(2 A / (sqrt(3) V)).

@@ -17,9 +17,19 @@
 
 namespace ooc::codec {
 
+// The base mesh is a simplification of the input: Lloyd moves its seeds over the input's vertices, and with
+// about as many seeds as vertices the regions are single vertices that no iteration settles (bunny with one
+// level at the default ratio, a base of 0.6 x its vertices: 6.8 s instead of 0.5). The vertex ratio's base
+// is capped at this share of the input's vertices (so with 0 or 1 levels the finest level has fewer
+// vertices than the ratio asks).
+inline constexpr double kMostBaseVertexShare = 0.25;
+// The most finest-level vertices per input vertex an explicit base vertex count may ask for, as the
+// vertex ratio's range (ooc-build and ooc-remesh refuse more: the finest level is what fills memory).
+inline constexpr double kMostVertexRatio = 16;
+
 struct ModelRemeshOptions {
   int levels = 4;
-  uint64_t base_vertices = 0;  // for the whole model; 0: vertex_ratio x input vertices / 4^levels
+  uint64_t base_vertices = 0;  // for the whole model; 0: vertex_ratio x input vertices / 4^levels (capped: kMostBaseVertexShare)
   double vertex_ratio = 2.5;   // the finest level's vertices over the input's, roughly (fidelity seeds add some)
   double adaptive = 0;
   double curvature_weight = 1.0;

@@ -4,11 +4,13 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <string>
 
 #include "codec/model_remesh.h"
+#include "ooc/error.h"
 #include "partition/partition.h"
 #include "tools/tool_support.h"
 
@@ -43,7 +45,7 @@ struct RemeshFlags {
     app.add_option("--vertex-ratio", options.vertex_ratio,
                    "The finest level's vertices over the input's, roughly (the base mesh gets ratio x input / 4^levels; fidelity seeds add a few)")
         ->capture_default_str()
-        ->check(finite_range(0.01, 16.0))
+        ->check(finite_range(0.01, codec::kMostVertexRatio))
         ->excludes("--base-vertices");
     app.add_option("--adaptive", options.adaptive, "Subdivide only triangles whose regions all weigh at least EPS")->check(finite_range(0.0));
     app.add_option("--snap", options.snap_distance,
@@ -72,6 +74,17 @@ struct RemeshFlags {
         asked, patch_faces, !patch_faces_given, options);
     options.levels = chosen.levels;
     if (!quiet && asked < 0) std::printf("levels: %d (auto), patches of up to %u faces\n", chosen.levels, chosen.patch_faces);
+    const double input_vertices = double(chosen.part->stats().input_vertices), finer = std::pow(4.0, chosen.levels);
+    auto whole = [](double x) { return std::to_string(static_cast<unsigned long long>(std::llround(x))); };
+    if (options.base_vertices > 0 && double(options.base_vertices) * finer > codec::kMostVertexRatio * input_vertices)
+      fail(ErrorKind::invalid_argument, "--base-vertices " + std::to_string(options.base_vertices) + ": with " + std::to_string(chosen.levels) +
+                                            " levels the finest level would have about " + whole(double(options.base_vertices) * finer) +
+                                            " vertices, over " + whole(codec::kMostVertexRatio) + " times the input's " + whole(input_vertices) +
+                                            ": ask for fewer base vertices or levels");
+    if (!quiet && options.base_vertices == 0 && options.vertex_ratio / finer > codec::kMostBaseVertexShare)
+      std::printf("note: with %d level%s the base mesh is capped at a quarter of the input's vertices (a simplification of it): the finest level "
+                  "has about %.2f times the input's vertices, not %g\n",
+                  chosen.levels, chosen.levels == 1 ? "" : "s", codec::kMostBaseVertexShare * finer, options.vertex_ratio);
     return chosen;
   }
 };

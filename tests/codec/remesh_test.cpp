@@ -458,6 +458,14 @@ TEST(Remesh, TheVertexRatioSetsTheFinestLevelsSize) {
     EXPECT_GT(got, 0.8 * ratio) << ratio;
     EXPECT_LT(got, 1.25 * ratio) << ratio;
   }
+  // With one level the ratio's base would be 0.6 x the input's vertices: capped at a quarter (a base is
+  // a simplification; with about as many seeds as vertices Lloyd settles nothing and took 14 x as long).
+  codec::ModelRemeshOptions one;
+  one.levels = 1;
+  const ModelRemesh model = codec::remesh_model(*part, one);
+  const double base = static_cast<double>(codec::weld_level(model, 0).positions.size()) / input;
+  EXPECT_GT(base, 0.8 * codec::kMostBaseVertexShare);
+  EXPECT_LT(base, 1.25 * codec::kMostBaseVertexShare);
 }
 
 // --levels auto: five levels where a five-level base mesh is small against the model (edges at most 2%

@@ -141,6 +141,8 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio 1000", "--vertex-ratio", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio nan", "--vertex-ratio", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --vertex-ratio 3 --base-vertices 100", "excludes", 2},
+      // 100000 base vertices refined 4 times: 25.6M finest vertices for 10k input ones (it ran past --memory).
+      {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --base-vertices 100000", "--base-vertices 100000: with 4 levels the finest level would have about 25600000 vertices", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --quantizer vector", "--quantizer", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --open-loop=maybe", "--open-loop", 2},
       {dir.file("ok.ply") + " -o " + dir.file("x.ooc") + " --levels 9", "--levels: '9' is neither auto nor a whole number from 0 to 8", 2},
