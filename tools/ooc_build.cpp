@@ -236,9 +236,11 @@ int main(int argc, char** argv) {
       // sample nor for the coder to scale its steps to.
       double area = 0;
       for (const auto& p : part->patches()) area += p.area;
+      const uint64_t triangles = part->stats().input_triangles;
       if (!(area > 0))
-        ooc::fail(ooc::ErrorKind::unsupported, input + ": the surface has no area (all of its " + std::to_string(part->stats().input_triangles) +
-                                                   " triangles are degenerate): there is nothing to remesh and code");
+        ooc::fail(ooc::ErrorKind::unsupported, input + (triangles == 0 ? std::string(": it has no triangles")
+                                                                      : ": the surface has no area (all of its " + std::to_string(triangles) + " triangles are degenerate)") +
+                                                   ": there is nothing to remesh and code");
       // Stages 2 and 3: remeshing and coding in the pool, then the container.
       ooc::codec::ModelCodeOptions co;
       co.remesh = remesh.options;
