@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   app.add_option("--fov", fov, "Vertical field of view, degrees")->check(ooc::tools::finite_range(1.0, 179.0));
   app.add_option("--width", width, "Image width")->check(CLI::Range(1, 4096));
   app.add_option("--height", height, "Image height")->check(CLI::Range(1, 4096));
-  app.add_option("--pixel-error", pixel_error, "Largest screen-space error of the levels shown, pixels")->check(CLI::PositiveNumber)->check(ooc::tools::finite_range(0.0));
+  app.add_option("--pixel-error", pixel_error, "Largest screen-space error of the levels shown, pixels")->check(ooc::tools::positive_finite());
   app.add_option("--memory", memory_text, "Page cache and decoded geometry budget (e.g. 1G)")->check(ooc::tools::byte_size_validator());
   app.add_option("--device", device, "Decode with OpenCL (opencl), in C++ (cpu), or OpenCL when a device works (auto)")
       ->check(CLI::IsMember({"auto", "opencl", "cpu"}));

@@ -73,6 +73,17 @@ CLI::Validator finite_range(double lo, double hi) {
       "FLOAT", "finite number");
 }
 
+CLI::Validator positive_finite() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        char* end = nullptr;
+        const double x = std::strtod(s.c_str(), &end);
+        if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(x) || !(x > 0)) return "'" + s + "' is not a positive finite number";
+        return {};
+      },
+      "FLOAT", "positive number");
+}
+
 }  // namespace ooc::tools
 
 #include <unistd.h>

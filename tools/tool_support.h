@@ -23,6 +23,8 @@ CLI::Validator byte_size_validator();
 // A CLI11 validator for a finite number in [lo, hi] (hi may be infinite). CLI::Range and
 // CLI::NonNegativeNumber let NaN through: every comparison with it is false.
 CLI::Validator finite_range(double lo, double hi = std::numeric_limits<double>::infinity());
+// A finite number above zero (CLI::PositiveNumber's message prints the largest double in full).
+CLI::Validator positive_finite();
 
 }  // namespace ooc::tools
 

@@ -102,6 +102,9 @@ TEST(ViewTool, BadUsageIsAClearErrorAndLeavesNoImage) {
       {dir.file("missing.ooc") + " -o " + dir.file("x.png"), "missing.ooc", 1},
       {dir.file("m.ply") + " -o " + dir.file("x.png") + " --color-by rainbow", "--color-by", 2},
       {dir.file("m.ply") + " -o " + dir.file("x.png") + " --occlusion maybe", "--occlusion", 2},
+      // (CLI11's own check printed the largest double, 309 digits, as the upper bound.)
+      {dir.file("m.ply") + " -o " + dir.file("x.png") + " --pixel-error 0", "--pixel-error: '0' is not a positive finite number", 2},
+      {dir.file("m.ply") + " -o " + dir.file("x.png") + " --pixel-error nan", "--pixel-error: 'nan' is not a positive finite number", 2},
   };
   for (const Case& c : cases) {
     const auto r = run_command(view + c.args);
