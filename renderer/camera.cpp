@@ -95,7 +95,10 @@ void Camera::validate() const {
   if (height < 1 || height > 16384) bad("height: must be 1..16384");
   const Vec3d d = target - eye;
   if (!(length(d) > 0)) bad("eye and target are the same point");
+  // Finite coordinates whose squares overflow: no direction can be computed from them.
+  if (!std::isfinite(length(d))) bad("eye and target are too far apart (their distance overflows a double)");
   if (!(length(up) > 0)) bad("up: zero vector");
+  if (!std::isfinite(length(up))) bad("up: too long (its length overflows a double)");
   const double s = length(cross(normalized(d), normalized(up)));
   if (!(s > 1e-6)) bad("up: parallel to the view direction");
 }

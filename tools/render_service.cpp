@@ -276,6 +276,7 @@ struct RenderService::Impl {
       throw HttpError{400, "parameter fov: " + *get("fov") + " is outside (1, 179) degrees"};
     camera.up = get("up") ? parse_vector(*get("up"), "up") : Vec3d{0, 1, 0};
     if (length(camera.up) == 0) throw HttpError{400, "parameter up: the zero vector has no direction"};
+    if (!std::isfinite(length(camera.up))) throw HttpError{400, "parameter up: too long (its length overflows a double)"};
     const std::string *eye = get("eye"), *target = get("target"), *fit = get("fit");
     if (!eye != !target) throw HttpError{400, "parameters eye and target go together"};
     if (eye && fit) throw HttpError{400, "parameter fit: give either fit or eye and target"};
@@ -283,11 +284,14 @@ struct RenderService::Impl {
       camera.eye = parse_vector(*eye, "eye");
       camera.target = parse_vector(*target, "target");
       if (length(camera.target - camera.eye) == 0) throw HttpError{400, "parameters eye and target: the same point"};
+      if (!std::isfinite(length(camera.target - camera.eye)))
+        throw HttpError{400, "parameters eye and target: too far apart (their distance overflows a double)"};
       if (length(cross(normalized(camera.target - camera.eye), normalized(camera.up))) < 1e-6)
         throw HttpError{400, "parameter up: parallel to the view direction"};
     } else {
       const Vec3d direction = fit ? parse_vector(*fit, "fit") : Vec3d{0, 0, -1};
       if (length(direction) == 0) throw HttpError{400, "parameter fit: the zero vector has no direction"};
+      if (!std::isfinite(length(direction))) throw HttpError{400, "parameter fit: too long (its length overflows a double)"};
       if (length(cross(normalized(direction), normalized(camera.up))) < 1e-6)
         throw HttpError{400, "parameter up: parallel to the view direction"};
       camera = Camera::fit(job.model->box(), direction, camera.up, camera.fov_y_degrees, camera.width, camera.height);

@@ -121,6 +121,13 @@ TEST(Camera, ValidationNamesTheParameter) {
   bad = c;
   bad.target = bad.eye;
   expect_bad(bad, "same point");
+  // Finite, but their squares overflow (the direction came out as NaN and was called parallel to up).
+  bad = c;
+  bad.eye = {1e300, 0, 0};
+  expect_bad(bad, "too far apart");
+  bad = c;
+  bad.up = {0, 1e300, 0};
+  expect_bad(bad, "up: too long");
 }
 
 }  // namespace
