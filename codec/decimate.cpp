@@ -7,6 +7,9 @@
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 
+#include <cstdint>
+#include <vector>
+
 namespace ooc::codec {
 
 namespace {
@@ -37,6 +40,57 @@ class ModKeepLockedApartT : public OpenMesh::Decimater::ModBaseT<MeshT> {
   }
 };
 
+// No collapse that would leave a connected component with fewer than `kFewestComponentVertices`
+// vertices: a closed bead decimated to a tetrahedron is flat, and the levels refined from it fold onto one
+// side of its surface (eight spheres of 128 faces: 34 dB at level 4). Six, as the remesher's seeds. The
+// decimater caches each candidate's priority and rechecks only the lock at its turn, so a component that
+// reaches the floor has its vertices locked.
+constexpr size_t kFewestComponentVertices = 6;
+template <class MeshT>
+class ModKeepComponentsT : public OpenMesh::Decimater::ModBaseT<MeshT> {
+ public:
+  DECIMATING_MODULE(ModKeepComponentsT, MeshT, KeepComponents);
+  explicit ModKeepComponentsT(MeshT& mesh) : Base(mesh, true) {}
+  void initialize() override {
+    MeshT& m = Base::mesh();
+    constexpr uint32_t kNone = UINT32_MAX;
+    component_.assign(m.n_vertices(), kNone);
+    members_.clear();
+    first_.assign(1, 0);
+    count_.clear();
+    for (const auto start : m.vertices()) {
+      if (component_[static_cast<size_t>(start.idx())] != kNone || m.is_isolated(start)) continue;
+      const auto c = static_cast<uint32_t>(count_.size());
+      component_[static_cast<size_t>(start.idx())] = c;
+      members_.push_back(start);
+      for (size_t i = first_.back(); i < members_.size(); ++i)
+        for (const auto w : m.vv_range(members_[i]))
+          if (component_[static_cast<size_t>(w.idx())] == kNone) {
+            component_[static_cast<size_t>(w.idx())] = c;
+            members_.push_back(w);
+          }
+      first_.push_back(members_.size());
+      count_.push_back(members_.size() - first_[c]);
+      if (count_[c] <= kFewestComponentVertices) lock(c);
+    }
+  }
+  void postprocess_collapse(const CollapseInfo& ci) override {
+    const uint32_t c = component_[static_cast<size_t>(ci.v0.idx())];
+    if (c < count_.size() && --count_[c] <= kFewestComponentVertices) lock(c);
+  }
+
+ private:
+  void lock(uint32_t c) {
+    MeshT& m = Base::mesh();
+    for (size_t i = first_[c]; i < first_[c + 1]; ++i)
+      if (!m.status(members_[i]).deleted()) m.status(members_[i]).set_locked(true);
+  }
+  std::vector<uint32_t> component_;  // per vertex
+  std::vector<typename MeshT::VertexHandle> members_;  // grouped by component
+  std::vector<size_t> first_;        // per component + 1: its run in members_
+  std::vector<size_t> count_;        // per component: its vertices still in the mesh
+};
+
 }  // namespace
 
 std::optional<std::vector<Triangle>> decimate_keeping(const std::vector<Vec3f>& positions, const std::vector<Triangle>& triangles,
@@ -60,9 +114,11 @@ std::optional<std::vector<Triangle>> decimate_keeping(const std::vector<Vec3f>& 
   OpenMesh::Decimater::ModQuadricT<Mesh>::Handle quadric;
   OpenMesh::Decimater::ModNormalFlippingT<Mesh>::Handle no_flips;
   ModKeepLockedApartT<Mesh>::Handle apart;
+  ModKeepComponentsT<Mesh>::Handle components;
   decimater.add(quadric);
   decimater.add(no_flips);
   decimater.add(apart);
+  decimater.add(components);
   if (!decimater.initialize()) return std::nullopt;
   decimater.decimate_to(target_vertices);
   // Without a garbage collection (the decimater only marks what it removes), a vertex's handle is

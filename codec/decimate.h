@@ -1,6 +1,7 @@
 // A coarser copy of a patch's triangles for the remesher's fallback base (remesher.h): quadric-error
 // edge collapses (OpenMesh's decimater) that never remove a locked vertex, never flip a triangle and
-// never change the topology (the link condition), down to about `target_vertices` vertices.
+// never change the topology (the link condition), never leave a connected component with fewer than six
+// vertices (a bead decimated to a tetrahedron is flat), down to about `target_vertices` vertices.
 //
 // Contracts: the result's triangles index the input's vertices (a subset of them: every locked vertex
 // that a triangle used is still used); deterministic; std::nullopt when OpenMesh cannot hold the

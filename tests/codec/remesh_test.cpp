@@ -8,6 +8,7 @@
 #include <string>
 #include <utility>
 
+#include "codec/decimate.h"
 #include "codec/model_remesh.h"
 #include "ooc/error.h"
 #include "ooc/mesh_stats.h"
@@ -768,8 +769,9 @@ TEST(Remesh, AFallbackNextToARawSeamDoesNotWeldIntoAPillow) {
 // edge across), many in one patch. Farthest-point sampling gives each one seed or none; before every
 // closed component started with six, the repairs dropped the lone seeds as islands, the patch fell back
 // to its input decimated to flat tetrahedra (34 dB at level 4), and once no seed was left they crashed.
-TEST(Remesh, EveryBeadOfAPatchGetsABaseOfItsOwn) {
-  ScratchDir dir;
+// Eight spheres of 128 faces (an octahedron split twice), radius 0.2 to 0.375, 3 apart.
+constexpr int kBeads = 8;
+TriangleMesh beads_mesh() {
   TriangleMesh sphere;  // an octahedron split twice, on the unit sphere
   sphere.positions = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
   sphere.triangles = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
@@ -788,7 +790,6 @@ TEST(Remesh, EveryBeadOfAPatchGetsABaseOfItsOwn) {
     sphere.triangles = std::move(finer);
   }
   TriangleMesh beads;
-  constexpr int kBeads = 8;
   for (int i = 0; i < kBeads; ++i) {
     const Vec3f centre{3.0f * float(i % 2), 3.0f * float((i / 2) % 2), 3.0f * float(i / 4)};
     const float radius = 0.2f + 0.025f * float(i);
@@ -796,6 +797,12 @@ TEST(Remesh, EveryBeadOfAPatchGetsABaseOfItsOwn) {
     for (const Vec3f& p : sphere.positions) beads.positions.push_back(centre + p * radius);
     for (const Triangle& t : sphere.triangles) beads.triangles.push_back({first + t[0], first + t[1], first + t[2]});
   }
+  return beads;
+}
+
+TEST(Remesh, EveryBeadOfAPatchGetsABaseOfItsOwn) {
+  ScratchDir dir;
+  const TriangleMesh beads = beads_mesh();
   write_ply(dir.file("beads.ply"), beads);
   const auto part = partition_of(dir.file("beads.ply"), dir, 65536);
   ASSERT_EQ(part->patches().size(), 1u);
@@ -811,6 +818,20 @@ TEST(Remesh, EveryBeadOfAPatchGetsABaseOfItsOwn) {
   // the fallback's tetrahedra were 0.42 off).
   const DistanceReport d = compare_meshes(beads, codec::weld_level(model, o.levels));
   EXPECT_LT(d.hausdorff_sym, 0.05 * 0.2) << d.hausdorff_ab << " " << d.hausdorff_ba;
+}
+
+// A fallback's decimation keeps six vertices of every component (with the patch's target it made each
+// bead a flat tetrahedron, whose levels folded onto one side of the sphere).
+TEST(Remesh, TheFallbacksDecimationKeepsEveryBeadRound) {
+  const TriangleMesh beads = beads_mesh();
+  const auto coarse = codec::decimate_keeping(beads.positions, beads.triangles, std::vector<uint8_t>(beads.positions.size(), 0), 4);
+  ASSERT_TRUE(coarse.has_value());
+  const size_t per_bead = beads.positions.size() / kBeads;
+  std::vector<std::set<uint32_t>> kept(kBeads);
+  for (const Triangle& t : *coarse)
+    for (uint32_t v : t) kept[v / per_bead].insert(v);
+  for (int i = 0; i < kBeads; ++i) EXPECT_EQ(kept[static_cast<size_t>(i)].size(), 6u) << "bead " << i;
+  EXPECT_EQ(coarse->size(), size_t{8 * kBeads});  // an octahedron each: closed, 8 triangles
 }
 
 // A patch that still gets no base keeps its input triangles coarsened by edge collapses (its boundary
