@@ -233,13 +233,13 @@ double base_vertex_count(double input_vertices, double patches, double vertex_ra
 // Equilateral triangles with V vertices over the area A have edges sqrt(2 A / (sqrt(3) V)).
 double equilateral_edge(double area, double vertices) { return std::sqrt(2.0 * area / (std::sqrt(3.0) * std::max(1.0, vertices))); }
 
+}  // namespace
+
 double model_area(const partition::Partition& part) {
   double area = 0;
   for (const auto& p : part.patches()) area += p.area;
   return area;
 }
-
-}  // namespace
 
 double base_edge_for(const partition::Partition& part, const ModelRemeshOptions& options) {
   return equilateral_edge(model_area(part), base_vertex_count(double(part.stats().input_vertices), double(part.patches().size()),

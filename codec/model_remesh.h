@@ -91,6 +91,8 @@ TriangleMesh weld_meshes(const std::vector<const SemiRegularMesh*>& meshes, cons
 // The base edge length remesh_patches() targets: equilateral triangles with the base vertex count of
 // the options over the model's area.
 double base_edge_for(const partition::Partition& part, const ModelRemeshOptions& options);
+// The model's surface area: the sum of its patches'.
+double model_area(const partition::Partition& part);
 
 // The number of 1:4 levels `--levels auto` of ooc-build and ooc-remesh gives (not yet the default). A base
 // vertex costs the coder about 20 bits, a level-1 detail about 2, so the coarsest base mesh that

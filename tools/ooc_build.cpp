@@ -234,10 +234,8 @@ int main(int argc, char** argv) {
     if (stop_after.empty()) {
       // A surface without area (every triangle's corners collinear) has nothing for the remesher to
       // sample nor for the coder to scale its steps to.
-      double area = 0;
-      for (const auto& p : part->patches()) area += p.area;
       const uint64_t triangles = part->stats().input_triangles;
-      if (!(area > 0))
+      if (!(ooc::codec::model_area(*part) > 0))
         ooc::fail(ooc::ErrorKind::unsupported, input + (triangles == 0 ? std::string(": it has no triangles")
                                                                       : ": the surface has no area (all of its " + std::to_string(triangles) + " triangles are degenerate)") +
                                                    ": there is nothing to remesh and code");

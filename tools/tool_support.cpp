@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <exception>
 #include <new>
+#include <optional>
 #include <sstream>
 
 #include "ooc/error.h"
@@ -57,13 +58,24 @@ CLI::Validator byte_size_validator() {
       "SIZE", "byte size");
 }
 
+namespace {
+
+// `s` as a whole finite number, or nothing.
+std::optional<double> finite_number(const std::string& s) {
+  char* end = nullptr;
+  const double x = std::strtod(s.c_str(), &end);
+  if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(x)) return std::nullopt;
+  return x;
+}
+
+}  // namespace
+
 CLI::Validator finite_range(double lo, double hi) {
   return CLI::Validator(
       [lo, hi](std::string& s) -> std::string {
-        char* end = nullptr;
-        const double x = std::strtod(s.c_str(), &end);
-        if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(x)) return "'" + s + "' is not a finite number";
-        if (x < lo || x > hi) {
+        const std::optional<double> x = finite_number(s);
+        if (!x) return "'" + s + "' is not a finite number";
+        if (*x < lo || *x > hi) {
           std::ostringstream o;
           o << "value " << s << " not in [" << lo << ", " << hi << "]";
           return o.str();
@@ -76,9 +88,8 @@ CLI::Validator finite_range(double lo, double hi) {
 CLI::Validator positive_finite() {
   return CLI::Validator(
       [](std::string& s) -> std::string {
-        char* end = nullptr;
-        const double x = std::strtod(s.c_str(), &end);
-        if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(x) || !(x > 0)) return "'" + s + "' is not a positive finite number";
+        const std::optional<double> x = finite_number(s);
+        if (!x || !(*x > 0)) return "'" + s + "' is not a positive finite number";
         return {};
       },
       "FLOAT", "positive number");

@@ -765,10 +765,6 @@ TEST(Remesh, AFallbackNextToARawSeamDoesNotWeldIntoAPillow) {
   EXPECT_EQ(compute_mesh_statistics(codec::weld_level(t.model, 0)).non_manifold_edges, 0u);
 }
 
-// Beads: closed components far smaller than a base triangle (a sphere of 128 faces, a fifth of the base
-// edge across), many in one patch. Farthest-point sampling gives each one seed or none; before every
-// closed component started with six, the repairs dropped the lone seeds as islands, the patch fell back
-// to its input decimated to flat tetrahedra (34 dB at level 4), and once no seed was left they crashed.
 // Eight spheres of 128 faces (an octahedron split twice), radius 0.2 to 0.375, 3 apart.
 constexpr int kBeads = 8;
 TriangleMesh beads_mesh() {
@@ -800,6 +796,10 @@ TriangleMesh beads_mesh() {
   return beads;
 }
 
+// Beads: closed components far smaller than a base triangle (a sphere of 128 faces, a fifth of the base
+// edge across), many in one patch. Farthest-point sampling gives each one seed or none; before every
+// closed component started with six, the repairs dropped the lone seeds as islands, the patch fell back
+// to its input decimated to flat tetrahedra (34 dB at level 4), and once no seed was left they crashed.
 TEST(Remesh, EveryBeadOfAPatchGetsABaseOfItsOwn) {
   ScratchDir dir;
   const TriangleMesh beads = beads_mesh();
