@@ -123,6 +123,8 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
   for (int i = 0; i < 40; ++i) line += std::to_string(i) + " 0 0\n";
   for (int i = 0; i < 38; ++i) line += "3 " + std::to_string(i) + " " + std::to_string(i + 1) + " " + std::to_string(i + 2) + "\n";
   write_bytes(dir.file("line.ply"), line);
+  write_bytes(dir.file("empty.ply"), "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                     "element face 0\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n");
   SynthOptions so;
   so.faces = 20000;
   write_synthetic_ply(dir.file("ok.ply"), so, false);
@@ -132,6 +134,7 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
   };
   const std::vector<Case> cases = {
       {dir.file("line.ply") + " -o " + dir.file("x.ooc"), "line.ply: the surface has no area (all of its 38 triangles are degenerate)", 1},
+      {dir.file("empty.ply") + " -o " + dir.file("x.ooc"), "empty.ply: it has no triangles: there is nothing to remesh and code", 1},
       {dir.file("bad.ply") + " --stop-after partition", "bad.ply: element 'face' record 0 (line 12): vertex index 7 out of range", 1},
       {dir.file("none.ply") + " --stop-after partition", "none.ply", 1},
       {dir.file("ok.ply"), "-o OUT.ooc is required", 2},
@@ -164,7 +167,7 @@ TEST(BuildTool, ErrorsAreClearAndLeaveNothing) {
     EXPECT_NE(r.output.find(c.expect), std::string::npos) << c.args << "\n" << r.output;
     EXPECT_NE(r.output.find("error"), std::string::npos) << r.output;
   }
-  EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"bad.ply", "line.ply", "ok.ply"}));
+  EXPECT_EQ(list_dir(dir.path()), (std::vector<std::string>{"bad.ply", "empty.ply", "line.ply", "ok.ply"}));
 }
 
 // A --rate below what the coarsest quality takes still gives a file, coded at the coarsest, and says so;
